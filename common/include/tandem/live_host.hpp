@@ -1,0 +1,48 @@
+#pragma once
+// Live host: nodes on a real LCM bus with the wall clock. Single-threaded: LCM callbacks and
+// timers run on the thread that calls run().
+#include <tandem/node.hpp>
+
+#include <lcm/lcm-cpp.hpp>
+
+#include <atomic>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace tandem {
+
+class LiveHost {
+ public:
+  // Throws std::runtime_error if the LCM URL cannot be opened.
+  explicit LiveHost(const std::string& lcm_url);
+  ~LiveHost();
+
+  void add_node(const std::string& name, std::unique_ptr<Node> node);
+  // Runs until `stop` becomes true (signal handlers set it). Returns the exit code.
+  int run(const std::atomic<bool>& stop);
+
+ private:
+  class Context;
+  struct Timer {
+    Utime due;
+    uint64_t seq;
+    Utime period;  // 0: one-shot
+    std::shared_ptr<std::function<void(Utime)>> fn;
+  };
+  struct Later {
+    bool operator()(const Timer& a, const Timer& b) const { return a.due != b.due ? a.due > b.due : a.seq > b.seq; }
+  };
+  void on_message(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
+  void add_timer(Utime due, Utime period, std::function<void(Utime)> fn);
+
+  lcm::LCM lcm_;
+  std::map<std::string, std::vector<std::function<void(const uint8_t*, size_t)>>> subscribers_;
+  std::vector<std::unique_ptr<Context>> contexts_;
+  std::vector<std::unique_ptr<Node>> nodes_;
+  std::vector<Timer> timers_;  // heap
+  uint64_t seq_ = 0;
+};
+
+}  // namespace tandem

@@ -1,0 +1,43 @@
+#pragma once
+// Reading and writing lcm-logger files with lcm::LogFile (never the file:// provider, which
+// stamps events with wall time).
+#include <tandem/time.hpp>
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace lcm {
+class LogFile;
+}
+
+namespace tandem {
+
+struct LogEvent {
+  int64_t eventnum;
+  Utime timestamp;  // the logger's timestamp
+  std::string channel;
+  std::vector<uint8_t> data;
+};
+
+// Every tandem message starts with its 8-byte type hash, then `int64 utime` big-endian.
+// Returns false if the message is too short to hold one.
+bool message_utime(const std::vector<uint8_t>& data, Utime* out);
+
+// Calls fn for each event in file order. Throws std::runtime_error if unreadable.
+void read_log(const std::string& path, const std::function<void(const LogEvent&)>& fn);
+
+class LogWriter {
+ public:
+  explicit LogWriter(const std::string& path);  // throws std::runtime_error
+  ~LogWriter();
+  void write(const std::string& channel, const std::vector<uint8_t>& data, Utime timestamp);
+
+ private:
+  std::unique_ptr<lcm::LogFile> file_;
+  int64_t eventnum_ = 0;
+};
+
+}  // namespace tandem

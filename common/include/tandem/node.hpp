@@ -1,0 +1,86 @@
+#pragma once
+// A node is the thin bus side of a service: it subscribes, decodes, validates, calls its core
+// and publishes. It sees the world only through a NodeContext, so the same node object runs
+// live (LCM, wall clock), in replay (events from a log, time from their utime) and in
+// simulated time (virtual clock), unchanged.
+#include <tandem/config.hpp>
+#include <tandem/status.hpp>
+#include <tandem/time.hpp>
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace tandem {
+
+class NodeContext {
+ public:
+  virtual ~NodeContext() = default;
+
+  // Host time: wall clock live; the newest event's utime in replay; virtual in simulation.
+  virtual Utime now() const = 0;
+  StatusCounters& status() { return status_; }
+
+  // Declares that this node publishes `channel` (replay uses it to replace recorded copies).
+  void advertise(const std::string& channel) {
+    advertised_.push_back(channel);
+    on_advertise(channel);
+  }
+  const std::vector<std::string>& advertised() const { return advertised_; }
+
+  template <class T>
+  void publish(const std::string& channel, const T& msg) {
+    std::vector<uint8_t> bytes(static_cast<size_t>(msg.getEncodedSize()));
+    msg.encode(bytes.data(), 0, static_cast<int>(bytes.size()));
+    publish_raw(channel, std::move(bytes));
+    status_.count_out();
+  }
+
+  // Decoded delivery. Bytes that do not decode as T are counted as bad input and dropped.
+  template <class T>
+  void subscribe(const std::string& channel, std::function<void(const T&)> handler) {
+    subscribe_raw(channel, [this, channel, handler](const uint8_t* data, size_t size) {
+      T msg;
+      if (msg.decode(data, 0, static_cast<int>(size)) != static_cast<int>(size)) {
+        status_.drop_bad_input(channel + ": undecodable");
+        return;
+      }
+      status_.count_in();
+      handler(msg);
+    });
+  }
+
+  // Calls fn(now) every `period` from now on (first call at now()+period).
+  virtual void every(Utime period, std::function<void(Utime)> fn) = 0;
+  // Calls fn(now) once at `when` (or at once if that has passed).
+  virtual void at(Utime when, std::function<void(Utime)> fn) = 0;
+
+ protected:
+  explicit NodeContext(std::string service) : status_(std::move(service)) {}
+  virtual void publish_raw(const std::string& channel, std::vector<uint8_t> bytes) = 0;
+  virtual void subscribe_raw(const std::string& channel, std::function<void(const uint8_t*, size_t)> fn) = 0;
+  virtual void on_advertise(const std::string&) {}
+
+ private:
+  StatusCounters status_;
+  std::vector<std::string> advertised_;
+};
+
+class Node {
+ public:
+  virtual ~Node() = default;
+  // Subscribe, advertise and set timers here; called once, with host time already set.
+  virtual void start(NodeContext& ctx) = 0;
+};
+
+// Builds a node from its config section; throws ConfigError on a bad section.
+using NodeFactory = std::function<std::unique_ptr<Node>(const Config& section)>;
+
+struct NodeSpec {
+  std::string name;  // service name, also its config section and STATUS name
+  NodeFactory make;
+};
+
+}  // namespace tandem

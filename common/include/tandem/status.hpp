@@ -1,0 +1,42 @@
+#pragma once
+// Per-node health counters, published on STATUS at 1 Hz by the host. Pure data: no clock.
+#include <tandem/status_t.hpp>
+
+#include <cstdint>
+#include <map>
+#include <string>
+
+namespace tandem {
+
+class StatusCounters {
+ public:
+  explicit StatusCounters(std::string service) : service_(std::move(service)) {}
+
+  void count_in() { ++in_; }
+  void count_out() { ++out_; }
+  // A message that was dropped because it was undecodable or invalid; `what` is kept as the
+  // last reason and counted under its own name too.
+  void drop_bad_input(const std::string& what);
+  void count(const std::string& name, int64_t n = 1) { counters_[name] += n; }
+  void set(const std::string& name, int64_t v) { counters_[name] = v; }
+  // Health as the node sees it; the message says why.
+  void set_state(int8_t state, const std::string& message);
+
+  int64_t in() const { return in_; }
+  int64_t out() const { return out_; }
+  int64_t dropped_bad_input() const { return dropped_; }
+  int64_t counter(const std::string& name) const;
+  const std::string& service() const { return service_; }
+
+  status_t to_message(int64_t utime) const;
+
+ private:
+  std::string service_;
+  int64_t in_ = 0, out_ = 0, dropped_ = 0;
+  int8_t state_ = status_t::STATE_OK;
+  std::string message_ = "ok";
+  std::string last_bad_;
+  std::map<std::string, int64_t> counters_;
+};
+
+}  // namespace tandem

@@ -1,0 +1,113 @@
+#include "tandem/live_host.hpp"
+
+#include <tandem/channels.hpp>
+
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <stdexcept>
+
+namespace tandem {
+
+Utime wall_utime() {
+  using namespace std::chrono;
+  return duration_cast<microseconds>(system_clock::now().time_since_epoch()).count();
+}
+
+class LiveHost::Context : public NodeContext {
+ public:
+  Context(LiveHost& host, std::string name) : NodeContext(std::move(name)), host_(host) {}
+  Utime now() const override { return wall_utime(); }
+  void every(Utime period, std::function<void(Utime)> fn) override {
+    if (period <= 0) throw std::invalid_argument("timer period must be positive");
+    host_.add_timer(wall_utime() + period, period, std::move(fn));
+  }
+  void at(Utime when, std::function<void(Utime)> fn) override { host_.add_timer(when, 0, std::move(fn)); }
+
+ protected:
+  void publish_raw(const std::string& channel, std::vector<uint8_t> bytes) override {
+    if (host_.lcm_.publish(channel, bytes.data(), static_cast<unsigned>(bytes.size())) != 0) {
+      status().count("publish_error");
+    }
+  }
+  void subscribe_raw(const std::string& channel, std::function<void(const uint8_t*, size_t)> fn) override {
+    auto& subs = host_.subscribers_[channel];
+    if (subs.empty()) host_.lcm_.subscribe(channel, &LiveHost::on_message, &host_);
+    subs.push_back([this, fn](const uint8_t* d, size_t n) {
+      try {
+        fn(d, n);
+      } catch (const std::exception& e) {
+        status().count("handler_error");
+        spdlog::error("{}: handler failed: {}", status().service(), e.what());
+      }
+    });
+  }
+
+ private:
+  LiveHost& host_;
+};
+
+LiveHost::LiveHost(const std::string& lcm_url) : lcm_(lcm_url) {
+  if (!lcm_.good()) throw std::runtime_error("cannot open LCM URL '" + lcm_url + "'");
+}
+
+LiveHost::~LiveHost() = default;
+
+void LiveHost::add_node(const std::string& name, std::unique_ptr<Node> node) {
+  contexts_.push_back(std::make_unique<Context>(*this, name));
+  nodes_.push_back(std::move(node));
+}
+
+void LiveHost::on_message(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
+  auto it = subscribers_.find(channel);
+  if (it == subscribers_.end()) return;
+  for (auto& fn : it->second) fn(static_cast<const uint8_t*>(rbuf->data), rbuf->data_size);
+}
+
+void LiveHost::add_timer(Utime due, Utime period, std::function<void(Utime)> fn) {
+  timers_.push_back(Timer{due, seq_++, period, std::make_shared<std::function<void(Utime)>>(std::move(fn))});
+  std::push_heap(timers_.begin(), timers_.end(), Later{});
+}
+
+int LiveHost::run(const std::atomic<bool>& stop) {
+  for (size_t i = 0; i < nodes_.size(); ++i) {
+    Context* ctx = contexts_[i].get();
+    nodes_[i]->start(*ctx);
+    ctx->every(kMicrosPerSecond, [ctx](Utime t) { ctx->publish(channel::kStatus, ctx->status().to_message(t)); });
+  }
+  while (!stop.load()) {
+    Utime now = wall_utime();
+    while (!timers_.empty() && timers_.front().due <= now) {
+      std::pop_heap(timers_.begin(), timers_.end(), Later{});
+      Timer t = timers_.back();
+      timers_.pop_back();
+      try {
+        (*t.fn)(now);
+      } catch (const std::exception& e) {
+        spdlog::error("timer failed: {}", e.what());
+      }
+      if (t.period > 0) {
+        // Keep the cadence; if we fell far behind, skip ahead rather than burst.
+        Utime next = t.due + t.period;
+        if (next < now - 10 * t.period) next = now + t.period;
+        t.due = next;
+        timers_.push_back(t);
+        std::push_heap(timers_.begin(), timers_.end(), Later{});
+      }
+      now = wall_utime();
+    }
+    int timeout_ms = 100;
+    if (!timers_.empty()) {
+      Utime wait = timers_.front().due - wall_utime();
+      timeout_ms = static_cast<int>(std::clamp<Utime>((wait + 999) / 1000, 0, 100));
+    }
+    if (lcm_.handleTimeout(timeout_ms) < 0) {
+      spdlog::error("LCM handle failed");
+      return 1;
+    }
+  }
+  return 0;
+}
+
+}  // namespace tandem

@@ -1,0 +1,66 @@
+#include "tandem/service_main.hpp"
+
+#include <tandem/live_host.hpp>
+
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <atomic>
+#include <csignal>
+#include <iostream>
+
+namespace tandem {
+
+namespace {
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop.store(true); }
+}  // namespace
+
+std::string bus_url(const Config& profile) {
+  Config bus = profile.section("bus");
+  std::string url = bus.string("lcm_url");
+  if (url.rfind("udpm://", 0) != 0 && url.rfind("memq://", 0) != 0 && url.rfind("file://", 0) != 0 &&
+      url.rfind("udp://", 0) != 0)
+    bus.fail("lcm_url", "must be an LCM URL (udpm://…)");
+  bus.finish();
+  return url;
+}
+
+int service_main(int argc, char** argv, const NodeSpec& spec) {
+  CLI::App app{"tandem service " + spec.name};
+  std::string config_path;
+  std::string url_override;
+  app.add_option("-c,--config", config_path, "profile YAML (deploy/profiles/*.yaml)")->required();
+  app.add_option("--lcm-url", url_override, "override the profile's bus.lcm_url");
+  CLI11_PARSE(app, argc, argv);
+
+  std::unique_ptr<Node> node;
+  std::string url;
+  try {
+    Config profile = Config::load_file(config_path);
+    url = bus_url(profile);
+    Config section = profile.section(spec.name);
+    node = spec.make(section);
+    section.finish();
+  } catch (const ConfigError& e) {
+    std::cerr << spec.name << ": config error: " << e.what() << "\n";
+    return 2;
+  }
+  if (!url_override.empty()) url = url_override;
+
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  try {
+    LiveHost host(url);
+    host.add_node(spec.name, std::move(node));
+    spdlog::info("{}: running on {}", spec.name, url);
+    int rc = host.run(g_stop);
+    spdlog::info("{}: stopped", spec.name);
+    return rc;
+  } catch (const std::exception& e) {
+    std::cerr << spec.name << ": " << e.what() << "\n";
+    return 1;
+  }
+}
+
+}  // namespace tandem

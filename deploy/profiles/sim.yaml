@@ -1,0 +1,92 @@
+# tandem profile "sim": the simulated cell (Sect. 5.1 of the paper). Every key is required;
+# an unknown, missing, mistyped or out-of-range key stops the service at start-up.
+bus:
+  lcm_url: "udpm://239.255.76.67:7667?ttl=0"   # ttl=0: nothing leaves this host
+
+sim_world:
+  script: dynamic              # dynamic (lines + U-turns, Sect. 5.3) | static | figure_eight
+  start_pose: [0.3, -0.35, 0.0]   # m, m, rad: path start (dynamic), the point (static), centre (figure_eight)
+  figure_eight_radius_m: 0.35
+  loop: false
+  start_delay_s: 4.0           # stationary at first: the EKF calibrates bias, Q and R
+  speed_mps: 0.1
+  accel_mps2: 0.2
+  rate_hz: 200                 # GROUND_TRUTH
+  ticks_rate_hz: 50            # WHEEL_TICKS
+  # true geometry; wheel_odometry uses the nominal one, so it drifts
+  wheel_radius_left_m: 0.03318
+  wheel_radius_right_m: 0.03296
+  track_m: 0.1612
+  ticks_per_rev: 4096
+  kidnaps: []                  # [{time_s, dx, dy}]: the robot is picked up and displaced
+
+imu:
+  source: sim
+  rate_hz: 200
+  accel_bias: [0.05, -0.03, 0.08]   # m/s^2, body
+  accel_noise_sigma: 0.02           # m/s^2
+  gyro_bias: [0.0, 0.0, 0.002]      # rad/s
+  gyro_noise_sigma: 0.002           # rad/s
+  yaw_drift_rate: 0.0005            # rad/s
+  yaw_noise_sigma: 0.002            # rad
+  yaw_offset: 0.0                   # rad
+  gravity: 9.80665
+  seed: 11
+
+ultrasonic:
+  source: sim
+  # four stationary beacons at the table corners, x y z (m, U)
+  beacons: [0.0, 0.0, 0.35,  1.6, 0.0, 0.35,  1.6, -1.6, 0.35,  0.0, -1.6, 0.35]
+  mobile_offset: [0.0, 0.0, 0.19]   # m, mobile beacon on the robot (M)
+  rate_hz: 3.65
+  period_jitter_s: 0.01
+  range_noise_sigma: 0.006          # m
+  range_bias: [0.002, -0.0015, 0.001, -0.002]   # m, per beacon
+  sound_speed_error: 0.0005         # relative
+  outlier_probability: 0.01         # multipath: one range too long
+  outlier_min_m: 0.2
+  outlier_max_m: 0.6
+  stale_probability: 0.03           # the previous fix is delivered again
+  latency_min_s: 0.10
+  latency_max_s: 0.20
+  blackouts: []                     # [{start_s, duration_s}]
+  address: 9
+  seed: 22
+
+wheel_odometry:
+  wheel_radius_m: 0.033
+  track_m: 0.160
+  ticks_per_rev: 4096
+  max_wheel_speed_mps: 2.0
+  initial_pose_source: ground_truth   # config | ground_truth (aligned at start, as with OptiTrack)
+  initial_pose: [0.3, -0.35, 0.0]
+
+ekf:
+  calibration:
+    samples: 400                    # 2 s of stationary IMU at 200 Hz (eq. 7, 9)
+    stationary_accel_std_max: 0.1   # m/s^2
+    timeout_s: 30
+    fallback_bias: [0.0, 0.0, 0.0]
+    fallback_accel_sigma: 0.05
+    r_source: calibration           # calibration | config (eq. 8)
+    min_fixes: 5
+  gravity: 9.80665
+  q_scale: 1.0
+  q_sigma_min: 0.05                 # m/s^2, floor of sigma_a
+  r_sigma: 0.007                    # m
+  r_sigma_min: 0.003                # m
+  initial_velocity_sigma: 0.05      # m/s
+  gate:
+    kind: mahalanobis               # paper (eq. 16-17, mended) | mahalanobis
+    rho: 1.5
+    speed_floor_mps: 0.05
+    min_threshold_m: 0.045
+    chi2_threshold: 13.82           # chi^2, 2 dof, p = 0.999
+    reacquire_after: 3
+    consistency_m: 0.05
+    reacquire_max_speed_mps: 0.5
+  latency_compensation: true
+  history_s: 1.0
+  max_imu_gap_s: 0.1
+  fix_timeout_s: 2.0
+  yaw_offset: 0.0

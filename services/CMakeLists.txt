@@ -1,0 +1,16 @@
+# tandem_service(<name> SOURCES <core and node sources…>)
+# builds tandem_<name>_lib (core + node, linked by tools and tests) and the executable tandem_<name>.
+function(tandem_service name)
+  cmake_parse_arguments(S "" "" "SOURCES;LIBS" ${ARGN})
+  add_library(tandem_${name}_lib STATIC ${S_SOURCES})
+  target_include_directories(tandem_${name}_lib PUBLIC ${CMAKE_SOURCE_DIR}/services)
+  target_link_libraries(tandem_${name}_lib PUBLIC tandem_common ${S_LIBS})
+  add_executable(tandem_${name} main.cpp)
+  target_link_libraries(tandem_${name} PRIVATE tandem_${name}_lib)
+endfunction()
+
+add_subdirectory(sim_world)
+add_subdirectory(imu)
+add_subdirectory(ultrasonic)
+add_subdirectory(wheel_odometry)
+add_subdirectory(ekf)

@@ -1,0 +1,1 @@
+tandem_service(imu SOURCES imu_model.cpp node.cpp)

@@ -1,0 +1,60 @@
+#include "node.hpp"
+
+#include "imu_model.hpp"
+
+#include <tandem/channels.hpp>
+#include <tandem/validate.hpp>
+
+namespace tandem::imu {
+namespace {
+
+std::array<double, 3> arr3(const std::vector<double>& v) { return {v[0], v[1], v[2]}; }
+
+ImuModelParams parse(const Config& c) {
+  c.choice("source", {"sim"});
+  ImuModelParams p;
+  p.rate_hz = c.number("rate_hz", 1, 2000);
+  p.accel_bias = arr3(c.numbers("accel_bias", 3, -5, 5));
+  p.accel_noise_sigma = c.number("accel_noise_sigma", 0, 5);
+  p.gyro_bias = arr3(c.numbers("gyro_bias", 3, -1, 1));
+  p.gyro_noise_sigma = c.number("gyro_noise_sigma", 0, 1);
+  p.yaw_drift_rate = c.number("yaw_drift_rate", -1, 1);
+  p.yaw_noise_sigma = c.number("yaw_noise_sigma", 0, 1);
+  p.yaw_offset = c.number("yaw_offset", -M_PI, M_PI);
+  p.gravity = c.number("gravity", 9.7, 9.9);
+  p.seed = static_cast<uint64_t>(c.integer("seed", 0, INT64_MAX));
+  return p;
+}
+
+class ImuNode : public Node {
+ public:
+  explicit ImuNode(const Config& c) : model_(parse(c)) {}
+  void start(NodeContext& ctx) override {
+    ctx.advertise(channel::kImu);
+    ctx.subscribe<pose_t>(channel::kGroundTruth, [this, &ctx](const pose_t& gt) {
+      if (!all_finite(gt.position) || !all_finite(gt.orientation) || !all_finite(gt.acceleration) ||
+          !all_finite(gt.angular_velocity)) {
+        ctx.status().drop_bad_input("GROUND_TRUTH: non-finite value");
+        return;
+      }
+      if (gt.utime <= last_utime_) {
+        ctx.status().drop_bad_input("GROUND_TRUTH: utime not increasing");
+        return;
+      }
+      last_utime_ = gt.utime;
+      if (auto m = model_.on_ground_truth(gt)) ctx.publish(channel::kImu, *m);
+    });
+  }
+
+ private:
+  ImuModel model_;
+  Utime last_utime_ = 0;
+};
+
+}  // namespace
+
+NodeSpec imu_spec() {
+  return {"imu", [](const Config& c) { return std::make_unique<ImuNode>(c); }};
+}
+
+}  // namespace tandem::imu

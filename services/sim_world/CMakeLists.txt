@@ -1,0 +1,1 @@
+tandem_service(sim_world SOURCES path.cpp world.cpp node.cpp)

@@ -1,0 +1,1 @@
+tandem_service(ultrasonic SOURCES beacon_model.cpp node.cpp)

@@ -1,0 +1,73 @@
+#include "node.hpp"
+
+#include "beacon_model.hpp"
+
+#include <tandem/channels.hpp>
+#include <tandem/validate.hpp>
+
+namespace tandem::ultrasonic {
+namespace {
+
+BeaconModelParams parse(const Config& c) {
+  c.choice("source", {"sim"});
+  BeaconModelParams p;
+  auto b = c.numbers("beacons", 12, -100, 100);
+  for (int i = 0; i < 4; ++i) p.beacons[i] = Eigen::Vector3d(b[3 * i], b[3 * i + 1], b[3 * i + 2]);
+  auto off = c.numbers("mobile_offset", 3, -2, 2);
+  p.mobile_offset = Eigen::Vector3d(off[0], off[1], off[2]);
+  p.rate_hz = c.number("rate_hz", 0.1, 100);
+  p.period_jitter_s = c.number("period_jitter_s", 0, 0.1);
+  p.range_noise_sigma = c.number("range_noise_sigma", 0, 1);
+  auto rb = c.numbers("range_bias", 4, -1, 1);
+  for (int i = 0; i < 4; ++i) p.range_bias[i] = rb[i];
+  p.sound_speed_error = c.number("sound_speed_error", -0.1, 0.1);
+  p.outlier_probability = c.number("outlier_probability", 0, 1);
+  p.outlier_min_m = c.number("outlier_min_m", 0, 10);
+  p.outlier_max_m = c.number("outlier_max_m", p.outlier_min_m, 10);
+  p.stale_probability = c.number("stale_probability", 0, 1);
+  p.latency_min_s = c.number("latency_min_s", 0, 5);
+  p.latency_max_s = c.number("latency_max_s", p.latency_min_s, 5);
+  for (const Config& k : c.sections("blackouts")) p.blackouts.push_back({k.number("start_s", 0, 1e6), k.number("duration_s", 0, 1e6)});
+  p.address = static_cast<int32_t>(c.integer("address", 0, 255));
+  p.seed = static_cast<uint64_t>(c.integer("seed", 0, INT64_MAX));
+  return p;
+}
+
+class UltrasonicNode : public Node {
+ public:
+  explicit UltrasonicNode(const Config& c) : model_(parse(c)) {}
+  void start(NodeContext& ctx) override {
+    ctx.advertise(channel::kUltrasonic);
+    ctx.subscribe<pose_t>(channel::kGroundTruth, [this, &ctx](const pose_t& gt) {
+      if (!all_finite(gt.position) || !all_finite(gt.orientation)) {
+        ctx.status().drop_bad_input("GROUND_TRUTH: non-finite value");
+        return;
+      }
+      if (gt.utime <= last_utime_) {
+        ctx.status().drop_bad_input("GROUND_TRUTH: utime not increasing");
+        return;
+      }
+      last_utime_ = gt.utime;
+      auto s = model_.on_ground_truth(gt);
+      if (!s) return;
+      position_fix_t fix = s->fix;
+      ctx.at(s->deliver_at, [&ctx, fix](Utime now) mutable {
+        fix.receive_utime = now;  // the instant it actually went out
+        ctx.publish(channel::kUltrasonic, fix);
+      });
+      ctx.status().set("outliers_injected", model_.outliers_injected());
+    });
+  }
+
+ private:
+  BeaconModel model_;
+  Utime last_utime_ = 0;
+};
+
+}  // namespace
+
+NodeSpec ultrasonic_spec() {
+  return {"ultrasonic", [](const Config& c) { return std::make_unique<UltrasonicNode>(c); }};
+}
+
+}  // namespace tandem::ultrasonic

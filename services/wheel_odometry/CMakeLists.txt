@@ -1,0 +1,1 @@
+tandem_service(wheel_odometry SOURCES odometry.cpp node.cpp)

@@ -1,0 +1,68 @@
+#include "node.hpp"
+
+#include "odometry.hpp"
+
+#include <tandem/channels.hpp>
+#include <tandem/frames.hpp>
+#include <tandem/validate.hpp>
+
+namespace tandem::odometry {
+namespace {
+
+class WheelOdometryNode : public Node {
+ public:
+  explicit WheelOdometryNode(const Config& c) : odo_(parse(c)) {
+    initial_source_ = c.choice("initial_pose_source", {"config", "ground_truth"});
+    auto p = c.numbers("initial_pose", 3, -100, 100);
+    if (initial_source_ == "config") odo_.set_initial_pose(p[0], p[1], p[2]);
+  }
+
+  void start(NodeContext& ctx) override {
+    ctx.advertise(channel::kWheelOdometry);
+    if (initial_source_ == "ground_truth") {
+      // aligns the dead-reckoning start with the reference, as the paper does with OptiTrack
+      ctx.subscribe<pose_t>(channel::kGroundTruth, [this, &ctx](const pose_t& gt) {
+        if (odo_.has_initial_pose()) return;
+        if (!all_finite(gt.position) || !all_finite(gt.orientation)) {
+          ctx.status().drop_bad_input("GROUND_TRUTH: non-finite value");
+          return;
+        }
+        odo_.set_initial_pose(gt.position[0], gt.position[1], yaw_of(quat_from_wxyz(gt.orientation)));
+      });
+    }
+    ctx.subscribe<wheel_ticks_t>(channel::kWheelTicks, [this, &ctx](const wheel_ticks_t& t) {
+      if (t.utime <= last_utime_) {
+        ctx.status().drop_bad_input("WHEEL_TICKS: utime not increasing");
+        return;
+      }
+      last_utime_ = t.utime;
+      if (!odo_.has_initial_pose()) {
+        ctx.status().count("waiting_for_initial_pose");
+        return;
+      }
+      if (auto pose = odo_.on_ticks(t)) ctx.publish(channel::kWheelOdometry, *pose);
+      ctx.status().set("rejected_tick_jumps", odo_.rejected_jumps());
+    });
+  }
+
+ private:
+  static OdometryParams parse(const Config& c) {
+    OdometryParams p;
+    p.wheel_radius_m = c.number("wheel_radius_m", 0.01, 0.2);
+    p.track_m = c.number("track_m", 0.05, 1.0);
+    p.ticks_per_rev = static_cast<int>(c.integer("ticks_per_rev", 1, 1 << 20));
+    p.max_wheel_speed_mps = c.number("max_wheel_speed_mps", 0.01, 20);
+    return p;
+  }
+  WheelOdometry odo_;
+  std::string initial_source_;
+  Utime last_utime_ = 0;
+};
+
+}  // namespace
+
+NodeSpec wheel_odometry_spec() {
+  return {"wheel_odometry", [](const Config& c) { return std::make_unique<WheelOdometryNode>(c); }};
+}
+
+}  // namespace tandem::odometry

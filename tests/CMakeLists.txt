@@ -1,0 +1,5 @@
+find_package(Catch2 REQUIRED)
+add_executable(tandem_unit_tests main.cpp test_ekf_filter.cpp)
+target_link_libraries(tandem_unit_tests PRIVATE tandem_offline Catch2::Catch2)
+include(Catch)
+catch_discover_tests(tandem_unit_tests TEST_PREFIX "unit: ")

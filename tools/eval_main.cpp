@@ -1,0 +1,29 @@
+// tandem_eval: accuracy of every estimate channel in a log against GROUND_TRUTH.
+#include "evaluation.hpp"
+
+#include <CLI/CLI.hpp>
+
+#include <iostream>
+
+int main(int argc, char** argv) {
+  CLI::App app{"Evaluate estimate channels of a log against GROUND_TRUTH"};
+  std::string log;
+  bool json = false;
+  tandem::EvalWindow w;
+  double from = -1, to = -1;
+  app.add_option("log", log, "lcm-logger file")->required()->check(CLI::ExistingFile);
+  app.add_flag("--json", json, "print JSON instead of a table");
+  app.add_option("--from", from, "start of the window, s after the first GROUND_TRUTH");
+  app.add_option("--to", to, "end of the window, s after the first GROUND_TRUTH");
+  CLI11_PARSE(app, argc, argv);
+  if (from >= 0) w.from_s = from;
+  if (to >= 0) w.to_s = to;
+  try {
+    tandem::EvalReport r = tandem::evaluate_log(log, w);
+    std::cout << (json ? tandem::to_json(r) : tandem::to_table(r));
+  } catch (const std::exception& e) {
+    std::cerr << "eval failed: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

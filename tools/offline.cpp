@@ -1,0 +1,92 @@
+#include "offline.hpp"
+
+#include "node_registry.hpp"
+
+#include <tandem/channels.hpp>
+#include <tandem/log_io.hpp>
+#include <tandem/loop_host.hpp>
+#include <tandem/status_t.hpp>
+
+#include <set>
+#include <stdexcept>
+
+namespace tandem {
+namespace {
+
+std::vector<std::string> add_nodes(LoopHost& host, const std::string& config, const std::vector<std::string>& overrides,
+                                   const std::string& nodes) {
+  Config profile = Config::load_file(config, overrides);
+  std::vector<std::string> names;
+  for (const NodeSpec& spec : node_specs(nodes)) {
+    Config section = profile.section(spec.name);
+    auto node = spec.make(section);
+    section.finish();
+    host.add_node(spec.name, std::move(node));
+    names.push_back(spec.name);
+  }
+  return names;
+}
+
+}  // namespace
+
+ReplaySummary replay_log(const ReplayOptions& o) {
+  LoopHost host;
+  const std::vector<std::string> names = add_nodes(host, o.config, o.overrides, o.nodes);
+  const std::set<std::string> hosted(names.begin(), names.end());
+  LogWriter writer(o.out);
+  ReplaySummary sum;
+  host.set_tap([&](const std::string& ch, const std::vector<uint8_t>& bytes, Utime t) {
+    writer.write(ch, bytes, t);
+    ++sum.events_out;
+  });
+  std::set<std::string> replaced;
+  Utime first = 0, last = 0;
+  read_log(o.in, [&](const LogEvent& e) {
+    ++sum.events_in;
+    // time of the event: the message's own utime when it has a plausible one
+    Utime t = e.timestamp;
+    Utime u = 0;
+    if (message_utime(e.data, &u) && u > e.timestamp - 86400LL * kMicrosPerSecond &&
+        u < e.timestamp + 86400LL * kMicrosPerSecond)
+      t = u;
+    if (!host.started()) {
+      host.start(t);
+      first = t;
+      replaced = host.advertised();
+    }
+    last = std::max(last, t);
+    if (replaced.count(e.channel)) {
+      ++sum.events_replaced;  // the hosted node produces this channel anew
+      return;
+    }
+    if (e.channel == channel::kStatus) {
+      status_t s;
+      if (s.decode(e.data.data(), 0, static_cast<int>(e.data.size())) > 0 && hosted.count(s.service)) {
+        ++sum.events_replaced;
+        return;
+      }
+    }
+    ++sum.events_passed;
+    host.push(e.channel, e.data, t);
+  });
+  host.drain();
+  sum.log_seconds = to_seconds(last - first);
+  return sum;
+}
+
+SimSummary run_simulation(const SimOptions& o) {
+  LoopHost host;
+  add_nodes(host, o.config, o.overrides, o.nodes);
+  SimSummary sum;
+  std::unique_ptr<LogWriter> writer;
+  if (!o.out.empty()) writer = std::make_unique<LogWriter>(o.out);
+  host.set_tap([&](const std::string& ch, const std::vector<uint8_t>& bytes, Utime t) {
+    if (writer) writer->write(ch, bytes, t);
+    ++sum.events_out;
+  });
+  host.start(o.start_utime);
+  host.run_until(o.start_utime + from_seconds(o.duration_s));
+  return sum;
+}
+
+}  // namespace tandem

@@ -1,0 +1,38 @@
+// tandem_replay: runs service nodes over a recorded log, deterministically.
+#include "offline.hpp"
+
+#include <tandem/config.hpp>
+
+#include <CLI/CLI.hpp>
+
+#include <chrono>
+#include <iostream>
+
+int main(int argc, char** argv) {
+  CLI::App app{"Replay a log through tandem nodes: writes the input events plus the nodes' outputs"};
+  tandem::ReplayOptions o;
+  app.add_option("--in", o.in, "input lcm-logger file")->required()->check(CLI::ExistingFile);
+  app.add_option("--out", o.out, "output log")->required();
+  app.add_option("--config", o.config, "profile YAML")->required();
+  app.add_option("--set", o.overrides, "override a config key: section.key=value (repeatable)");
+  app.add_option("--nodes", o.nodes, "comma-separated nodes to run")->capture_default_str();
+  bool quiet = false;
+  app.add_flag("-q,--quiet", quiet, "print nothing on success");
+  CLI11_PARSE(app, argc, argv);
+  try {
+    const auto t0 = std::chrono::steady_clock::now();
+    tandem::ReplaySummary s = tandem::replay_log(o);
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (!quiet)
+      std::cout << "replayed " << s.events_in << " events (" << s.log_seconds << " s of log) through " << o.nodes
+                << ": " << s.events_passed << " passed, " << s.events_replaced << " replaced, " << s.events_out
+                << " written to " << o.out << " in " << wall << " s\n";
+  } catch (const tandem::ConfigError& e) {
+    std::cerr << "config error: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "replay failed: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

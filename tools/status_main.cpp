@@ -1,0 +1,56 @@
+// tandem_status: listens to STATUS on the bus for a moment and prints one line per service.
+#include <tandem/channels.hpp>
+#include <tandem/status_t.hpp>
+#include <tandem/time.hpp>
+
+#include <CLI/CLI.hpp>
+#include <lcm/lcm-cpp.hpp>
+
+#include <cstdio>
+#include <iostream>
+#include <map>
+
+namespace {
+struct Listener {
+  std::map<std::string, tandem::status_t> latest;
+  void on_status(const lcm::ReceiveBuffer*, const std::string&, const tandem::status_t* m) { latest[m->service] = *m; }
+};
+const char* state_name(int8_t s) {
+  return s == tandem::status_t::STATE_OK ? "OK" : s == tandem::status_t::STATE_DEGRADED ? "DEGRADED" : "ERROR";
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Print the latest STATUS of every tandem service on the bus"};
+  std::string url = "udpm://239.255.76.67:7667?ttl=0";
+  double seconds = 2.5;
+  bool counters = false;
+  app.add_option("--lcm-url", url, "LCM URL")->capture_default_str();
+  app.add_option("--listen", seconds, "seconds to listen")->capture_default_str();
+  app.add_flag("--counters", counters, "print the service counters too");
+  CLI11_PARSE(app, argc, argv);
+  lcm::LCM lcm(url);
+  if (!lcm.good()) {
+    std::cerr << "cannot open LCM URL " << url << "\n";
+    return 1;
+  }
+  Listener l;
+  lcm.subscribe(tandem::channel::kStatus, &Listener::on_status, &l);
+  const tandem::Utime end = tandem::wall_utime() + tandem::from_seconds(seconds);
+  while (tandem::wall_utime() < end) lcm.handleTimeout(50);
+  if (l.latest.empty()) {
+    std::cout << "no STATUS heard in " << seconds << " s on " << url << "\n";
+    return 3;
+  }
+  std::printf("%-16s %-9s %10s %10s %8s  %s\n", "service", "state", "in", "out", "bad_in", "message");
+  for (const auto& kv : l.latest) {
+    const auto& m = kv.second;
+    std::printf("%-16s %-9s %10lld %10lld %8lld  %s\n", m.service.c_str(), state_name(m.state),
+                static_cast<long long>(m.messages_in), static_cast<long long>(m.messages_out),
+                static_cast<long long>(m.dropped_bad_input), m.message.c_str());
+    if (counters)
+      for (int i = 0; i < m.num_counters; ++i)
+        std::printf("    %-30s %lld\n", m.counter_names[i].c_str(), static_cast<long long>(m.counter_values[i]));
+  }
+  return 0;
+}

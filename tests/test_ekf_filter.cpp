@@ -76,3 +76,118 @@ TEST_CASE("a stationary filter averages fixes: its spread is well below the fixe
   CHECK(run.f.counters().rejected_outlier == 0);
 }
 
+
+TEST_CASE("convergence from a 5 cm initial error to below 1 cm within 0.5 s (Fig. 11)") {
+  EkfParams params;
+  StaticRun run(params, {0.8, -0.8}, 0.006);
+  run.run_for(2.5);
+  REQUIRE(run.f.phase() == Phase::Running);
+  // displace the estimate by 5 cm and give it the covariance of an uncertain start
+  EkfFilter::Vec4 x = run.f.state();
+  x.head<2>() = run.p + Eigen::Vector2d(0.03, 0.04);
+  run.f.set_state(x);
+  run.f.inflate_position(0.05);
+  run.run_for(0.5);
+  CHECK((run.f.state().head<2>() - run.p).norm() < 0.01);
+}
+
+TEST_CASE("repeated readings are dropped as stale, not used") {
+  EkfParams params;
+  StaticRun run(params, {0.8, -0.8}, 0.006);
+  run.run_for(3.0);
+  const auto accepted = run.f.counters().accepted;
+  const Fix f{run.t, {0.81, -0.8}};
+  CHECK(run.f.on_fix(f) == FixVerdict::Accepted);
+  CHECK(run.f.on_fix(f) == FixVerdict::RejectedStale);                       // same stamp, same values
+  CHECK(run.f.on_fix(Fix{run.t + 1, f.z}) == FixVerdict::RejectedStale);      // same values (eq. 16 "= 0")
+  CHECK(run.f.counters().accepted == accepted + 1);
+  CHECK(run.f.counters().rejected_stale == 2);
+}
+
+TEST_CASE("a late fix is applied at its own time: same result as delivering it on time") {
+  EkfParams params;
+  StaticRun on_time(params, {0.8, -0.8}, 0.006), late(params, {0.8, -0.8}, 0.006);
+  on_time.run_for(3.0);
+  late.run_for(3.0);
+  // the robot now accelerates along x at 0.2 m/s^2; a fix at t_f arrives 150 ms late
+  auto moving = [](Utime t, Utime t0) {
+    ImuSample s;
+    s.utime = t;
+    s.accel_body = Eigen::Vector3d(0.2 + 0.05, -0.03, 9.80665 + 0.08);
+    s.orientation = Eigen::Quaterniond::Identity();
+    (void)t0;
+    return s;
+  };
+  const Utime t0 = on_time.t;
+  const Utime t_fix = t0 + 100000;
+  const Fix fix{t_fix, on_time.f.state().head<2>() + Eigen::Vector2d(0.004, 0.0)};
+  for (Utime t = t0 + kImuPeriod; t <= t0 + 250000; t += kImuPeriod) {
+    on_time.f.on_imu(moving(t, t0));
+    if (t == t_fix) on_time.f.on_fix(fix);
+    late.f.on_imu(moving(t, t0));
+  }
+  CHECK(late.f.on_fix(fix) == FixVerdict::Accepted);
+  CHECK((late.f.state() - on_time.f.state()).norm() < 1e-9);
+  CHECK((late.f.covariance() - on_time.f.covariance()).norm() < 1e-12);
+}
+
+TEST_CASE("a fix older than the history is rejected as late") {
+  EkfParams params;
+  params.history_s = 0.5;
+  StaticRun run(params, {0.8, -0.8}, 0.006);
+  run.run_for(4.0);
+  CHECK(run.f.on_fix(Fix{run.t - from_seconds(0.8), {0.8, -0.8}}) == FixVerdict::RejectedLate);
+  CHECK(run.f.counters().rejected_late == 1);
+}
+
+TEST_CASE("both gates reject a 0.1 m jump and accept ordinary fixes") {
+  for (GateKind kind : {GateKind::Paper, GateKind::Mahalanobis}) {
+    EkfParams params;
+    params.gate.kind = kind;
+    StaticRun run(params, {0.8, -0.8}, 0.006);
+    run.run_for(6.0);
+    INFO("gate " << (kind == GateKind::Paper ? "paper" : "mahalanobis"));
+    CHECK(run.f.counters().rejected_outlier == 0);
+    for (double angle : {0.0, 1.0, 2.0, 3.0, 4.0, 5.0}) {
+      const Eigen::Vector2d jump = 0.1 * Eigen::Vector2d(std::cos(angle), std::sin(angle));
+      run.t += kImuPeriod;
+      run.f.on_imu(still_sample(run.t, run.rng));
+      CHECK(run.f.on_fix(Fix{run.t, run.p + jump}) == FixVerdict::RejectedOutlier);
+      run.run_for(0.3);  // good fixes in between
+    }
+  }
+}
+
+TEST_CASE("paper rule, mended: a stationary robot keeps accepting fixes") {
+  GateParams g;
+  const LastAccepted last{0, {0.5, -0.5}};
+  // the unmended rule (rho * v * dT with v = 0) would reject everything
+  CHECK(paper_gate_accepts(g, last, 274000, {0.51, -0.5}, {0, 0}));
+  CHECK_FALSE(paper_gate_accepts(g, last, 274000, {0.6, -0.5}, {0, 0}));
+  // moving at 0.1 m/s: compared with the last accepted fix advanced by the velocity
+  CHECK(paper_gate_accepts(g, last, 274000, {0.5274, -0.5}, {0.1, 0}));
+  CHECK_FALSE(paper_gate_accepts(g, last, 274000, {0.4274, -0.5}, {0.1, 0}));
+}
+
+TEST_CASE("a kidnapped robot is re-acquired after a consistent run of rejected fixes") {
+  EkfParams params;
+  StaticRun run(params, {0.8, -0.8}, 0.006);
+  run.run_for(5.0);
+  run.p += Eigen::Vector2d(0.3, 0.0);
+  run.run_for(1.5);
+  CHECK(run.f.counters().reacquisitions == 1);
+  CHECK((run.f.state().head<2>() - run.p).norm() < 0.02);
+}
+
+TEST_CASE("IMU samples whose time does not increase change nothing") {
+  EkfParams params;
+  StaticRun run(params, {0.8, -0.8}, 0.006);
+  run.run_for(3.0);
+  const auto x = run.f.state();
+  ImuSample s = still_sample(run.t, run.rng);
+  s.accel_body.x() += 5;
+  CHECK_FALSE(run.f.on_imu(s));
+  s.utime = run.t - 1000;
+  CHECK_FALSE(run.f.on_imu(s));
+  CHECK(run.f.state() == x);
+}

@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <sstream>
 #include <stdexcept>
 
@@ -133,6 +134,11 @@ EvalReport evaluate_log(const std::string& path, const EvalWindow& window) {
   const Utime t0 = truth.front().t;
   r.duration_s = to_seconds(truth.back().t - t0);
   r.ground_truth_count = static_cast<int64_t>(truth.size());
+  if (!window.csv_dir.empty()) {
+    std::ofstream gt(window.csv_dir + "/GROUND_TRUTH.csv");
+    gt << "t_s,x,y\n";
+    for (const auto& g : truth) gt << to_seconds(g.t - t0) << "," << g.x << "," << g.y << "\n";
+  }
   const Utime lo = window.from_s ? t0 + from_seconds(*window.from_s) : INT64_MIN;
   const Utime hi = window.to_s ? t0 + from_seconds(*window.to_s) : INT64_MAX;
   for (const char* ch : {channel::kEkfState, channel::kUltrasonic, channel::kWheelOdometry, channel::kRobotPosition,
@@ -142,6 +148,12 @@ EvalReport evaluate_log(const std::string& path, const EvalWindow& window) {
     const Series& s = it->second;
     std::vector<double> ex, ey;
     std::vector<Utime> ts;
+    std::ofstream csv;
+    if (!window.csv_dir.empty()) {
+      csv.open(window.csv_dir + "/" + ch + ".csv");
+      if (!csv) throw std::runtime_error("cannot write " + window.csv_dir + "/" + ch + ".csv");
+      csv << "t_s,x,y,gt_x,gt_y,error\n";
+    }
     for (size_t i = 0; i < s.t.size(); ++i) {
       const Utime t = s.t[i];
       if (t < lo || t > hi || t < truth.front().t || t > truth.back().t) continue;
@@ -156,6 +168,8 @@ EvalReport evaluate_log(const std::string& path, const EvalWindow& window) {
       ex.push_back(s.x[i] - gx);
       ey.push_back(s.y[i] - gy);
       ts.push_back(t - t0);
+      if (csv) csv << to_seconds(t - t0) << "," << s.x[i] << "," << s.y[i] << "," << gx << "," << gy << ","
+                   << std::hypot(ex.back(), ey.back()) << "\n";
     }
     ChannelMetrics m = summarise(ch, ex, ey, ts);
     m.extra = s.extra;

@@ -21,6 +21,7 @@ struct ChannelMetrics {
 
 struct EvalWindow {
   std::optional<double> from_s, to_s;  // relative to the first GROUND_TRUTH
+  std::string csv_dir;                 // if set: <dir>/<channel>.csv with t_s,x,y,gt_x,gt_y,error
 };
 
 struct EvalReport {

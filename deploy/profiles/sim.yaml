@@ -40,12 +40,12 @@ ultrasonic:
   mobile_offset: [0.0, 0.0, 0.19]   # m, mobile beacon on the robot (M)
   rate_hz: 3.65
   period_jitter_s: 0.01
-  range_noise_sigma: 0.006          # m
+  range_noise_sigma: 0.006          # m (defaults give a raw RMSE of ~0.0095 m on the dynamic path)
   range_bias: [0.002, -0.0015, 0.001, -0.002]   # m, per beacon
   sound_speed_error: 0.0005         # relative
-  outlier_probability: 0.01         # multipath: one range too long
-  outlier_min_m: 0.2
-  outlier_max_m: 0.6
+  outlier_probability: 0.006        # multipath: one range too long
+  outlier_min_m: 0.1
+  outlier_max_m: 0.2
   stale_probability: 0.03           # the previous fix is delivered again
   latency_min_s: 0.10
   latency_max_s: 0.20

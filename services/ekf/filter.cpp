@@ -104,15 +104,24 @@ void EkfFilter::finish_calibration(bool fallback) {
   Q_ = s.cwiseProduct(s).asDiagonal();
   calibrated_ = true;
   if (!calib_fixes_.empty()) {
-    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
-    for (const auto& f : calib_fixes_) mean += f.z;
-    mean /= static_cast<double>(calib_fixes_.size());
+    // median and MAD, not mean and variance: an outlier among the few calibration fixes must not
+    // inflate R (which would open the Mahalanobis gate) or move the start
+    auto median = [](std::vector<double> v) {
+      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+      return v[v.size() / 2];
+    };
+    std::vector<double> xs, ys;
+    for (const auto& f : calib_fixes_) {
+      xs.push_back(f.z.x());
+      ys.push_back(f.z.y());
+    }
+    const Eigen::Vector2d mean(median(xs), median(ys));
     if (p_.r_from_calibration && !fallback && static_cast<int>(calib_fixes_.size()) >= p_.min_calibration_fixes) {
-      Eigen::Vector2d var = Eigen::Vector2d::Zero();
-      for (const auto& f : calib_fixes_) var += (f.z - mean).cwiseProduct(f.z - mean);
-      var /= static_cast<double>(calib_fixes_.size() - 1);
-      var = var.cwiseMax(p_.r_sigma_min * p_.r_sigma_min);
-      R_ = var.asDiagonal();
+      for (auto& v : xs) v = std::fabs(v - mean.x());
+      for (auto& v : ys) v = std::fabs(v - mean.y());
+      Eigen::Vector2d sigma(1.4826 * median(xs), 1.4826 * median(ys));
+      sigma = sigma.cwiseMax(p_.r_sigma_min);
+      R_ = sigma.cwiseProduct(sigma).asDiagonal();
     }
     x_ << mean.x(), mean.y(), 0, 0;
     P_.setZero();

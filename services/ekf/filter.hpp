@@ -88,6 +88,12 @@ class EkfFilter {
   Utime last_fix_utime() const { return last_accepted_ ? last_accepted_->utime : 0; }
   // Sets the state directly (tests: a known initial error).
   void set_state(const Vec4& x) { x_ = x; }
+  // Widens the position covariance to sigma (m) — an uncertain start.
+  void inflate_position(double sigma) {
+    P_.topLeftCorner<2, 2>() = Eigen::Matrix2d::Identity() * sigma * sigma;
+    P_.topRightCorner<2, 2>().setZero();
+    P_.bottomLeftCorner<2, 2>().setZero();
+  }
 
  private:
   struct Entry {

@@ -1,0 +1,40 @@
+#pragma once
+// Helpers for tests that run the simulated cell in simulated time and evaluate its log.
+#include "evaluation.hpp"
+#include "offline.hpp"
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace tandem::test {
+
+inline std::string source_dir() { return TANDEM_SOURCE_DIR; }
+inline std::string sim_profile() { return source_dir() + "/deploy/profiles/sim.yaml"; }
+
+// A fresh path under the build tree's test output folder.
+inline std::string out_path(const std::string& name) {
+  std::filesystem::path dir = std::filesystem::path(TANDEM_TEST_OUT);
+  std::filesystem::create_directories(dir);
+  return (dir / name).string();
+}
+
+inline std::string simulate(const std::string& name, const std::vector<std::string>& overrides, double seconds = 52,
+                            const std::string& nodes = "sim_world,imu,ultrasonic,wheel_odometry,ekf") {
+  SimOptions o;
+  o.config = sim_profile();
+  o.overrides = overrides;
+  o.nodes = nodes;
+  o.duration_s = seconds;
+  o.out = out_path(name + ".lcm");
+  run_simulation(o);
+  return o.out;
+}
+
+inline const ChannelMetrics& metrics(const EvalReport& r, const std::string& ch) {
+  const ChannelMetrics* m = r.find(ch);
+  if (!m) throw std::runtime_error("no " + ch + " in report");
+  return *m;
+}
+
+}  // namespace tandem::test

@@ -1,0 +1,35 @@
+// tandem_check_config: builds every named node from a profile, so a bad key stops `tandem up`
+// before anything starts.
+#include "node_registry.hpp"
+
+#include <tandem/config.hpp>
+#include <tandem/service_main.hpp>
+
+#include <CLI/CLI.hpp>
+
+#include <iostream>
+
+int main(int argc, char** argv) {
+  CLI::App app{"Check a tandem profile for the named nodes"};
+  std::string config, nodes = "sim_world,imu,ultrasonic,wheel_odometry,ekf";
+  app.add_option("--config", config, "profile YAML")->required();
+  app.add_option("--nodes", nodes, "comma-separated nodes")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  try {
+    tandem::Config profile = tandem::Config::load_file(config);
+    tandem::bus_url(profile);
+    for (const auto& spec : tandem::node_specs(nodes)) {
+      tandem::Config section = profile.section(spec.name);
+      spec.make(section);
+      section.finish();
+    }
+    profile.finish();
+  } catch (const tandem::ConfigError& e) {
+    std::cerr << "config error: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "error: " << e.what() << "\n";
+    return 2;
+  }
+  return 0;
+}

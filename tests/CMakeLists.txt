@@ -1,8 +1,18 @@
 find_package(Catch2 REQUIRED)
 include(Catch)
 
-add_executable(tandem_unit_tests main.cpp test_ekf_filter.cpp test_acceptance_sim.cpp)
+add_executable(tandem_unit_tests main.cpp test_ekf_filter.cpp test_acceptance_sim.cpp test_replay.cpp test_config.cpp test_models.cpp test_loop_host.cpp)
 target_link_libraries(tandem_unit_tests PRIVATE tandem_offline Catch2::Catch2)
 target_compile_definitions(tandem_unit_tests PRIVATE
   TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}" TANDEM_TEST_OUT="${CMAKE_BINARY_DIR}/test_out")
 catch_discover_tests(tandem_unit_tests TEST_PREFIX "unit: ")
+
+add_executable(tandem_bus_tests main.cpp test_bus.cpp)
+target_link_libraries(tandem_bus_tests PRIVATE tandem_offline Catch2::Catch2)
+target_compile_definitions(tandem_bus_tests PRIVATE
+  TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}" TANDEM_TEST_OUT="${CMAKE_BINARY_DIR}/test_out"
+  TANDEM_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+add_dependencies(tandem_bus_tests tandem_ekf tandem_imu tandem_ultrasonic tandem_sim_world tandem_wheel_odometry)
+add_test(NAME bus_services_on_lcm_in_netns
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh $<TARGET_FILE:tandem_bus_tests>)
+set_tests_properties(bus_services_on_lcm_in_netns PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)

@@ -103,6 +103,7 @@ int LiveHost::run(const std::atomic<bool>& stop) {
       timeout_ms = static_cast<int>(std::clamp<Utime>((wait + 999) / 1000, 0, 100));
     }
     if (lcm_.handleTimeout(timeout_ms) < 0) {
+      if (stop.load()) break;  // interrupted by the stop signal
       spdlog::error("LCM handle failed");
       return 1;
     }

@@ -31,13 +31,15 @@ int service_main(int argc, char** argv, const NodeSpec& spec) {
   std::string config_path;
   std::string url_override;
   app.add_option("-c,--config", config_path, "profile YAML (deploy/profiles/*.yaml)")->required();
+  std::vector<std::string> overrides;
   app.add_option("--lcm-url", url_override, "override the profile's bus.lcm_url");
+  app.add_option("--set", overrides, "override a config key: section.key=value (repeatable)");
   CLI11_PARSE(app, argc, argv);
 
   std::unique_ptr<Node> node;
   std::string url;
   try {
-    Config profile = Config::load_file(config_path);
+    Config profile = Config::load_file(config_path, overrides);
     url = bus_url(profile);
     Config section = profile.section(spec.name);
     node = spec.make(section);

@@ -1,0 +1,156 @@
+// Bus integration tests: real service executables on LCM, in a private network namespace.
+#include "bus_support.hpp"
+#include "test_support.hpp"
+
+#include <tandem/channels.hpp>
+#include <tandem/ekf_state_t.hpp>
+#include <tandem/imu_t.hpp>
+#include <tandem/position_fix_t.hpp>
+#include <tandem/status_t.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+using namespace tandem;
+using namespace tandem::test;
+
+namespace {
+
+struct Listener {
+  std::map<std::string, status_t> status;
+  int64_t ekf_states = 0, imus = 0;
+  ekf_state_t last_ekf{};
+  void on_status(const lcm::ReceiveBuffer*, const std::string&, const status_t* m) { status[m->service] = *m; }
+  void on_ekf(const lcm::ReceiveBuffer*, const std::string&, const ekf_state_t* m) {
+    ++ekf_states;
+    last_ekf = *m;
+  }
+  void on_imu(const lcm::ReceiveBuffer*, const std::string&, const imu_t*) { ++imus; }
+  int64_t dropped(const std::string& service) const {
+    auto it = status.find(service);
+    return it == status.end() ? -1 : it->second.dropped_bad_input;
+  }
+};
+
+imu_t still_imu(Utime t, int32_t seq) {
+  imu_t m{};
+  m.utime = t;
+  m.linear_accel[2] = 9.80665;
+  m.orientation[0] = 1;
+  m.has_orientation = true;
+  m.seq = seq;
+  return m;
+}
+
+}  // namespace
+
+TEST_CASE("bus: undecodable bytes, NaN and backwards utime on IMU and ULTRASONIC are counted and dropped") {
+  Process ekf({bin("tandem_ekf"), "--config", sim_profile(), "--lcm-url", kBusUrl});
+  lcm::LCM lcm(kBusUrl);
+  REQUIRE(lcm.good());
+  Listener l;
+  lcm.subscribe(channel::kStatus, &Listener::on_status, &l);
+  lcm.subscribe(channel::kEkfState, &Listener::on_ekf, &l);
+  REQUIRE(pump_until(lcm, 5, [&] { return l.status.count("ekf") > 0; }));
+
+  Utime t = wall_utime();
+  int32_t seq = 0;
+  auto send_good_imu = [&](int n) {
+    for (int i = 0; i < n; ++i) {
+      t += 5000;
+      imu_t m = still_imu(t, seq++);
+      lcm.publish(channel::kImu, &m);
+      lcm.handleTimeout(0);
+      std::this_thread::sleep_for(std::chrono::microseconds(300));  // paced: a UDP burst would overflow buffers
+    }
+  };
+  send_good_imu(450);  // calibration (400) and a little more
+  position_fix_t fix{};
+  fix.utime = t;
+  fix.receive_utime = t;
+  fix.position[0] = 0.8;
+  fix.position[1] = -0.8;
+  lcm.publish(channel::kUltrasonic, &fix);
+  send_good_imu(50);
+  REQUIRE(pump_until(lcm, 3, [&] { return l.ekf_states >= 500; }));
+  REQUIRE(l.last_ekf.status == ekf_state_t::STATUS_RUNNING);
+  const ekf_state_t before = l.last_ekf;
+
+  // bad input, one of each kind
+  const uint8_t junk[] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11};
+  lcm.publish(channel::kImu, junk, sizeof junk);
+  lcm.publish(channel::kUltrasonic, junk, sizeof junk);
+  imu_t nan_imu = still_imu(t + 5000, seq++);
+  nan_imu.linear_accel[0] = std::nan("");
+  lcm.publish(channel::kImu, &nan_imu);
+  imu_t back_imu = still_imu(t - 100000, seq++);
+  lcm.publish(channel::kImu, &back_imu);
+  position_fix_t nan_fix = fix;
+  nan_fix.utime = t + 1000;
+  nan_fix.position[1] = std::numeric_limits<double>::infinity();
+  lcm.publish(channel::kUltrasonic, &nan_fix);
+  position_fix_t back_fix = fix;
+  back_fix.utime = t - 1000000;
+  back_fix.position[0] = 0.9;
+  lcm.publish(channel::kUltrasonic, &back_fix);
+
+  const int64_t states_before = l.ekf_states;
+  send_good_imu(10);
+  CHECK(pump_until(lcm, 4, [&] { return l.dropped("ekf") == 6; }));
+  CHECK(l.dropped("ekf") == 6);
+  CHECK(pump_until(lcm, 2, [&] { return l.ekf_states == states_before + 10; }));
+  CHECK(l.ekf_states == states_before + 10);  // nothing published for the bad ones
+  // the state is intact: finite, where it was, still running
+  CHECK(l.last_ekf.status == ekf_state_t::STATUS_RUNNING);
+  for (int i = 0; i < 4; ++i) CHECK(std::isfinite(l.last_ekf.state[i]));
+  CHECK(std::hypot(l.last_ekf.state[0] - before.state[0], l.last_ekf.state[1] - before.state[1]) < 0.01);
+  CHECK(l.last_ekf.fixes_accepted == before.fixes_accepted);
+  const std::string msg = l.status["ekf"].message;
+  CHECK(msg.find("last bad input") != std::string::npos);
+  CHECK(ekf.stop() == 0);
+}
+
+TEST_CASE("bus: in a live run EKF_STATE count equals IMU count") {
+  Listener l;
+  lcm::LCM lcm(kBusUrl);
+  REQUIRE(lcm.good());
+  lcm.subscribe(channel::kStatus, &Listener::on_status, &l);
+  lcm.subscribe(channel::kEkfState, &Listener::on_ekf, &l);
+  lcm.subscribe(channel::kImu, &Listener::on_imu, &l);
+  Process ekf({bin("tandem_ekf"), "--config", sim_profile(), "--lcm-url", kBusUrl});
+  Process imu({bin("tandem_imu"), "--config", sim_profile(), "--lcm-url", kBusUrl});
+  Process us({bin("tandem_ultrasonic"), "--config", sim_profile(), "--lcm-url", kBusUrl});
+  REQUIRE(pump_until(lcm, 5, [&] { return l.status.count("ekf") && l.status.count("imu") && l.status.count("ultrasonic"); }));
+  {
+    Process world({bin("tandem_sim_world"), "--config", sim_profile(), "--lcm-url", kBusUrl});
+    pump_until(lcm, 6, [] { return false; });
+    CHECK(world.stop() == 0);
+  }
+  pump_until(lcm, 1, [] { return false; });
+  INFO("IMU " << l.imus << ", EKF_STATE " << l.ekf_states);
+  CHECK(l.imus > 1000);
+  CHECK(l.ekf_states == l.imus);
+  CHECK(l.last_ekf.status == ekf_state_t::STATUS_RUNNING);
+}
+
+TEST_CASE("a config with an unknown key stops the service with the key named") {
+  std::ifstream in(sim_profile());
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string text = ss.str();
+  const std::string anchor = "  latency_compensation: true";
+  REQUIRE(text.find(anchor) != std::string::npos);
+  text.replace(text.find(anchor), anchor.size(), anchor + "\n  latency_compnsation: true");
+  const std::string bad = out_path("bad_profile.yaml"), err = out_path("bad_profile.stderr");
+  std::ofstream(bad) << text;
+  Process ekf({bin("tandem_ekf"), "--config", bad, "--lcm-url", kBusUrl}, err);
+  CHECK(ekf.wait() == 2);
+  std::ifstream e(err);
+  std::string message((std::istreambuf_iterator<char>(e)), std::istreambuf_iterator<char>());
+  CHECK(message.find("ekf.latency_compnsation") != std::string::npos);
+  CHECK(message.find("unknown key") != std::string::npos);
+}

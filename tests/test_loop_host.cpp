@@ -1,0 +1,55 @@
+// LoopHost: ordering by (time, sequence), timers, STATUS heartbeat, bad bytes counted.
+#include <tandem/channels.hpp>
+#include <tandem/loop_host.hpp>
+#include <tandem/mobile_command_t.hpp>
+
+#include <catch2/catch.hpp>
+
+using namespace tandem;
+
+namespace {
+class Echo : public Node {
+ public:
+  std::vector<std::pair<Utime, bool>> seen;
+  int ticks = 0;
+  void start(NodeContext& ctx) override {
+    ctx.advertise("OUT");
+    ctx.subscribe<mobile_command_t>("IN", [this, &ctx](const mobile_command_t& m) {
+      seen.push_back({ctx.now(), m.stop});
+      ctx.publish("OUT", m);
+    });
+    ctx.every(100000, [this](Utime) { ++ticks; });
+  }
+};
+std::vector<uint8_t> encode(const mobile_command_t& m) {
+  std::vector<uint8_t> b(m.getEncodedSize());
+  m.encode(b.data(), 0, static_cast<int>(b.size()));
+  return b;
+}
+}  // namespace
+
+TEST_CASE("loop host: events in time order, time never goes back, heartbeat at 1 Hz") {
+  LoopHost host;
+  auto echo = std::make_unique<Echo>();
+  Echo* e = echo.get();
+  host.add_node("echo", std::move(echo));
+  std::vector<std::string> tapped;
+  host.set_tap([&](const std::string& ch, const std::vector<uint8_t>&, Utime) { tapped.push_back(ch); });
+  host.start(1000000);
+  mobile_command_t m{};
+  m.utime = 1500000;
+  m.stop = true;
+  host.push("IN", encode(m), 1500000);
+  host.push("IN", encode(m), 1200000);  // late: delivered at the current time, not before it
+  host.push("IN", {1, 2, 3}, 1600000);   // undecodable
+  host.run_until(3000000);
+  REQUIRE(e->seen.size() == 2);
+  CHECK(e->seen[0].first == 1500000);
+  CHECK(e->seen[1].first == 1500000);
+  CHECK(e->ticks == 20);
+  CHECK(host.status_of("echo")->dropped_bad_input() == 1);
+  CHECK(host.status_of("echo")->in() == 2);
+  CHECK(std::count(tapped.begin(), tapped.end(), std::string(channel::kStatus)) == 2);
+  CHECK(std::count(tapped.begin(), tapped.end(), std::string("OUT")) == 2);
+  CHECK(host.advertised().count("OUT") == 1);
+}

@@ -1,0 +1,85 @@
+// Log replay: determinism, and regression against the committed live recording.
+#include "test_support.hpp"
+
+#include <tandem/channels.hpp>
+#include <tandem/log_io.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <fstream>
+#include <sstream>
+
+using namespace tandem;
+using namespace tandem::test;
+
+namespace {
+
+std::string read_bytes(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+}
+
+ReplaySummary replay(const std::string& in, const std::string& out, const std::string& nodes = "ekf,wheel_odometry") {
+  ReplayOptions o;
+  o.in = in;
+  o.out = out;
+  o.config = sim_profile();
+  o.nodes = nodes;
+  return replay_log(o);
+}
+
+const std::string kLiveLog = TANDEM_SOURCE_DIR "/logs/dynamic_live.lcm";
+const std::string kExpected = TANDEM_SOURCE_DIR "/logs/dynamic_live.expected";
+
+}  // namespace
+
+TEST_CASE("replay: two replays of the same log give byte-identical output") {
+  const std::string a = out_path("replay_a.lcm"), b = out_path("replay_b.lcm");
+  const ReplaySummary s = replay(kLiveLog, a);
+  replay(kLiveLog, b);
+  CHECK(s.events_out > 10000);
+  const std::string ba = read_bytes(a), bb = read_bytes(b);
+  CHECK(ba.size() > 1000000);
+  CHECK(ba == bb);
+}
+
+TEST_CASE("replay: recorded outputs of replayed nodes are replaced, not doubled") {
+  // replaying the replay's output again must give the same number of EKF_STATE events
+  const std::string a = out_path("replay_once.lcm"), b = out_path("replay_twice.lcm");
+  replay(kLiveLog, a);
+  replay(a, b);
+  auto count = [](const std::string& log, const std::string& ch) {
+    int64_t n = 0;
+    read_log(log, [&](const LogEvent& e) { n += e.channel == ch; });
+    return n;
+  };
+  CHECK(count(a, channel::kEkfState) == count(a, channel::kImu));
+  CHECK(count(b, channel::kEkfState) == count(a, channel::kEkfState));
+  CHECK(read_bytes(a).size() == read_bytes(b).size());
+}
+
+TEST_CASE("regression: replaying logs/dynamic_live.lcm through ekf and wheel_odometry keeps its metrics") {
+  const std::string out = out_path("regression.lcm");
+  replay(kLiveLog, out);
+  const EvalReport r = evaluate_log(out);
+  std::ifstream f(kExpected);
+  REQUIRE(f.good());
+  std::string line;
+  int checked = 0;
+  while (std::getline(f, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream ss(line);
+    std::string key;
+    double expected = 0, tolerance = 0;
+    REQUIRE(static_cast<bool>(ss >> key >> expected >> tolerance));
+    const auto dot = key.find('.');
+    const auto& m = metrics(r, key.substr(0, dot));
+    const std::string what = key.substr(dot + 1);
+    double actual = what == "rmse" ? m.rmse : what == "p95" ? m.p95 : what == "max" ? m.max : what == "rate_hz" ? m.rate_hz
+                  : what == "count" ? static_cast<double>(m.count) : std::nan("");
+    INFO(key << ": expected " << expected << " ± " << tolerance << ", got " << actual);
+    CHECK(std::fabs(actual - expected) <= tolerance);
+    ++checked;
+  }
+  CHECK(checked >= 6);
+}

@@ -1,7 +1,7 @@
 find_package(Catch2 REQUIRED)
 include(Catch)
 
-add_executable(tandem_unit_tests main.cpp test_ekf_filter.cpp test_acceptance_sim.cpp test_replay.cpp test_config.cpp test_models.cpp test_loop_host.cpp)
+add_executable(tandem_unit_tests main.cpp test_ekf_filter.cpp test_acceptance_sim.cpp test_replay.cpp test_config.cpp test_models.cpp test_loop_host.cpp test_log_io.cpp)
 target_link_libraries(tandem_unit_tests PRIVATE tandem_offline Catch2::Catch2)
 target_compile_definitions(tandem_unit_tests PRIVATE
   TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}" TANDEM_TEST_OUT="${CMAKE_BINARY_DIR}/test_out")
@@ -16,3 +16,14 @@ add_dependencies(tandem_bus_tests tandem_ekf tandem_imu tandem_ultrasonic tandem
 add_test(NAME bus_services_on_lcm_in_netns
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh $<TARGET_FILE:tandem_bus_tests>)
 set_tests_properties(bus_services_on_lcm_in_netns PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
+
+if(TANDEM_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+  add_executable(tandem_bench bench/bench_main.cpp)
+  target_link_libraries(tandem_bench PRIVATE tandem_offline benchmark::benchmark)
+  target_compile_definitions(tandem_bench PRIVATE TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+endif()
+
+add_test(NAME supervisor_restarts_crashed_service
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh ${CMAKE_CURRENT_SOURCE_DIR}/test_supervisor.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(supervisor_restarts_crashed_service PROPERTIES TIMEOUT 90 RUN_SERIAL TRUE)

@@ -2,6 +2,8 @@
 
 #include <lcm/lcm-cpp.hpp>
 
+#include <fstream>
+#include <iterator>
 #include <stdexcept>
 
 namespace tandem {
@@ -14,7 +16,51 @@ bool message_utime(const std::vector<uint8_t>& data, Utime* out) {
   return true;
 }
 
+namespace {
+uint64_t be64(const uint8_t* p) {
+  uint64_t v = 0;
+  for (int i = 0; i < 8; ++i) v = (v << 8) | p[i];
+  return v;
+}
+uint32_t be32(const uint8_t* p) { return (uint32_t(p[0]) << 24) | (uint32_t(p[1]) << 16) | (uint32_t(p[2]) << 8) | p[3]; }
+constexpr uint32_t kMagic = 0xEDA1DA01u;
+constexpr size_t kHeader = 4 + 8 + 8 + 4 + 4;
+}  // namespace
+
+// The lcm-logger format (what lcm::LogFile reads): per event a big-endian header
+// [magic 0xEDA1DA01, int64 eventnum, int64 timestamp, int32 channel length, int32 data length],
+// then the channel and the data. LCM 1.3.1's reader seeks back after every magic word, one
+// lseek syscall per event, which caps replay near 1000x real time; this reads the file once
+// and parses it in memory; after damage it scans on for the next magic word (LCM 1.3.1 gives up)
+// (tests/test_log_io.cpp checks both give the same events).
 void read_log(const std::string& path, const std::function<void(const LogEvent&)>& fn) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot read log '" + path + "'");
+  in.seekg(0, std::ios::end);
+  std::vector<uint8_t> buf(static_cast<size_t>(in.tellg()));
+  in.seekg(0);
+  in.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
+  LogEvent ev;
+  size_t pos = 0;
+  while (pos + kHeader <= buf.size()) {
+    if (be32(&buf[pos]) != kMagic) {
+      ++pos;  // resynchronise
+      continue;
+    }
+    const uint8_t* h = &buf[pos];
+    const int32_t chlen = static_cast<int32_t>(be32(h + 20)), datalen = static_cast<int32_t>(be32(h + 24));
+    if (chlen <= 0 || chlen >= 1000 || datalen < 0) break;  // lcm::LogFile ends the log here too
+    if (pos + kHeader + chlen + datalen > buf.size()) break;  // truncated last event
+    ev.eventnum = static_cast<int64_t>(be64(h + 4));
+    ev.timestamp = static_cast<int64_t>(be64(h + 12));
+    ev.channel.assign(reinterpret_cast<const char*>(h + kHeader), chlen);
+    ev.data.assign(h + kHeader + chlen, h + kHeader + chlen + datalen);
+    pos += kHeader + chlen + datalen;
+    fn(ev);
+  }
+}
+
+void read_log_with_lcm(const std::string& path, const std::function<void(const LogEvent&)>& fn) {
   lcm::LogFile log(path, "r");
   if (!log.good()) throw std::runtime_error("cannot read log '" + path + "'");
   LogEvent ev;

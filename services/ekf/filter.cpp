@@ -152,6 +152,7 @@ bool EkfFilter::on_imu(const ImuSample& s) {
     a.setZero();
   }
   predict(x_, P_, dt, a);
+  if (!p_.latency_compensation) return true;
   history_.push_back(Entry{s.utime, a, x_, P_});
   const Utime horizon = s.utime - from_seconds(p_.history_s);
   while (!history_.empty() && history_.front().utime < horizon) history_.pop_front();

@@ -28,6 +28,8 @@ bool message_utime(const std::vector<uint8_t>& data, Utime* out);
 
 // Calls fn for each event in file order. Throws std::runtime_error if unreadable.
 void read_log(const std::string& path, const std::function<void(const LogEvent&)>& fn);
+// The same through lcm::LogFile (the reference reader; slower, see log_io.cpp).
+void read_log_with_lcm(const std::string& path, const std::function<void(const LogEvent&)>& fn);
 
 class LogWriter {
  public:

@@ -1,0 +1,53 @@
+// The in-memory log reader agrees with lcm::LogFile, also on damaged files.
+#include "test_support.hpp"
+
+#include <tandem/log_io.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <fstream>
+
+using namespace tandem;
+
+namespace {
+std::vector<LogEvent> all(const std::string& path, bool with_lcm) {
+  std::vector<LogEvent> out;
+  auto fn = [&](const LogEvent& e) { out.push_back(e); };
+  with_lcm ? read_log_with_lcm(path, fn) : read_log(path, fn);
+  return out;
+}
+bool same(const std::vector<LogEvent>& a, const std::vector<LogEvent>& b) {
+  if (a.size() != b.size()) return false;
+  for (size_t i = 0; i < a.size(); ++i)
+    if (a[i].eventnum != b[i].eventnum || a[i].timestamp != b[i].timestamp || a[i].channel != b[i].channel ||
+        a[i].data != b[i].data)
+      return false;
+  return true;
+}
+}  // namespace
+
+TEST_CASE("log reader: same events as lcm::LogFile on the committed recording") {
+  const std::string log = TANDEM_SOURCE_DIR "/logs/dynamic_live.lcm";
+  const auto a = all(log, false), b = all(log, true);
+  CHECK(a.size() > 19000);
+  CHECK(same(a, b));
+}
+
+TEST_CASE("log reader: after garbage inside an event it resynchronises where lcm::LogFile gives up") {
+  const std::string log = TANDEM_SOURCE_DIR "/logs/dynamic_live.lcm";
+  std::ifstream in(log, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  bytes = bytes.substr(0, 200000);
+  std::ofstream(test::out_path("intact.lcm"), std::ios::binary) << bytes;
+  bytes.insert(5000, "garbage!");   // inside an event: that event is lost, reading resumes
+  bytes.resize(bytes.size() - 37);  // a cut-off last event
+  const std::string damaged = test::out_path("damaged.lcm");
+  std::ofstream(damaged, std::ios::binary) << bytes;
+  const auto a = all(damaged, false), b = all(damaged, true);
+  INFO("ours " << a.size() << " lcm " << b.size());
+  REQUIRE(a.size() > b.size());  // LCM 1.3.1 stops at the damaged event
+  CHECK(same(std::vector<LogEvent>(a.begin(), a.begin() + static_cast<long>(b.size())), b));
+  // everything after the damage is recovered: all but the damaged event and the cut-off tail
+  const auto intact = all(test::out_path("intact.lcm"), false);
+  CHECK(a.size() >= intact.size() - 2);
+}

@@ -1,17 +1,28 @@
 find_package(Catch2 REQUIRED)
 include(Catch)
 
-add_executable(tandem_unit_tests main.cpp test_ekf_filter.cpp test_acceptance_sim.cpp test_replay.cpp test_config.cpp test_models.cpp test_loop_host.cpp test_log_io.cpp)
-target_link_libraries(tandem_unit_tests PRIVATE tandem_offline Catch2::Catch2)
-target_compile_definitions(tandem_unit_tests PRIVATE
-  TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}" TANDEM_TEST_OUT="${CMAKE_BINARY_DIR}/test_out")
-catch_discover_tests(tandem_unit_tests TEST_PREFIX "unit: ")
+function(tandem_test_executable target)
+  add_executable(${target} main.cpp ${ARGN})
+  target_link_libraries(${target} PRIVATE tandem_offline Catch2::Catch2)
+  target_compile_definitions(${target} PRIVATE
+    TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}" TANDEM_TEST_OUT="${CMAKE_BINARY_DIR}/test_out"
+    TANDEM_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+endfunction()
+function(tandem_catch_tests target prefix)
+  tandem_test_executable(${target} ${ARGN})
+  catch_discover_tests(${target} TEST_PREFIX "${prefix}: ")
+endfunction()
 
-add_executable(tandem_bus_tests main.cpp test_bus.cpp)
-target_link_libraries(tandem_bus_tests PRIVATE tandem_offline Catch2::Catch2)
-target_compile_definitions(tandem_bus_tests PRIVATE
-  TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}" TANDEM_TEST_OUT="${CMAKE_BINARY_DIR}/test_out"
-  TANDEM_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+# cores, one file per core
+tandem_catch_tests(tandem_unit_tests unit
+  test_ekf_filter.cpp test_config.cpp test_models.cpp test_loop_host.cpp test_log_io.cpp)
+# the acceptance figures on the simulated cell in simulated time
+tandem_catch_tests(tandem_sim_tests sim test_acceptance_sim.cpp)
+# replay determinism and regression on the committed live recording
+tandem_catch_tests(tandem_replay_tests replay test_replay.cpp)
+
+# bus tests start real executables: one ctest inside a private network namespace
+tandem_test_executable(tandem_bus_tests test_bus.cpp)
 add_dependencies(tandem_bus_tests tandem_ekf tandem_imu tandem_ultrasonic tandem_sim_world tandem_wheel_odometry)
 add_test(NAME bus_services_on_lcm_in_netns
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh $<TARGET_FILE:tandem_bus_tests>)

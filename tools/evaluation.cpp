@@ -93,13 +93,17 @@ EvalReport evaluate_log(const std::string& path, const EvalWindow& window) {
     s.y.push_back(y);
   };
   std::map<std::string, int64_t> ekf_last;
+  int64_t imu_messages = 0;
   read_log(path, [&](const LogEvent& e) {
     if (e.channel == channel::kGroundTruth) {
       pose_t m{};
       if (decode(e, m)) truth.push_back({m.utime, m.position[0], m.position[1]});
+    } else if (e.channel == channel::kImu) {
+      ++imu_messages;  // EKF_STATE should match it one for one
     } else if (e.channel == channel::kEkfState) {
       ekf_state_t m{};
       if (!decode(e, m)) return;
+      series[e.channel].extra["ekf_messages"] += 1;
       series[e.channel].extra["calibrating_outputs"] += m.status == ekf_state_t::STATUS_CALIBRATING;
       series[e.channel].extra["dead_reckoning_outputs"] += m.status == ekf_state_t::STATUS_DEAD_RECKONING;
       ekf_last = {{"fixes_accepted", m.fixes_accepted},
@@ -129,6 +133,7 @@ EvalReport evaluate_log(const std::string& path, const EvalWindow& window) {
   if (truth.empty()) throw std::runtime_error(path + ": no GROUND_TRUTH to evaluate against");
   std::sort(truth.begin(), truth.end(), [](const Truth& a, const Truth& b) { return a.t < b.t; });
   for (auto& kv : ekf_last) series[channel::kEkfState].extra[kv.first] = kv.second;
+  if (series.count(channel::kEkfState)) series[channel::kEkfState].extra["imu_messages"] = imu_messages;
 
   EvalReport r;
   const Utime t0 = truth.front().t;

@@ -15,17 +15,7 @@ Config Config::make_root(const YAML::Node& root, const std::string& origin) {
   return Config(root, "", shared);
 }
 
-Config Config::load_file(const std::string& path) {
-  YAML::Node root;
-  try {
-    root = YAML::LoadFile(path);
-  } catch (const YAML::BadFile&) {
-    throw ConfigError(path + ": cannot open file");
-  } catch (const YAML::Exception& e) {
-    throw ConfigError(path + ": YAML syntax error: " + e.what());
-  }
-  return make_root(root, path);
-}
+Config Config::load_file(const std::string& path) { return load_file(path, {}); }
 
 Config Config::load_file(const std::string& path, const std::vector<std::string>& overrides) {
   YAML::Node root;

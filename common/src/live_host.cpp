@@ -34,14 +34,7 @@ class LiveHost::Context : public NodeContext {
   void subscribe_raw(const std::string& channel, std::function<void(const uint8_t*, size_t)> fn) override {
     auto& subs = host_.subscribers_[channel];
     if (subs.empty()) host_.lcm_.subscribe(channel, &LiveHost::on_message, &host_);
-    subs.push_back([this, fn](const uint8_t* d, size_t n) {
-      try {
-        fn(d, n);
-      } catch (const std::exception& e) {
-        status().count("handler_error");
-        spdlog::error("{}: handler failed: {}", status().service(), e.what());
-      }
-    });
+    subs.push_back(std::move(fn));
   }
 
  private:

@@ -31,14 +31,7 @@ class LoopHost::Context : public NodeContext {
     host_.publish_from(channel, std::move(bytes));
   }
   void subscribe_raw(const std::string& channel, std::function<void(const uint8_t*, size_t)> fn) override {
-    host_.subscribers_[channel].push_back([this, fn](const uint8_t* d, size_t n) {
-      try {
-        fn(d, n);
-      } catch (const std::exception& e) {
-        status().count("handler_error");
-        spdlog::error("{}: handler failed: {}", status().service(), e.what());
-      }
-    });
+    host_.subscribers_[channel].push_back(std::move(fn));
   }
 
  private:

@@ -3,7 +3,7 @@
 #include "imu_model.hpp"
 
 #include <tandem/channels.hpp>
-#include <tandem/validate.hpp>
+#include <tandem/input_checks.hpp>
 
 namespace tandem::imu {
 namespace {
@@ -32,23 +32,14 @@ class ImuNode : public Node {
   void start(NodeContext& ctx) override {
     ctx.advertise(channel::kImu);
     ctx.subscribe<pose_t>(channel::kGroundTruth, [this, &ctx](const pose_t& gt) {
-      if (!all_finite(gt.position) || !all_finite(gt.orientation) || !all_finite(gt.acceleration) ||
-          !all_finite(gt.angular_velocity)) {
-        ctx.status().drop_bad_input("GROUND_TRUTH: non-finite value");
-        return;
-      }
-      if (gt.utime <= last_utime_) {
-        ctx.status().drop_bad_input("GROUND_TRUTH: utime not increasing");
-        return;
-      }
-      last_utime_ = gt.utime;
+      if (!check_.accept(gt, ctx.status())) return;
       if (auto m = model_.on_ground_truth(gt)) ctx.publish(channel::kImu, *m);
     });
   }
 
  private:
   ImuModel model_;
-  Utime last_utime_ = 0;
+  PoseStreamCheck check_{channel::kGroundTruth};
 };
 
 }  // namespace

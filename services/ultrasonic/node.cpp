@@ -3,7 +3,7 @@
 #include "beacon_model.hpp"
 
 #include <tandem/channels.hpp>
-#include <tandem/validate.hpp>
+#include <tandem/input_checks.hpp>
 
 namespace tandem::ultrasonic {
 namespace {
@@ -39,15 +39,7 @@ class UltrasonicNode : public Node {
   void start(NodeContext& ctx) override {
     ctx.advertise(channel::kUltrasonic);
     ctx.subscribe<pose_t>(channel::kGroundTruth, [this, &ctx](const pose_t& gt) {
-      if (!all_finite(gt.position) || !all_finite(gt.orientation)) {
-        ctx.status().drop_bad_input("GROUND_TRUTH: non-finite value");
-        return;
-      }
-      if (gt.utime <= last_utime_) {
-        ctx.status().drop_bad_input("GROUND_TRUTH: utime not increasing");
-        return;
-      }
-      last_utime_ = gt.utime;
+      if (!check_.accept(gt, ctx.status())) return;
       auto s = model_.on_ground_truth(gt);
       if (!s) return;
       position_fix_t fix = s->fix;
@@ -61,7 +53,7 @@ class UltrasonicNode : public Node {
 
  private:
   BeaconModel model_;
-  Utime last_utime_ = 0;
+  PoseStreamCheck check_{channel::kGroundTruth};
 };
 
 }  // namespace

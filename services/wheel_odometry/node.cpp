@@ -4,7 +4,7 @@
 
 #include <tandem/channels.hpp>
 #include <tandem/frames.hpp>
-#include <tandem/validate.hpp>
+#include <tandem/input_checks.hpp>
 
 namespace tandem::odometry {
 namespace {
@@ -23,10 +23,7 @@ class WheelOdometryNode : public Node {
       // aligns the dead-reckoning start with the reference, as the paper does with OptiTrack
       ctx.subscribe<pose_t>(channel::kGroundTruth, [this, &ctx](const pose_t& gt) {
         if (odo_.has_initial_pose()) return;
-        if (!all_finite(gt.position) || !all_finite(gt.orientation)) {
-          ctx.status().drop_bad_input("GROUND_TRUTH: non-finite value");
-          return;
-        }
+        if (!gt_check_.accept(gt, ctx.status())) return;
         odo_.set_initial_pose(gt.position[0], gt.position[1], yaw_of(quat_from_wxyz(gt.orientation)));
       });
     }
@@ -56,6 +53,7 @@ class WheelOdometryNode : public Node {
   }
   WheelOdometry odo_;
   std::string initial_source_;
+  PoseStreamCheck gt_check_{channel::kGroundTruth};
   Utime last_utime_ = 0;
 };
 

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <exception>
 #include <string>
 #include <vector>
 
@@ -48,7 +49,13 @@ class NodeContext {
         return;
       }
       status_.count_in();
-      handler(msg);
+      try {
+        handler(msg);
+      } catch (const std::exception& e) {
+        // never thrown through LCM's C callbacks; counted and reported instead
+        status_.count("handler_error");
+        status_.set_state(status_t::STATE_DEGRADED, channel + " handler failed: " + e.what());
+      }
     });
   }
 

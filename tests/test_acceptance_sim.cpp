@@ -95,7 +95,7 @@ GateOutcome gate_outcome(const std::string& log) {
                                  [](const std::array<double, 3>& a, double t) { return a[0] < t; });
       if (it == truth.end()) return;
       pending_error = std::hypot(m.position[0] - (*it)[1], m.position[1] - (*it)[2]);
-      pending = have_last && last.status != ekf_state_t::STATUS_CALIBRATING;
+      pending = have_last && last.status != ekf_state_t::CALIBRATING;
     } else if (e.channel == channel::kEkfState) {
       ekf_state_t m{};
       m.decode(e.data.data(), 0, static_cast<int>(e.data.size()));

@@ -77,7 +77,7 @@ TEST_CASE("bus: undecodable bytes, NaN and backwards utime on IMU and ULTRASONIC
   lcm.publish(channel::kUltrasonic, &fix);
   send_good_imu(50);
   REQUIRE(pump_until(lcm, 3, [&] { return l.ekf_states >= 500; }));
-  REQUIRE(l.last_ekf.status == ekf_state_t::STATUS_RUNNING);
+  REQUIRE(l.last_ekf.status == ekf_state_t::RUNNING);
   const ekf_state_t before = l.last_ekf;
 
   // bad input, one of each kind
@@ -105,7 +105,7 @@ TEST_CASE("bus: undecodable bytes, NaN and backwards utime on IMU and ULTRASONIC
   CHECK(pump_until(lcm, 2, [&] { return l.ekf_states == states_before + 10; }));
   CHECK(l.ekf_states == states_before + 10);  // nothing published for the bad ones
   // the state is intact: finite, where it was, still running
-  CHECK(l.last_ekf.status == ekf_state_t::STATUS_RUNNING);
+  CHECK(l.last_ekf.status == ekf_state_t::RUNNING);
   for (int i = 0; i < 4; ++i) CHECK(std::isfinite(l.last_ekf.state[i]));
   CHECK(std::hypot(l.last_ekf.state[0] - before.state[0], l.last_ekf.state[1] - before.state[1]) < 0.01);
   CHECK(l.last_ekf.fixes_accepted == before.fixes_accepted);
@@ -134,7 +134,7 @@ TEST_CASE("bus: in a live run EKF_STATE count equals IMU count") {
   INFO("IMU " << l.imus << ", EKF_STATE " << l.ekf_states);
   CHECK(l.imus > 1000);
   CHECK(l.ekf_states == l.imus);
-  CHECK(l.last_ekf.status == ekf_state_t::STATUS_RUNNING);
+  CHECK(l.last_ekf.status == ekf_state_t::RUNNING);
 }
 
 TEST_CASE("a config with an unknown key stops the service with the key named") {

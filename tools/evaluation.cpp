@@ -104,14 +104,14 @@ EvalReport evaluate_log(const std::string& path, const EvalWindow& window) {
       ekf_state_t m{};
       if (!decode(e, m)) return;
       series[e.channel].extra["ekf_messages"] += 1;
-      series[e.channel].extra["calibrating_outputs"] += m.status == ekf_state_t::STATUS_CALIBRATING;
-      series[e.channel].extra["dead_reckoning_outputs"] += m.status == ekf_state_t::STATUS_DEAD_RECKONING;
+      series[e.channel].extra["calibrating_outputs"] += m.status == ekf_state_t::CALIBRATING;
+      series[e.channel].extra["dead_reckoning_outputs"] += m.status == ekf_state_t::DEAD_RECKONING;
       ekf_last = {{"fixes_accepted", m.fixes_accepted},
                   {"fixes_rejected_outlier", m.fixes_rejected_outlier},
                   {"fixes_rejected_stale", m.fixes_rejected_stale},
                   {"fixes_rejected_late", m.fixes_rejected_late},
                   {"reacquisitions", m.reacquisitions}};
-      if (m.status != ekf_state_t::STATUS_CALIBRATING) add(e.channel, m.utime, m.state[0], m.state[1]);
+      if (m.status != ekf_state_t::CALIBRATING) add(e.channel, m.utime, m.state[0], m.state[1]);
     } else if (e.channel == channel::kUltrasonic) {
       position_fix_t m{};
       if (!decode(e, m) || (m.flags & position_fix_t::FLAG_NOT_AVAILABLE)) return;
@@ -122,7 +122,7 @@ EvalReport evaluate_log(const std::string& path, const EvalWindow& window) {
       if (decode(e, m)) add(e.channel, m.utime, m.position[0], m.position[1]);
     } else if (e.channel == channel::kRobotPosition) {
       robot_position_t m{};
-      if (decode(e, m) && m.source != robot_position_t::SOURCE_NONE) add(e.channel, m.utime, m.position[0], m.position[1]);
+      if (decode(e, m) && m.source != robot_position_t::NONE) add(e.channel, m.utime, m.position[0], m.position[1]);
     } else if (e.channel == channel::kMarkerDetection) {
       marker_detection_t m{};
       if (!decode(e, m)) return;

@@ -16,7 +16,7 @@ struct Listener {
   void on_status(const lcm::ReceiveBuffer*, const std::string&, const tandem::status_t* m) { latest[m->service] = *m; }
 };
 const char* state_name(int8_t s) {
-  return s == tandem::status_t::STATE_OK ? "OK" : s == tandem::status_t::STATE_DEGRADED ? "DEGRADED" : "ERROR";
+  return s == tandem::status_t::OK ? "OK" : s == tandem::status_t::DEGRADED ? "DEGRADED" : "ERROR";
 }
 }  // namespace
 

@@ -67,11 +67,11 @@ namespace {
 
 int8_t status_of(Phase p) {
   switch (p) {
-    case Phase::Calibrating: return ekf_state_t::STATUS_CALIBRATING;
-    case Phase::Running: return ekf_state_t::STATUS_RUNNING;
-    case Phase::DeadReckoning: return ekf_state_t::STATUS_DEAD_RECKONING;
+    case Phase::Calibrating: return ekf_state_t::CALIBRATING;
+    case Phase::Running: return ekf_state_t::RUNNING;
+    case Phase::DeadReckoning: return ekf_state_t::DEAD_RECKONING;
   }
-  return ekf_state_t::STATUS_CALIBRATING;
+  return ekf_state_t::CALIBRATING;
 }
 
 class EkfNode : public Node {
@@ -124,10 +124,10 @@ class EkfNode : public Node {
     st.set("reacquisitions", c.reacquisitions);
     st.set("imu_gaps", c.imu_gaps);
     switch (filter_.phase()) {
-      case Phase::Calibrating: st.set_state(status_t::STATE_DEGRADED, "calibrating"); break;
-      case Phase::DeadReckoning: st.set_state(status_t::STATE_DEGRADED, "no accepted fix: dead reckoning"); break;
+      case Phase::Calibrating: st.set_state(status_t::DEGRADED, "calibrating"); break;
+      case Phase::DeadReckoning: st.set_state(status_t::DEGRADED, "no accepted fix: dead reckoning"); break;
       case Phase::Running:
-        st.set_state(status_t::STATE_OK, c.calibration_fallback ? "running (calibration fell back to config)" : "running");
+        st.set_state(status_t::OK, c.calibration_fallback ? "running (calibration fell back to config)" : "running");
         break;
     }
   }

@@ -54,7 +54,7 @@ class NodeContext {
       } catch (const std::exception& e) {
         // never thrown through LCM's C callbacks; counted and reported instead
         status_.count("handler_error");
-        status_.set_state(status_t::STATE_DEGRADED, channel + " handler failed: " + e.what());
+        status_.set_state(status_t::DEGRADED, channel + " handler failed: " + e.what());
       }
     });
   }

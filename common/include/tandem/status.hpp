@@ -33,7 +33,7 @@ class StatusCounters {
  private:
   std::string service_;
   int64_t in_ = 0, out_ = 0, dropped_ = 0;
-  int8_t state_ = status_t::STATE_OK;
+  int8_t state_ = status_t::OK;
   std::string message_ = "ok";
   std::string last_bad_;
   std::map<std::string, int64_t> counters_;

@@ -7,3 +7,10 @@ add_library(tandem_common
   src/log_io.cpp)
 target_include_directories(tandem_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(tandem_common PUBLIC tandem_lcmtypes Eigen3::Eigen yaml-cpp spdlog::spdlog CLI11::CLI11)
+
+# camera model and calibration files, for the vision-stage services and tools
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d aruco)
+add_library(tandem_camera_model src/camera_model.cpp src/cell_geometry.cpp)
+target_include_directories(tandem_camera_model PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(tandem_camera_model PUBLIC tandem_common ${OpenCV_LIBS})
+target_include_directories(tandem_camera_model SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})

@@ -20,7 +20,7 @@ int main(int argc, char** argv) {
     tandem::bus_url(profile);
     for (const auto& spec : tandem::node_specs(nodes)) {
       tandem::Config section = profile.section(spec.name);
-      spec.make(section);
+      spec.make(section, profile);
       section.finish();
     }
     profile.finish();

@@ -19,7 +19,7 @@ std::vector<std::string> add_nodes(LoopHost& host, const std::string& config, co
   std::vector<std::string> names;
   for (const NodeSpec& spec : node_specs(nodes)) {
     Config section = profile.section(spec.name);
-    auto node = spec.make(section);
+    auto node = spec.make(section, profile);
     section.finish();
     host.add_node(spec.name, std::move(node));
     names.push_back(spec.name);

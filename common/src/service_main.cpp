@@ -42,7 +42,7 @@ int service_main(int argc, char** argv, const NodeSpec& spec) {
     Config profile = Config::load_file(config_path, overrides);
     url = bus_url(profile);
     Config section = profile.section(spec.name);
-    node = spec.make(section);
+    node = spec.make(section, profile);
     section.finish();
   } catch (const ConfigError& e) {
     std::cerr << spec.name << ": config error: " << e.what() << "\n";

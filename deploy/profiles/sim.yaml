@@ -3,6 +3,33 @@
 bus:
   lcm_url: "udpm://239.255.76.67:7667?ttl=0"   # ttl=0: nothing leaves this host
 
+# the cell's fixed geometry, shared by camera and vision (frames: DESIGN.md)
+cell:
+  camera:
+    calibration_file: ""            # OpenCV or ROS ost.yaml; empty: the values below
+    width: 640
+    height: 480
+    fx: 600.0
+    fy: 600.0
+    cx: 320.0
+    cy: 240.0
+    distortion: [-0.12, 0.05, 0.0004, -0.0003, 0.0]   # k1 k2 p1 p2 k3
+  camera_mount: fixed               # fixed (T_U_C) | arm (ARM_STATE end-effector * T_E_C)
+  T_U_C:                            # fixed overhead camera, 2 m above the table, looking down
+    position: [0.8, -0.85, 2.0]
+    orientation: [0.0, 1.0, 0.0, 0.0]
+  T_E_C:                            # hand-eye: camera on the end-effector
+    position: [0.0, 0.06, 0.03]
+    orientation: [1.0, 0.0, 0.0, 0.0]
+  T_M_A:                            # marker on the robot's top plate, centred, facing up
+    position: [0.0, 0.0, 0.19]
+    orientation: [1.0, 0.0, 0.0, 0.0]
+  marker:
+    dictionary: DICT_5X5_250        # 7x7 cells with a 5x5 code, as in the paper
+    id: 1
+    side_m: 0.10
+    plate_side_m: 0.14
+
 sim_world:
   script: dynamic              # dynamic (lines + U-turns, Sect. 5.3) | static | figure_eight
   start_pose: [0.3, -0.35, 0.0]   # m, m, rad: path start (dynamic), the point (static), centre (figure_eight)
@@ -90,3 +117,33 @@ ekf:
   max_imu_gap_s: 0.1
   fix_timeout_s: 2.0
   yaw_offset: 0.0
+
+camera:
+  source: sim                       # sim | device (V4L2 path) | file (video)
+  device: "/dev/video0"
+  rate_hz: 30
+  encoding: gray8                   # gray8 | mjpeg
+  jpeg_quality: 90
+  render:
+    supersample: 2
+    exposure_s: 0.008
+    read_noise_dn: 1.5
+    shot_noise: 0.04
+    vignetting: 0.25
+    gradient: 0.15
+    ambient: 1.0
+    seed: 33
+  occlusions: []                    # [{start_s, duration_s, kind: full | corner}]
+
+vision:
+  roi_tracking: true
+  roi_margin: 0.8                   # marker widths around the predicted box
+  track_timeout_s: 0.5
+  max_reprojection_px: 2.0
+  max_normal_deviation_deg: 35      # the marker lies flat: its normal is U's +z (180: off)
+  max_rotation_change_deg: 25       # against the previous pose: larger is a flip
+  ambiguity_ratio: 1.5
+  ambiguity_deg: 4.0
+  plane_constraint: true            # robot on the flat table: use the marker's known height
+  table_z_m: 0.0
+  arm_history_s: 2.0

@@ -139,7 +139,7 @@ class EkfNode : public Node {
 }  // namespace
 
 NodeSpec ekf_spec() {
-  return {"ekf", [](const Config& c) { return std::make_unique<EkfNode>(c); }};
+  return {"ekf", [](const Config& c, const Config&) { return std::make_unique<EkfNode>(c); }};
 }
 
 }  // namespace tandem::ekf

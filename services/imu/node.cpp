@@ -45,7 +45,7 @@ class ImuNode : public Node {
 }  // namespace
 
 NodeSpec imu_spec() {
-  return {"imu", [](const Config& c) { return std::make_unique<ImuNode>(c); }};
+  return {"imu", [](const Config& c, const Config&) { return std::make_unique<ImuNode>(c); }};
 }
 
 }  // namespace tandem::imu

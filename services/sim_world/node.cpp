@@ -71,7 +71,7 @@ class SimWorldNode : public Node {
 }  // namespace
 
 NodeSpec sim_world_spec() {
-  return {"sim_world", [](const Config& c) { return std::make_unique<SimWorldNode>(c); }};
+  return {"sim_world", [](const Config& c, const Config&) { return std::make_unique<SimWorldNode>(c); }};
 }
 
 }  // namespace tandem::sim

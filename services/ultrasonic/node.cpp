@@ -59,7 +59,7 @@ class UltrasonicNode : public Node {
 }  // namespace
 
 NodeSpec ultrasonic_spec() {
-  return {"ultrasonic", [](const Config& c) { return std::make_unique<UltrasonicNode>(c); }};
+  return {"ultrasonic", [](const Config& c, const Config&) { return std::make_unique<UltrasonicNode>(c); }};
 }
 
 }  // namespace tandem::ultrasonic

@@ -60,7 +60,7 @@ class WheelOdometryNode : public Node {
 }  // namespace
 
 NodeSpec wheel_odometry_spec() {
-  return {"wheel_odometry", [](const Config& c) { return std::make_unique<WheelOdometryNode>(c); }};
+  return {"wheel_odometry", [](const Config& c, const Config&) { return std::make_unique<WheelOdometryNode>(c); }};
 }
 
 }  // namespace tandem::odometry

@@ -82,8 +82,9 @@ class Node {
   virtual void start(NodeContext& ctx) = 0;
 };
 
-// Builds a node from its config section; throws ConfigError on a bad section.
-using NodeFactory = std::function<std::unique_ptr<Node>(const Config& section)>;
+// Builds a node from its config section (and, for shared sections such as `cell`, the whole
+// profile); throws ConfigError on a bad key.
+using NodeFactory = std::function<std::unique_ptr<Node>(const Config& section, const Config& profile)>;
 
 struct NodeSpec {
   std::string name;  // service name, also its config section and STATUS name

@@ -1,0 +1,66 @@
+#include "image_codec.hpp"
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace tandem::camera {
+
+image_t encode_image(const cv::Mat& gray, int64_t utime, int pixelformat, int jpeg_quality) {
+  image_t m{};
+  m.utime = utime;
+  m.width = gray.cols;
+  m.height = gray.rows;
+  m.pixelformat = pixelformat;
+  if (pixelformat == image_t::MJPEG) {
+    std::vector<uint8_t> buf;
+    cv::imencode(".jpg", gray, buf, {cv::IMWRITE_JPEG_QUALITY, jpeg_quality});
+    m.row_stride = 0;
+    m.data = std::move(buf);
+  } else {
+    m.pixelformat = image_t::GRAY8;
+    m.row_stride = gray.cols;
+    m.data.resize(static_cast<size_t>(gray.cols) * gray.rows);
+    for (int r = 0; r < gray.rows; ++r) std::memcpy(&m.data[static_cast<size_t>(r) * gray.cols], gray.ptr(r), gray.cols);
+  }
+  m.size = static_cast<int32_t>(m.data.size());
+  return m;
+}
+
+cv::Mat decode_image(const image_t& m, std::string* error) {
+  auto fail = [&](const std::string& why) {
+    if (error) *error = why;
+    return cv::Mat();
+  };
+  if (m.width <= 0 || m.height <= 0 || m.width > 16384 || m.height > 16384) return fail("CAMERA_IMAGE: bad width/height");
+  if (m.size != static_cast<int32_t>(m.data.size())) return fail("CAMERA_IMAGE: size disagrees with data");
+  if (m.pixelformat == image_t::GRAY8) {
+    if (m.row_stride < m.width) return fail("CAMERA_IMAGE: row_stride smaller than width");
+    if (static_cast<int64_t>(m.row_stride) * m.height > m.size) return fail("CAMERA_IMAGE: data shorter than height x row_stride");
+    return cv::Mat(m.height, m.width, CV_8U, const_cast<uint8_t*>(m.data.data()), static_cast<size_t>(m.row_stride)).clone();
+  }
+  if (m.pixelformat == image_t::RGB8) {
+    if (m.row_stride < 3 * m.width) return fail("CAMERA_IMAGE: row_stride smaller than 3 x width");
+    if (static_cast<int64_t>(m.row_stride) * m.height > m.size) return fail("CAMERA_IMAGE: data shorter than height x row_stride");
+    cv::Mat rgb(m.height, m.width, CV_8UC3, const_cast<uint8_t*>(m.data.data()), static_cast<size_t>(m.row_stride));
+    cv::Mat gray;
+    cv::cvtColor(rgb, gray, cv::COLOR_RGB2GRAY);
+    return gray;
+  }
+  if (m.pixelformat == image_t::MJPEG) {
+    // a JPEG stream starts with SOI (FFD8) and ends with EOI (FFD9); a truncated one does not
+    if (m.size < 4 || m.data[0] != 0xFF || m.data[1] != 0xD8) return fail("CAMERA_IMAGE: not a JPEG stream");
+    if (m.data[m.size - 2] != 0xFF || m.data[m.size - 1] != 0xD9) return fail("CAMERA_IMAGE: truncated JPEG");
+    cv::Mat gray;
+    try {
+      gray = cv::imdecode(m.data, cv::IMREAD_GRAYSCALE);
+    } catch (const cv::Exception&) {
+      return fail("CAMERA_IMAGE: undecodable JPEG");
+    }
+    if (gray.empty()) return fail("CAMERA_IMAGE: undecodable JPEG");
+    if (gray.cols != m.width || gray.rows != m.height) return fail("CAMERA_IMAGE: JPEG size disagrees with width/height");
+    return gray;
+  }
+  return fail("CAMERA_IMAGE: unknown pixelformat");
+}
+
+}  // namespace tandem::camera

@@ -1,0 +1,138 @@
+#include "node.hpp"
+
+#include "image_codec.hpp"
+#include "marker_renderer.hpp"
+
+#include <tandem/arm_state_t.hpp>
+#include <tandem/cell_geometry.hpp>
+#include <tandem/channels.hpp>
+#include <tandem/frames.hpp>
+#include <tandem/input_checks.hpp>
+
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
+#include <optional>
+
+namespace tandem::camera {
+namespace {
+
+struct Occlusion {
+  double start_s, duration_s;
+  Occluder kind;
+};
+
+class CameraNode : public Node {
+ public:
+  CameraNode(const Config& c, const Config& profile) : cell_(parse_cell(profile.section("cell"))) {
+    source_ = c.choice("source", {"sim", "device", "file"});
+    device_ = c.string("device");
+    period_ = from_seconds(1.0 / c.number("rate_hz", 0.1, 1000));
+    format_ = c.choice("encoding", {"gray8", "mjpeg"}) == "mjpeg" ? image_t::MJPEG : image_t::GRAY8;
+    jpeg_quality_ = static_cast<int>(c.integer("jpeg_quality", 1, 100));
+    Config r = c.section("render");
+    SceneParams sp;
+    sp.camera = cell_.camera;
+    sp.dictionary = cell_.marker.dictionary;
+    sp.marker_id = cell_.marker.id;
+    sp.marker_side_m = cell_.marker.side_m;
+    sp.plate_side_m = cell_.marker.plate_side_m;
+    sp.supersample = static_cast<int>(r.integer("supersample", 1, 4));
+    sp.exposure_s = r.number("exposure_s", 0, 0.1);
+    sp.read_noise_dn = r.number("read_noise_dn", 0, 50);
+    sp.shot_noise = r.number("shot_noise", 0, 5);
+    sp.vignetting = r.number("vignetting", 0, 0.9);
+    sp.gradient = r.number("gradient", -0.9, 0.9);
+    sp.ambient = r.number("ambient", 0.05, 2);
+    sp.seed = static_cast<uint64_t>(r.integer("seed", 0, INT64_MAX));
+    r.finish();
+    for (const Config& o : c.sections("occlusions")) {
+      const auto kind = o.choice("kind", {"full", "corner"}) == "full" ? Occluder::Full : Occluder::Corner;
+      occlusions_.push_back({o.number("start_s", 0, 1e6), o.number("duration_s", 0, 1e6), kind});
+    }
+    if (source_ == "sim") renderer_.emplace(sp);
+  }
+
+  void start(NodeContext& ctx) override {
+    ctx.advertise(channel::kCameraImage);
+    if (source_ != "sim") {
+      capture_.open(device_);  // V4L2 device path or video file
+      if (!capture_.isOpened()) ctx.status().set_state(status_t::ERROR, "cannot open " + device_);
+      ctx.every(period_, [this, &ctx](Utime t) { grab(ctx, t); });
+      return;
+    }
+    ctx.subscribe<pose_t>(channel::kGroundTruth, [this, &ctx](const pose_t& m) {
+      if (!gt_check_.accept(m, ctx.status())) return;
+      if (!first_gt_) first_gt_ = m.utime;
+      gt_ = m;
+    });
+    ctx.subscribe<arm_state_t>(channel::kArmState, [this, &ctx](const arm_state_t& m) {
+      if (!all_finite(m.ee_position) || !all_finite(m.ee_orientation)) return ctx.status().drop_bad_input("ARM_STATE: non-finite value");
+      arm_ = m;
+    });
+    ctx.every(period_, [this, &ctx](Utime) { render(ctx); });
+  }
+
+ private:
+  Occluder occluder_at(Utime t) const {
+    const double s = to_seconds(t - *first_gt_);
+    for (const auto& o : occlusions_)
+      if (s >= o.start_s && s < o.start_s + o.duration_s) return o.kind;
+    return Occluder::None;
+  }
+
+  void render(NodeContext& ctx) {
+    if (!gt_) return ctx.status().count("waiting_for_ground_truth");
+    Eigen::Isometry3d T_U_C = cell_.T_U_C;
+    if (cell_.camera_on_arm) {
+      if (!arm_) return ctx.status().count("waiting_for_arm_state");
+      T_U_C = make_isometry(vec3(arm_->ee_position), quat_from_wxyz(arm_->ee_orientation)) * cell_.T_E_C;
+    }
+    const Eigen::Isometry3d T_C_U = T_U_C.inverse();
+    auto robot_at = [&](double dt) {
+      const double yaw = yaw_of(quat_from_wxyz(gt_->orientation)) + gt_->angular_velocity[2] * dt;
+      const Eigen::Vector3d p = vec3(gt_->position) + vec3(gt_->velocity) * dt;
+      return T_C_U * make_isometry(p, quat_from_yaw(yaw)) * cell_.T_M_A;
+    };
+    FrameRequest f;
+    f.T_C_U = T_C_U;
+    f.T_C_A = robot_at(0);
+    const double half = renderer_->params().exposure_s / 2;
+    f.T_C_A_start = robot_at(-half);
+    f.T_C_A_end = robot_at(half);
+    f.occluder = occluder_at(gt_->utime);
+    const cv::Mat img = renderer_->render(f);
+    // the image refers to the middle of its exposure: the ground truth's instant
+    ctx.publish(channel::kCameraImage, encode_image(img, gt_->utime, format_, jpeg_quality_));
+    ctx.status().set("occluded_frames", occluded_ += (f.occluder != Occluder::None));
+  }
+
+  void grab(NodeContext& ctx, Utime t) {
+    cv::Mat frame, gray;
+    if (!capture_.isOpened() || !capture_.read(frame) || frame.empty()) return ctx.status().count("grab_failed");
+    if (frame.channels() == 3) cv::cvtColor(frame, gray, cv::COLOR_BGR2GRAY);
+    else gray = frame;
+    ctx.publish(channel::kCameraImage, encode_image(gray, t, format_, jpeg_quality_));
+  }
+
+  CellGeometry cell_;
+  std::string source_, device_;
+  Utime period_;
+  int format_, jpeg_quality_;
+  std::vector<Occlusion> occlusions_;
+  std::optional<MarkerRenderer> renderer_;
+  cv::VideoCapture capture_;
+  PoseStreamCheck gt_check_{channel::kGroundTruth};
+  std::optional<pose_t> gt_;
+  std::optional<arm_state_t> arm_;
+  std::optional<Utime> first_gt_;
+  int64_t occluded_ = 0;
+};
+
+}  // namespace
+
+NodeSpec camera_spec() {
+  return {"camera", [](const Config& c, const Config& profile) { return std::make_unique<CameraNode>(c, profile); }};
+}
+
+}  // namespace tandem::camera

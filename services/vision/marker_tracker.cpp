@@ -1,0 +1,228 @@
+#include "marker_tracker.hpp"
+
+#include <tandem/frames.hpp>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+
+namespace tandem::vision {
+namespace {
+
+double rotation_angle_deg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
+  return Eigen::AngleAxisd(a.transpose() * b).angle() * 180.0 / M_PI;
+}
+
+Eigen::Isometry3d to_isometry(const cv::Vec3d& rvec, const cv::Vec3d& tvec) {
+  cv::Matx33d R;
+  cv::Rodrigues(rvec, R);
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) T.linear()(i, j) = R(i, j);
+  T.translation() = Eigen::Vector3d(tvec[0], tvec[1], tvec[2]);
+  return T;
+}
+
+}  // namespace
+
+cv::Ptr<cv::aruco::DetectorParameters> detector_parameters() {
+  auto p = cv::aruco::DetectorParameters::create();
+  p->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
+  p->cornerRefinementWinSize = 4;
+  p->cornerRefinementMaxIterations = 50;
+  p->cornerRefinementMinAccuracy = 0.01;
+  return p;
+}
+
+MarkerTracker::MarkerTracker(const TrackerParams& p, const CellGeometry& cell)
+    : p_(p), cell_(cell), dict_(cv::aruco::getPredefinedDictionary(cell.marker.dictionary)), params_(detector_parameters()) {
+  K_ = cv::Mat(cell.camera.K).clone();
+  D_ = cv::Mat(cell.camera.distortion).clone();
+}
+
+void MarkerTracker::hint(Utime t, const Eigen::Vector3d& robot_U) { hint_ = std::make_pair(t, robot_U); }
+
+bool MarkerTracker::detect(const cv::Mat& gray, const cv::Rect& roi, std::array<cv::Point2f, 4>& out) const {
+  std::vector<std::vector<cv::Point2f>> corners;
+  std::vector<int> ids;
+  cv::aruco::detectMarkers(gray(roi), dict_, corners, ids, params_);
+  double best_area = 0;
+  bool found = false;
+  for (size_t i = 0; i < ids.size(); ++i) {
+    if (ids[i] != cell_.marker.id) continue;
+    const double area = cv::contourArea(corners[i]);
+    if (area <= best_area) continue;
+    best_area = area;
+    for (int k = 0; k < 4; ++k) out[k] = corners[i][k] + cv::Point2f(static_cast<float>(roi.x), static_cast<float>(roi.y));
+    found = true;
+  }
+  return found;
+}
+
+std::optional<cv::Rect> MarkerTracker::predicted_roi(Utime t, const Eigen::Isometry3d& T_U_C, const cv::Size& size) const {
+  std::vector<cv::Point2f> pts;
+  double width_px = 0;
+  if (last_ && to_seconds(t - last_->t) <= p_.track_timeout_s) {
+    // constant pixel velocity from the last two detections
+    cv::Point2f shift(0, 0);
+    if (before_last_ && last_->t > before_last_->t && to_seconds(last_->t - before_last_->t) <= p_.track_timeout_s) {
+      const float k = static_cast<float>(to_seconds(t - last_->t) / to_seconds(last_->t - before_last_->t));
+      for (int i = 0; i < 4; ++i) shift += (last_->corners[i] - before_last_->corners[i]) * (k / 4.f);
+    }
+    for (const auto& c : last_->corners) pts.push_back(c + shift);
+    width_px = std::sqrt(cv::contourArea(pts));
+  } else if (hint_ && to_seconds(t - hint_->first) <= p_.track_timeout_s) {
+    // project the expected marker corners from the hinted robot position
+    const double h = cell_.marker.plate_side_m / 2;
+    const Eigen::Isometry3d T_C_U = T_U_C.inverse();
+    std::vector<cv::Point3d> cam;
+    for (double sx : {-h, h})
+      for (double sy : {-h, h}) {
+        const Eigen::Vector3d q = T_C_U * (hint_->second + cell_.T_M_A.translation() + Eigen::Vector3d(sx, sy, 0));
+        if (q.z() <= 0) return std::nullopt;
+        cam.emplace_back(q.x(), q.y(), q.z());
+      }
+    std::vector<cv::Point2d> img;
+    cv::projectPoints(cam, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K_, D_, img);
+    for (const auto& q : img) pts.emplace_back(static_cast<float>(q.x), static_cast<float>(q.y));
+    width_px = std::sqrt(std::max(1.0, cv::contourArea(pts)));
+  } else {
+    return std::nullopt;
+  }
+  cv::Rect box = cv::boundingRect(pts);
+  const int grow = static_cast<int>(std::ceil(p_.roi_margin * width_px)) + 8;
+  box.x -= grow;
+  box.y -= grow;
+  box.width += 2 * grow;
+  box.height += 2 * grow;
+  box &= cv::Rect(0, 0, size.width, size.height);
+  if (box.width < 16 || box.height < 16) return std::nullopt;
+  return box;
+}
+
+Detection MarkerTracker::process(const cv::Mat& gray, Utime t, const Eigen::Isometry3d& T_U_C) {
+  ++c_.frames;
+  Detection d;
+  std::array<cv::Point2f, 4> corners;
+  bool found = false;
+  if (p_.roi_tracking) {
+    if (auto roi = predicted_roi(t, T_U_C, gray.size())) {
+      found = detect(gray, *roi, corners);
+      d.used_roi = found;
+      ++(found ? c_.roi_hits : c_.roi_misses);
+    }
+  }
+  if (!found) found = detect(gray, cv::Rect(0, 0, gray.cols, gray.rows), corners);
+  if (!found) {
+    d.reason = "absent";
+    return d;
+  }
+  d.id = cell_.marker.id;
+  d.corners = corners;
+
+  // both IPPE solutions, each refined with Levenberg-Marquardt
+  const double h = cell_.marker.side_m / 2;
+  const std::vector<cv::Point3d> obj = {{-h, h, 0}, {h, h, 0}, {h, -h, 0}, {-h, -h, 0}};
+  const std::vector<cv::Point2d> img(corners.begin(), corners.end());
+  std::vector<cv::Mat> rvecs, tvecs;
+  cv::solvePnPGeneric(obj, img, K_, D_, rvecs, tvecs, false, cv::SOLVEPNP_IPPE_SQUARE);
+  struct Candidate {
+    Eigen::Isometry3d T_C_A;
+    double rms;
+  };
+  std::vector<Candidate> cands;
+  for (size_t i = 0; i < rvecs.size(); ++i) {
+    cv::Mat r = rvecs[i].clone(), tv = tvecs[i].clone();
+    cv::solvePnPRefineLM(obj, img, K_, D_, r, tv);
+    std::vector<cv::Point2d> proj;
+    cv::projectPoints(obj, r, tv, K_, D_, proj);
+    double s = 0;
+    for (size_t k = 0; k < 4; ++k) s += (proj[k].x - img[k].x) * (proj[k].x - img[k].x) + (proj[k].y - img[k].y) * (proj[k].y - img[k].y);
+    cands.push_back({to_isometry(cv::Vec3d(r), cv::Vec3d(tv)), std::sqrt(s / 4)});
+  }
+  std::sort(cands.begin(), cands.end(), [](const Candidate& a, const Candidate& b) { return a.rms < b.rms; });
+  if (cands.empty()) {
+    d.reason = "no pose";
+    return d;
+  }
+  const double solutions_apart = cands.size() > 1 ? rotation_angle_deg(cands[0].T_C_A.linear(), cands[1].T_C_A.linear()) : 0;
+  const bool ambiguous = cands.size() > 1 && cands[1].rms < p_.ambiguity_ratio * std::max(cands[0].rms, 0.05) &&
+                         solutions_apart > p_.ambiguity_deg;
+  // the marker lies flat on the robot: its normal points up in U
+  std::vector<Candidate> upright;
+  for (const auto& c : cands) {
+    const Eigen::Vector3d n_U = T_U_C.linear() * c.T_C_A.linear().col(2);
+    if (std::acos(std::clamp(n_U.z(), -1.0, 1.0)) * 180.0 / M_PI <= p_.max_normal_deviation_deg) upright.push_back(c);
+  }
+  if (upright.empty()) {
+    ++c_.rejected_normal;
+    d.reason = "marker not upright";
+    return d;
+  }
+  const bool have_prev = last_ && to_seconds(t - last_->t) <= p_.track_timeout_s;
+  Candidate chosen = upright.front();
+  if (have_prev) {
+    double best = 1e9;
+    for (const auto& c : upright) {
+      const double a = rotation_angle_deg(last_->T_U_A.linear(), (T_U_C * c.T_C_A).linear());
+      if (a < best) {
+        best = a;
+        chosen = c;
+      }
+    }
+    if (best > p_.max_rotation_change_deg) {
+      ++c_.rejected_flip;
+      d.reason = "flip";
+      return d;
+    }
+  } else if (ambiguous && upright.size() > 1) {
+    ++c_.rejected_ambiguous;
+    d.reason = "ambiguous";
+    return d;
+  }
+  if (chosen.rms > p_.max_reprojection_px) {
+    ++c_.rejected_reprojection;
+    d.reason = "reprojection error";
+    return d;
+  }
+  d.T_C_A = chosen.T_C_A;
+  d.reprojection_px = chosen.rms;
+
+  Eigen::Isometry3d T_U_A = T_U_C * chosen.T_C_A;
+  if (p_.plane_constraint) {
+    // the centre of a square maps to the crossing of the image diagonals under perspective
+    std::vector<cv::Point2d> und;
+    cv::undistortPoints(img, und, K_, D_);
+    const Eigen::Vector3d a0(und[0].x, und[0].y, 1), a2(und[2].x, und[2].y, 1), a1(und[1].x, und[1].y, 1), a3(und[3].x, und[3].y, 1);
+    const Eigen::Vector3d centre = a0.cross(a2).cross(a1.cross(a3));
+    if (std::fabs(centre.z()) > 1e-12) {
+      const Eigen::Vector3d ray_U = T_U_C.linear() * (centre / centre.z());
+      const double z_A = p_.table_z_m + cell_.T_M_A.translation().z();
+      const double lambda = (z_A - T_U_C.translation().z()) / ray_U.z();
+      if (lambda > 0 && std::isfinite(lambda)) {
+        // upright robot: keep only the yaw of the marker
+        const Eigen::Matrix3d R_U_M = T_U_A.linear() * cell_.T_M_A.linear().transpose();
+        const Eigen::Vector3d x = R_U_M.col(0);
+        const double yaw = std::atan2(x.y(), x.x());
+        Eigen::Isometry3d T_U_M = Eigen::Isometry3d::Identity();
+        T_U_M.linear() = quat_from_yaw(yaw).toRotationMatrix();
+        const Eigen::Vector3d p_A = T_U_C.translation() + lambda * ray_U;
+        T_U_M.translation() = p_A - T_U_M.linear() * cell_.T_M_A.translation();
+        d.robot_U = T_U_M.translation();
+        T_U_A = T_U_M * cell_.T_M_A;
+      }
+    }
+  } else {
+    d.robot_U = (T_U_A * cell_.T_M_A.inverse()).translation();
+  }
+  if (!p_.plane_constraint || d.robot_U.isZero()) d.robot_U = (T_U_A * cell_.T_M_A.inverse()).translation();
+  d.detected = true;
+  ++c_.detected;
+  before_last_ = last_;
+  last_ = Track{t, corners, T_U_A};
+  return d;
+}
+
+}  // namespace tandem::vision

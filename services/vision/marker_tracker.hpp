@@ -1,0 +1,83 @@
+#pragma once
+// The vision core (Sect. 4.2): ArUco detection with sub-pixel corners, pose by IPPE (both
+// solutions) refined with Levenberg-Marquardt, flip rejection, ROI tracking, and the robot's
+// position in U through the camera pose. Pure: images and camera poses come in with their time.
+#include <tandem/cell_geometry.hpp>
+#include <tandem/time.hpp>
+
+#include <Eigen/Geometry>
+#include <opencv2/aruco.hpp>
+#include <opencv2/core.hpp>
+
+#include <array>
+#include <optional>
+#include <string>
+
+namespace tandem::vision {
+
+struct TrackerParams {
+  bool roi_tracking = true;
+  double roi_margin = 0.8;           // ROI = predicted marker box grown by this many marker widths
+  double track_timeout_s = 0.5;      // older tracks are not used for ROI or flip checks
+  double max_reprojection_px = 2.0;  // worse fits are rejected
+  // Flip handling: drop IPPE solutions whose marker normal is further than this from U's +z
+  // (the marker lies flat on the robot; 180 turns the prior off) ...
+  double max_normal_deviation_deg = 35;
+  // ... prefer the solution consistent with the previous pose and reject a change above this ...
+  double max_rotation_change_deg = 25;
+  // ... and, with no previous pose, reject when both solutions fit about equally well
+  // (error ratio below `ambiguity_ratio`) yet differ by more than `ambiguity_deg`.
+  double ambiguity_ratio = 1.5;
+  double ambiguity_deg = 4;
+  // The robot stands on the flat table: intersect the marker centre's ray with the marker's
+  // known height instead of trusting PnP depth, and keep the robot upright (yaw only).
+  bool plane_constraint = true;
+  double table_z_m = 0.0;
+};
+
+struct Detection {
+  bool detected = false;
+  std::string reason;  // why not detected / rejected ("absent", "flip", …)
+  int id = -1;
+  std::array<cv::Point2f, 4> corners{};  // px, TL TR BR BL
+  Eigen::Isometry3d T_C_A = Eigen::Isometry3d::Identity();
+  Eigen::Vector3d robot_U = Eigen::Vector3d::Zero();  // robot origin M in U
+  double reprojection_px = 0;
+  bool used_roi = false;
+};
+
+struct TrackerCounters {
+  int64_t frames = 0, detected = 0, roi_hits = 0, roi_misses = 0, rejected_flip = 0, rejected_ambiguous = 0,
+          rejected_reprojection = 0, rejected_normal = 0;
+};
+
+cv::Ptr<cv::aruco::DetectorParameters> detector_parameters();
+
+class MarkerTracker {
+ public:
+  MarkerTracker(const TrackerParams& p, const CellGeometry& cell);
+  Detection process(const cv::Mat& gray, Utime t, const Eigen::Isometry3d& T_U_C);
+  const TrackerCounters& counters() const { return c_; }
+  // Tells the tracker where the robot is expected (e.g. ROBOT_POSITION), for the ROI.
+  void hint(Utime t, const Eigen::Vector3d& robot_U);
+
+ private:
+  bool detect(const cv::Mat& gray, const cv::Rect& roi, std::array<cv::Point2f, 4>& corners) const;
+  std::optional<cv::Rect> predicted_roi(Utime t, const Eigen::Isometry3d& T_U_C, const cv::Size& size) const;
+
+  TrackerParams p_;
+  CellGeometry cell_;
+  cv::Ptr<cv::aruco::Dictionary> dict_;
+  cv::Ptr<cv::aruco::DetectorParameters> params_;
+  cv::Mat K_, D_;
+  struct Track {
+    Utime t;
+    std::array<cv::Point2f, 4> corners;
+    Eigen::Isometry3d T_U_A;
+  };
+  std::optional<Track> last_, before_last_;
+  std::optional<std::pair<Utime, Eigen::Vector3d>> hint_;
+  TrackerCounters c_;
+};
+
+}  // namespace tandem::vision

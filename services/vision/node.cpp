@@ -1,0 +1,124 @@
+#include "node.hpp"
+
+#include "camera/image_codec.hpp"
+
+#include <tandem/arm_state_t.hpp>
+#include <tandem/channels.hpp>
+#include <tandem/frames.hpp>
+#include <tandem/marker_detection_t.hpp>
+#include <tandem/robot_position_t.hpp>
+#include <tandem/validate.hpp>
+
+#include <deque>
+
+namespace tandem::vision {
+
+TrackerParams parse_tracker_params(const Config& c) {
+  TrackerParams p;
+  p.roi_tracking = c.boolean("roi_tracking");
+  p.roi_margin = c.number("roi_margin", 0, 10);
+  p.track_timeout_s = c.number("track_timeout_s", 0, 60);
+  p.max_reprojection_px = c.number("max_reprojection_px", 0.01, 100);
+  p.max_normal_deviation_deg = c.number("max_normal_deviation_deg", 0, 180);
+  p.max_rotation_change_deg = c.number("max_rotation_change_deg", 0, 180);
+  p.ambiguity_ratio = c.number("ambiguity_ratio", 1, 100);
+  p.ambiguity_deg = c.number("ambiguity_deg", 0, 180);
+  p.plane_constraint = c.boolean("plane_constraint");
+  p.table_z_m = c.number("table_z_m", -10, 10);
+  return p;
+}
+
+namespace {
+
+class VisionNode : public Node {
+ public:
+  VisionNode(const Config& c, const Config& profile)
+      : cell_(parse_cell(profile.section("cell"))), tracker_(parse_tracker_params(c), cell_) {
+    arm_history_s_ = c.number("arm_history_s", 0.1, 60);
+  }
+
+  void start(NodeContext& ctx) override {
+    ctx.advertise(channel::kMarkerDetection);
+    ctx.subscribe<arm_state_t>(channel::kArmState, [this, &ctx](const arm_state_t& m) {
+      if (!all_finite(m.ee_position) || !all_finite(m.ee_orientation)) return ctx.status().drop_bad_input("ARM_STATE: non-finite value");
+      if (!arm_.empty() && m.utime <= arm_.back().utime) return ctx.status().drop_bad_input("ARM_STATE: utime not increasing");
+      arm_.push_back(m);
+      while (arm_.size() > 2 && to_seconds(m.utime - arm_.front().utime) > arm_history_s_) arm_.pop_front();
+    });
+    ctx.subscribe<robot_position_t>(channel::kRobotPosition, [this](const robot_position_t& m) {
+      if (m.source != robot_position_t::NONE && all_finite(m.position)) tracker_.hint(m.utime, vec3(m.position));
+    });
+    ctx.subscribe<image_t>(channel::kCameraImage, [this, &ctx](const image_t& m) {
+      std::string why;
+      const cv::Mat gray = camera::decode_image(m, &why);
+      if (gray.empty()) return ctx.status().drop_bad_input(why);
+      if (m.utime <= last_image_) return ctx.status().drop_bad_input("CAMERA_IMAGE: utime not increasing");
+      last_image_ = m.utime;
+      if (gray.cols != cell_.camera.width || gray.rows != cell_.camera.height)
+        return ctx.status().drop_bad_input("CAMERA_IMAGE: size differs from the calibration");
+      marker_detection_t out{};
+      out.utime = m.utime;
+      out.marker_id = cell_.marker.id;
+      std::optional<Eigen::Isometry3d> T_U_C = camera_pose(m.utime);
+      if (!T_U_C) {
+        ctx.status().count("no_camera_pose");
+        ctx.publish(channel::kMarkerDetection, out);
+        return;
+      }
+      const Detection d = tracker_.process(gray, m.utime, *T_U_C);
+      out.detected = d.detected;
+      if (d.detected) {
+        for (int i = 0; i < 4; ++i) {
+          out.corners[i][0] = d.corners[i].x;
+          out.corners[i][1] = d.corners[i].y;
+        }
+        to_array(d.T_C_A.translation(), out.position_camera);
+        quat_to_wxyz(Eigen::Quaterniond(d.T_C_A.linear()), out.orientation_camera);
+        to_array(d.robot_U, out.position);
+        out.reprojection_error_px = d.reprojection_px;
+      } else {
+        ctx.status().count("not_detected:" + d.reason);
+      }
+      ctx.publish(channel::kMarkerDetection, out);
+      const TrackerCounters& c = tracker_.counters();
+      ctx.status().set("frames", c.frames);
+      ctx.status().set("detected", c.detected);
+      ctx.status().set("roi_hits", c.roi_hits);
+      ctx.status().set("rejected_flip", c.rejected_flip);
+    });
+  }
+
+ private:
+  // T_U_C at the image's time: fixed, or the arm's end-effector (interpolated) times T_E_C.
+  std::optional<Eigen::Isometry3d> camera_pose(Utime t) const {
+    if (!cell_.camera_on_arm) return cell_.T_U_C;
+    if (arm_.empty()) return std::nullopt;
+    auto pose = [](const arm_state_t& a) { return make_isometry(vec3(a.ee_position), quat_from_wxyz(a.ee_orientation)); };
+    if (t <= arm_.front().utime) return pose(arm_.front()) * cell_.T_E_C;
+    if (t >= arm_.back().utime) return pose(arm_.back()) * cell_.T_E_C;
+    for (size_t i = 1; i < arm_.size(); ++i) {
+      if (arm_[i].utime < t) continue;
+      const auto& a = arm_[i - 1];
+      const auto& b = arm_[i];
+      const double w = static_cast<double>(t - a.utime) / static_cast<double>(b.utime - a.utime);
+      const Eigen::Quaterniond q = quat_from_wxyz(a.ee_orientation).slerp(w, quat_from_wxyz(b.ee_orientation));
+      const Eigen::Vector3d p = (1 - w) * vec3(a.ee_position) + w * vec3(b.ee_position);
+      return make_isometry(p, q) * cell_.T_E_C;
+    }
+    return pose(arm_.back()) * cell_.T_E_C;
+  }
+
+  CellGeometry cell_;
+  MarkerTracker tracker_;
+  double arm_history_s_ = 2;
+  std::deque<arm_state_t> arm_;
+  Utime last_image_ = 0;
+};
+
+}  // namespace
+
+NodeSpec vision_spec() {
+  return {"vision", [](const Config& c, const Config& profile) { return std::make_unique<VisionNode>(c, profile); }};
+}
+
+}  // namespace tandem::vision

@@ -14,7 +14,7 @@ constexpr int kTableTexPx = 2000;
 constexpr float kBlack = 25.f, kWhite = 225.f, kOccluder = 70.f;
 }  // namespace
 
-MarkerRenderer::MarkerRenderer(const SceneParams& p) : p_(p), rng_(p.seed) {
+MarkerRenderer::MarkerRenderer(const SceneParams& p) : p_(p), rng_(p.seed), noise_rng_(p.seed * 2654435761ULL + 1) {
   const int W = p.camera.width, H = p.camera.height, s = std::max(1, p.supersample);
   // one ray per sub-pixel, through the inverse of the distortion model
   std::vector<cv::Point2d> pix;
@@ -26,6 +26,13 @@ MarkerRenderer::MarkerRenderer(const SceneParams& p) : p_(p), rng_(p.seed) {
                       cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 20, 1e-10));
   rays_ = cv::Mat(H * s, W * s, CV_64FC2);
   std::memcpy(rays_.data, und.data(), und.size() * sizeof(cv::Point2d));
+  pix.clear();
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) pix.emplace_back(u, v);
+  cv::undistortPoints(pix, und, cv::Mat(p.camera.K), p.camera.distortion, cv::noArray(), cv::noArray(),
+                      cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 20, 1e-10));
+  rays1_ = cv::Mat(H, W, CV_64FC2);
+  std::memcpy(rays1_.data, und.data(), und.size() * sizeof(cv::Point2d));
 
   auto dict = cv::aruco::getPredefinedDictionary(p.dictionary);
   cv::aruco::drawMarker(dict, p.marker_id, dict->markerSize + 2, marker_img_, 1);
@@ -92,58 +99,76 @@ Eigen::Matrix3d plane_from_image(const Eigen::Isometry3d& T_C_P) {
 }
 }  // namespace
 
-void MarkerRenderer::accumulate(const Eigen::Isometry3d& T_C_U, const std::optional<Eigen::Isometry3d>& T_C_A,
-                                Occluder occ, cv::Mat& acc) const {
-  const int s = std::max(1, p_.supersample);
-  Eigen::Isometry3d T_C_T = T_C_U * Eigen::Translation3d(0, 0, p_.table_z_m);
-  const Eigen::Matrix3d Ht = plane_from_image(T_C_T);
-  Eigen::Matrix3d Hm = Eigen::Matrix3d::Zero();
-  bool marker_visible = false;
-  if (T_C_A) {
-    marker_visible = T_C_A->translation().z() > 0 && (T_C_A->linear().col(2).dot(T_C_A->translation()) < 0);
-    Hm = plane_from_image(*T_C_A);
-  }
+double MarkerRenderer::plate_value(const Eigen::Matrix3d& Hm, const Eigen::Vector3d& r, Occluder occ) const {
+  const Eigen::Vector3d q = Hm * r;
+  if (q.z() <= 0) return -1;  // behind the camera
+  const double a = q.x() / q.z(), b = q.y() / q.z();
   const double half_plate = p_.plate_side_m / 2, half_marker = p_.marker_side_m / 2;
+  if (std::fabs(a) > half_plate || std::fabs(b) > half_plate) return -1;
+  if (occ == Occluder::Full) return kOccluder;
+  // the corner occluder covers the marker's top-right corner: x, y > +0.15 side
+  if (occ == Occluder::Corner && a > 0.15 * p_.marker_side_m && b > 0.15 * p_.marker_side_m) return kOccluder;
+  if (std::fabs(a) >= half_marker || std::fabs(b) >= half_marker) return kWhite;
+  // marker image rows run from the top (+y in A) down
   const int cells = marker_img_.cols;
-  const double corner_from = 0.15 * p_.marker_side_m;  // corner occluder covers x > +0.15 side, y > +0.15 side
-  for (int v = 0; v < acc.rows * s; ++v) {
-    const cv::Vec2d* ray = rays_.ptr<cv::Vec2d>(v);
-    float* out = acc.ptr<float>(v / s);
-    for (int u = 0; u < acc.cols * s; ++u) {
-      const Eigen::Vector3d r(ray[u][0], ray[u][1], 1.0);
-      double value = -1;
-      if (marker_visible) {
-        const Eigen::Vector3d q = Hm * r;
-        if (q.z() != 0) {
-          const double a = q.x() / q.z(), b = q.y() / q.z();
-          // the plate is in front of the table only where the ray hits it at positive depth
-          if (std::fabs(a) <= half_plate && std::fabs(b) <= half_plate && q.z() * T_C_A->translation().z() > 0) {
-            if (occ == Occluder::Full && std::fabs(a) <= half_plate * 1.05 && std::fabs(b) <= half_plate * 1.05) {
-              value = kOccluder;
-            } else if (occ == Occluder::Corner && a > corner_from && b > corner_from) {
-              value = kOccluder;
-            } else if (std::fabs(a) < half_marker && std::fabs(b) < half_marker) {
-              // marker image rows run from the top (+y in A) down
-              const int col = std::min(cells - 1, static_cast<int>((a + half_marker) / p_.marker_side_m * cells));
-              const int row = std::min(cells - 1, static_cast<int>((half_marker - b) / p_.marker_side_m * cells));
-              value = marker_img_.at<uint8_t>(row, col) ? kWhite : kBlack;
-            } else {
-              value = kWhite;
-            }
+  const int col = std::min(cells - 1, static_cast<int>((a + half_marker) / p_.marker_side_m * cells));
+  const int row = std::min(cells - 1, static_cast<int>((half_marker - b) / p_.marker_side_m * cells));
+  return marker_img_.at<uint8_t>(row, col) ? kWhite : kBlack;
+}
+
+cv::Rect MarkerRenderer::plate_box(const Eigen::Isometry3d& T_C_A) const {
+  const double h = p_.plate_side_m / 2 * 1.1;
+  std::vector<cv::Point3d> c = {{-h, h, 0}, {h, h, 0}, {h, -h, 0}, {-h, -h, 0}};
+  for (const auto& p : c)
+    if ((T_C_A * Eigen::Vector3d(p.x, p.y, p.z)).z() <= 0.01) return cv::Rect(0, 0, p_.camera.width, p_.camera.height);
+  const auto px = project(T_C_A, c);
+  std::vector<cv::Point2f> pf(px.begin(), px.end());
+  cv::Rect box = cv::boundingRect(pf);
+  box.x -= 3;
+  box.y -= 3;
+  box.width += 6;
+  box.height += 6;
+  return box & cv::Rect(0, 0, p_.camera.width, p_.camera.height);
+}
+
+void MarkerRenderer::accumulate(const Eigen::Isometry3d& T_C_U, const std::optional<Eigen::Isometry3d>& T_C_A,
+                                Occluder occ, const cv::Rect& box, cv::Mat& acc) const {
+  // The table is smooth: one sample per pixel. Where the plate can be (box), every sub-pixel
+  // is traced against the plate first, for sharp, anti-aliased marker edges.
+  const int s = std::max(1, p_.supersample);
+  const Eigen::Isometry3d T_C_T = T_C_U * Eigen::Translation3d(0, 0, p_.table_z_m);
+  const Eigen::Matrix3d Ht = plane_from_image(T_C_T);
+  auto table = [&](const cv::Vec2d& ray) {
+    const Eigen::Vector3d q = Ht * Eigen::Vector3d(ray[0], ray[1], 1.0);
+    return q.z() > 0 ? table_albedo(q.x() / q.z(), q.y() / q.z()) : 60.0;
+  };
+  const bool marker_visible =
+      T_C_A && T_C_A->translation().z() > 0 && T_C_A->linear().col(2).dot(T_C_A->translation()) < 0;
+  const Eigen::Matrix3d Hm = T_C_A ? plane_from_image(*T_C_A) : Eigen::Matrix3d::Zero();
+  for (int v = 0; v < acc.rows; ++v) {
+    const cv::Vec2d* ray = rays1_.ptr<cv::Vec2d>(v);
+    float* out = acc.ptr<float>(v);
+    const bool row_in_box = marker_visible && v >= box.y && v < box.y + box.height;
+    for (int u = 0; u < acc.cols; ++u) {
+      if (row_in_box && u >= box.x && u < box.x + box.width) {
+        double sum = 0;
+        for (int sv = 0; sv < s; ++sv) {
+          const cv::Vec2d* sub = rays_.ptr<cv::Vec2d>(v * s + sv) + u * s;
+          for (int su = 0; su < s; ++su) {
+            const double pv = plate_value(Hm, Eigen::Vector3d(sub[su][0], sub[su][1], 1.0), occ);
+            sum += pv >= 0 ? pv : table(sub[su]);
           }
         }
+        out[u] += static_cast<float>(sum / (s * s));
+      } else {
+        out[u] += static_cast<float>(table(ray[u]));
       }
-      if (value < 0) {
-        const Eigen::Vector3d q = Ht * r;
-        value = q.z() != 0 ? table_albedo(q.x() / q.z(), q.y() / q.z()) : 60.0;
-      }
-      out[u / s] += static_cast<float>(value);
     }
   }
 }
 
 cv::Mat MarkerRenderer::render(const FrameRequest& f) {
-  const int W = p_.camera.width, H = p_.camera.height, s = std::max(1, p_.supersample);
+  const int W = p_.camera.width, H = p_.camera.height;
   cv::Mat acc = cv::Mat::zeros(H, W, CV_32F);
   int steps = 1;
   if (f.T_C_A && f.T_C_A_start && f.T_C_A_end) {
@@ -163,20 +188,18 @@ cv::Mat MarkerRenderer::render(const FrameRequest& f) {
       m.linear() = Eigen::Quaterniond(f.T_C_A_start->linear()).slerp(w, Eigen::Quaterniond(f.T_C_A_end->linear())).toRotationMatrix();
       T = m;
     }
-    accumulate(f.T_C_U, T, f.occluder, acc);
+    accumulate(f.T_C_U, T, f.occluder, T ? plate_box(*T) : cv::Rect(), acc);
   }
-  acc /= static_cast<float>(steps * s * s);
-  cv::Mat out(H, W, CV_8U);
-  for (int v = 0; v < H; ++v) {
-    const float* a = acc.ptr<float>(v);
-    const float* g = gain_.ptr<float>(v);
-    uint8_t* o = out.ptr<uint8_t>(v);
-    for (int u = 0; u < W; ++u) {
-      const double i = a[u] * g[u];
-      const double n = rng_.normal(p_.read_noise_dn) + rng_.normal(p_.shot_noise * std::sqrt(std::max(i, 0.0)));
-      o[u] = cv::saturate_cast<uint8_t>(i + n);
-    }
-  }
+  acc /= static_cast<float>(steps);
+  // illumination, then read noise and shot noise (cv::RNG: fast, and seeded like the rest)
+  cv::Mat lit = acc.mul(gain_);
+  cv::Mat n1(H, W, CV_32F), n2(H, W, CV_32F), shot;
+  noise_rng_.fill(n1, cv::RNG::NORMAL, 0.0, p_.read_noise_dn);
+  noise_rng_.fill(n2, cv::RNG::NORMAL, 0.0, p_.shot_noise);
+  cv::sqrt(cv::max(lit, 0.0), shot);
+  cv::Mat noisy = lit + n1 + shot.mul(n2);
+  cv::Mat out;
+  noisy.convertTo(out, CV_8U);  // rounds and saturates
   return out;
 }
 

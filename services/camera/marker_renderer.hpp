@@ -54,11 +54,15 @@ class MarkerRenderer {
 
  private:
   void accumulate(const Eigen::Isometry3d& T_C_U, const std::optional<Eigen::Isometry3d>& T_C_A, Occluder occ,
-                  cv::Mat& acc) const;
+                  const cv::Rect& plate_box, cv::Mat& acc) const;
+  double plate_value(const Eigen::Matrix3d& Hm, const Eigen::Vector3d& r, Occluder occ) const;
+  cv::Rect plate_box(const Eigen::Isometry3d& T_C_A) const;
   double table_albedo(double x, double y) const;
   SceneParams p_;
   Rng rng_;
+  cv::RNG noise_rng_;
   cv::Mat rays_;        // CV_64FC2, supersampled grid of undistorted normalised coordinates
+  cv::Mat rays1_;       // CV_64FC2, one ray per pixel centre
   cv::Mat marker_img_;  // CV_8U marker with its black border, one pixel per cell sub-square
   cv::Mat table_tex_;   // CV_32F albedo of the table, 1 px = 1 mm
   cv::Mat gain_;        // CV_32F illumination per output pixel

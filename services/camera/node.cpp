@@ -28,7 +28,7 @@ class CameraNode : public Node {
     source_ = c.choice("source", {"sim", "device", "file"});
     device_ = c.string("device");
     period_ = from_seconds(1.0 / c.number("rate_hz", 0.1, 1000));
-    format_ = c.choice("encoding", {"gray8", "mjpeg"}) == "mjpeg" ? image_t::MJPEG : image_t::GRAY8;
+    format_ = c.choice("encoding", {"gray8", "mjpeg"}) == "mjpeg" ? int{image_t::MJPEG} : int{image_t::GRAY8};
     jpeg_quality_ = static_cast<int>(c.integer("jpeg_quality", 1, 100));
     Config r = c.section("render");
     SceneParams sp;

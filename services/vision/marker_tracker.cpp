@@ -1,5 +1,7 @@
 #include "marker_tracker.hpp"
 
+#include "marker_pose.hpp"
+
 #include <tandem/frames.hpp>
 
 #include <opencv2/calib3d.hpp>
@@ -13,16 +15,6 @@ namespace {
 
 double rotation_angle_deg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
   return Eigen::AngleAxisd(a.transpose() * b).angle() * 180.0 / M_PI;
-}
-
-Eigen::Isometry3d to_isometry(const cv::Vec3d& rvec, const cv::Vec3d& tvec) {
-  cv::Matx33d R;
-  cv::Rodrigues(rvec, R);
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) T.linear()(i, j) = R(i, j);
-  T.translation() = Eigen::Vector3d(tvec[0], tvec[1], tvec[2]);
-  return T;
 }
 
 }  // namespace
@@ -122,33 +114,15 @@ Detection MarkerTracker::process(const cv::Mat& gray, Utime t, const Eigen::Isom
   d.id = cell_.marker.id;
   d.corners = corners;
 
-  // both IPPE solutions, each refined with Levenberg-Marquardt
-  const double h = cell_.marker.side_m / 2;
-  const std::vector<cv::Point3d> obj = {{-h, h, 0}, {h, h, 0}, {h, -h, 0}, {-h, -h, 0}};
   const std::vector<cv::Point2d> img(corners.begin(), corners.end());
-  std::vector<cv::Mat> rvecs, tvecs;
-  cv::solvePnPGeneric(obj, img, K_, D_, rvecs, tvecs, false, cv::SOLVEPNP_IPPE_SQUARE);
-  struct Candidate {
-    Eigen::Isometry3d T_C_A;
-    double rms;
-  };
-  std::vector<Candidate> cands;
-  for (size_t i = 0; i < rvecs.size(); ++i) {
-    cv::Mat r = rvecs[i].clone(), tv = tvecs[i].clone();
-    cv::solvePnPRefineLM(obj, img, K_, D_, r, tv);
-    std::vector<cv::Point2d> proj;
-    cv::projectPoints(obj, r, tv, K_, D_, proj);
-    double s = 0;
-    for (size_t k = 0; k < 4; ++k) s += (proj[k].x - img[k].x) * (proj[k].x - img[k].x) + (proj[k].y - img[k].y) * (proj[k].y - img[k].y);
-    cands.push_back({to_isometry(cv::Vec3d(r), cv::Vec3d(tv)), std::sqrt(s / 4)});
-  }
-  std::sort(cands.begin(), cands.end(), [](const Candidate& a, const Candidate& b) { return a.rms < b.rms; });
+  using Candidate = PoseCandidate;
+  const std::vector<Candidate> cands = marker_pose_candidates(corners, cell_.marker.side_m, K_, D_);
   if (cands.empty()) {
     d.reason = "no pose";
     return d;
   }
   const double solutions_apart = cands.size() > 1 ? rotation_angle_deg(cands[0].T_C_A.linear(), cands[1].T_C_A.linear()) : 0;
-  const bool ambiguous = cands.size() > 1 && cands[1].rms < p_.ambiguity_ratio * std::max(cands[0].rms, 0.05) &&
+  const bool ambiguous = cands.size() > 1 && cands[1].rms_px < p_.ambiguity_ratio * std::max(cands[0].rms_px, 0.05) &&
                          solutions_apart > p_.ambiguity_deg;
   // the marker lies flat on the robot: its normal points up in U
   std::vector<Candidate> upright;
@@ -182,13 +156,13 @@ Detection MarkerTracker::process(const cv::Mat& gray, Utime t, const Eigen::Isom
     d.reason = "ambiguous";
     return d;
   }
-  if (chosen.rms > p_.max_reprojection_px) {
+  if (chosen.rms_px > p_.max_reprojection_px) {
     ++c_.rejected_reprojection;
     d.reason = "reprojection error";
     return d;
   }
   d.T_C_A = chosen.T_C_A;
-  d.reprojection_px = chosen.rms;
+  d.reprojection_px = chosen.rms_px;
 
   Eigen::Isometry3d T_U_A = T_U_C * chosen.T_C_A;
   if (p_.plane_constraint) {

@@ -1,4 +1,5 @@
 // tandem_detect: offline ArUco detection on image files, one JSON object per image.
+#include "vision/edge_refinement.hpp"
 #include "vision/marker_pose.hpp"
 #include "vision/marker_tracker.hpp"
 
@@ -32,6 +33,10 @@ int main(int argc, char** argv) {
   int id = -1;
   double size = 0;
   std::vector<std::string> images;
+  std::string refine = "subpix";
+  app.add_option("--refine", refine, "corner refinement: subpix (OpenCV) | edges (subpix, then fitted edge lines; needs --calib)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"subpix", "edges"}));
   app.add_option("--dict", dict_name, "ArUco dictionary")->capture_default_str();
   app.add_option("--id", id, "only this marker id");
   app.add_option("--size", size, "marker side (m), for the pose")->check(CLI::PositiveNumber);
@@ -74,6 +79,11 @@ int main(int argc, char** argv) {
     bool first = true;
     for (size_t i = 0; i < ids.size(); ++i) {
       if (id >= 0 && ids[i] != id) continue;
+      if (refine == "edges" && cam) {
+        std::array<cv::Point2f, 4> a{corners[i][0], corners[i][1], corners[i][2], corners[i][3]};
+        tandem::vision::refine_corners_by_edges(img, a, cv::Mat(cam->K), cv::Mat(cam->distortion));
+        corners[i].assign(a.begin(), a.end());
+      }
       o << (first ? "" : ", ") << "{\"id\": " << ids[i] << ", \"corners\": [";
       first = false;
       for (int k = 0; k < 4; ++k) o << (k ? ", " : "") << "[" << corners[i][k].x << ", " << corners[i][k].y << "]";

@@ -32,8 +32,12 @@ CameraIntrinsics load_opencv(const std::string& path) {
   }
   CameraIntrinsics c;
   cv::Mat K, D;
-  fs["camera_matrix"] >> K;
-  fs["distortion_coefficients"] >> D;
+  try {
+    fs["camera_matrix"] >> K;
+    fs["distortion_coefficients"] >> D;
+  } catch (const cv::Exception& e) {
+    bad(path, std::string("malformed matrix: ") + e.what());
+  }
   if (K.empty()) bad(path, "missing camera_matrix");
   if (K.rows != 3 || K.cols != 3) bad(path, "camera_matrix must be 3x3");
   if (D.empty()) bad(path, "missing distortion_coefficients");

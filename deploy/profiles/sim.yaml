@@ -137,6 +137,7 @@ camera:
 
 vision:
   roi_tracking: true
+  edge_refinement: true             # corners from fitted edges after CORNER_REFINE_SUBPIX
   roi_margin: 0.8                   # marker widths around the predicted box
   track_timeout_s: 0.5
   max_reprojection_px: 2.0

@@ -103,6 +103,13 @@ double MarkerRenderer::plate_value(const Eigen::Matrix3d& Hm, const Eigen::Vecto
   const Eigen::Vector3d q = Hm * r;
   if (q.z() <= 0) return -1;  // behind the camera
   const double a = q.x() / q.z(), b = q.y() / q.z();
+  if (!p_.board.empty()) {
+    const double hw = p_.board_width_m / 2, hh = p_.board_height_m / 2;
+    if (std::fabs(a) >= hw || std::fabs(b) >= hh) return -1;
+    const int col = std::min(p_.board.cols - 1, static_cast<int>((a + hw) / p_.board_width_m * p_.board.cols));
+    const int row = std::min(p_.board.rows - 1, static_cast<int>((hh - b) / p_.board_height_m * p_.board.rows));
+    return p_.board.at<uint8_t>(row, col) > 127 ? kWhite : kBlack;
+  }
   const double half_plate = p_.plate_side_m / 2, half_marker = p_.marker_side_m / 2;
   if (std::fabs(a) > half_plate || std::fabs(b) > half_plate) return -1;
   if (occ == Occluder::Full) return kOccluder;
@@ -117,8 +124,9 @@ double MarkerRenderer::plate_value(const Eigen::Matrix3d& Hm, const Eigen::Vecto
 }
 
 cv::Rect MarkerRenderer::plate_box(const Eigen::Isometry3d& T_C_A) const {
-  const double h = p_.plate_side_m / 2 * 1.1;
-  std::vector<cv::Point3d> c = {{-h, h, 0}, {h, h, 0}, {h, -h, 0}, {-h, -h, 0}};
+  const double hx = (p_.board.empty() ? p_.plate_side_m : p_.board_width_m) / 2 * 1.1;
+  const double hy = (p_.board.empty() ? p_.plate_side_m : p_.board_height_m) / 2 * 1.1;
+  std::vector<cv::Point3d> c = {{-hx, hy, 0}, {hx, hy, 0}, {hx, -hy, 0}, {-hx, -hy, 0}};
   for (const auto& p : c)
     if ((T_C_A * Eigen::Vector3d(p.x, p.y, p.z)).z() <= 0.01) return cv::Rect(0, 0, p_.camera.width, p_.camera.height);
   const auto px = project(T_C_A, c);

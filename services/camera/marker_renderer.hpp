@@ -30,6 +30,10 @@ struct SceneParams {
   double gradient = 0.15;           // relative left-to-right illumination change
   double ambient = 1.0;             // overall gain
   uint64_t seed = 5;
+  // Instead of the marker on its plate: a planar target image (e.g. a calibration board) of
+  // board_width_m x board_height_m centred on A, facing +z.
+  cv::Mat board;
+  double board_width_m = 0, board_height_m = 0;
 };
 
 enum class Occluder { None, Full, Corner };

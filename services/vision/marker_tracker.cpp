@@ -1,5 +1,6 @@
 #include "marker_tracker.hpp"
 
+#include "edge_refinement.hpp"
 #include "marker_pose.hpp"
 
 #include <tandem/frames.hpp>
@@ -110,6 +111,9 @@ Detection MarkerTracker::process(const cv::Mat& gray, Utime t, const Eigen::Isom
   if (!found) {
     d.reason = "absent";
     return d;
+  }
+  if (p_.edge_refinement) {
+    if (refine_corners_by_edges(gray, corners, K_, D_)) ++c_.edge_refined;
   }
   d.id = cell_.marker.id;
   d.corners = corners;

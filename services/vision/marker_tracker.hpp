@@ -17,6 +17,7 @@ namespace tandem::vision {
 
 struct TrackerParams {
   bool roi_tracking = true;
+  bool edge_refinement = true;       // after CORNER_REFINE_SUBPIX: corners from fitted edge lines
   double roi_margin = 0.8;           // ROI = predicted marker box grown by this many marker widths
   double track_timeout_s = 0.5;      // older tracks are not used for ROI or flip checks
   double max_reprojection_px = 2.0;  // worse fits are rejected
@@ -48,7 +49,7 @@ struct Detection {
 
 struct TrackerCounters {
   int64_t frames = 0, detected = 0, roi_hits = 0, roi_misses = 0, rejected_flip = 0, rejected_ambiguous = 0,
-          rejected_reprojection = 0, rejected_normal = 0;
+          rejected_reprojection = 0, rejected_normal = 0, edge_refined = 0;
 };
 
 cv::Ptr<cv::aruco::DetectorParameters> detector_parameters();

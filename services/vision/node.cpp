@@ -16,6 +16,7 @@ namespace tandem::vision {
 TrackerParams parse_tracker_params(const Config& c) {
   TrackerParams p;
   p.roi_tracking = c.boolean("roi_tracking");
+  p.edge_refinement = c.boolean("edge_refinement");
   p.roi_margin = c.number("roi_margin", 0, 10);
   p.track_timeout_s = c.number("track_timeout_s", 0, 60);
   p.max_reprojection_px = c.number("max_reprojection_px", 0.01, 100);

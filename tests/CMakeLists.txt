@@ -30,7 +30,7 @@ set_tests_properties(bus_services_on_lcm_in_netns PROPERTIES TIMEOUT 120 RUN_SER
 
 if(TANDEM_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
-  add_executable(tandem_bench bench/bench_main.cpp)
+  add_executable(tandem_bench bench/bench_main.cpp bench/bench_vision.cpp)
   target_link_libraries(tandem_bench PRIVATE tandem_offline benchmark::benchmark)
   target_compile_definitions(tandem_bench PRIVATE TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 endif()

@@ -106,7 +106,8 @@ TEST_CASE("real photograph: id 1 found, every corner within 0.5 px, distance con
     CHECK(cv::norm(c[k] - kReference[k]) < 0.5);
   }
   const CameraIntrinsics cam = load_calibration(kData + "ost.yaml");
-  const auto poses = vision::marker_pose_candidates(c, 0.14, cv::Mat(cam.K), cv::Mat(cam.distortion));
+  auto poses = vision::marker_pose_candidates(c, 0.14, cv::Mat(cam.K), cv::Mat(cam.distortion));
+  for (auto& p : poses) vision::refine_pose(p, c, 0.14, cv::Mat(cam.K), cv::Mat(cam.distortion));
   REQUIRE(!poses.empty());
   // pinhole: distance ~ f * side / side in pixels
   double side_px = 0;

@@ -116,9 +116,10 @@ TEST_CASE("accuracy grid: >= 99 % detected, translation median <= 2 mm, p95 <= 5
             vision::refine_corners_by_edges(img, a, cv::Mat(cell.camera.K), cv::Mat(cell.camera.distortion));
             c.assign(a.begin(), a.end());
           }
-          const auto poses = vision::marker_pose_candidates({c[0], c[1], c[2], c[3]}, cell.marker.side_m,
-                                                            cv::Mat(cell.camera.K), cv::Mat(cell.camera.distortion));
+          const std::array<cv::Point2f, 4> a{c[0], c[1], c[2], c[3]};
+          auto poses = vision::marker_pose_candidates(a, cell.marker.side_m, cv::Mat(cell.camera.K), cv::Mat(cell.camera.distortion));
           REQUIRE(!poses.empty());
+          vision::refine_pose(poses[0], a, cell.marker.side_m, cv::Mat(cell.camera.K), cv::Mat(cell.camera.distortion));
           errors.push_back((poses[0].T_C_A.translation() - T.translation()).norm());
         }
       }

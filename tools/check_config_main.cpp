@@ -11,7 +11,7 @@
 
 int main(int argc, char** argv) {
   CLI::App app{"Check a tandem profile for the named nodes"};
-  std::string config, nodes = "sim_world,imu,ultrasonic,wheel_odometry,ekf";
+  std::string config, nodes = "sim_world,imu,ultrasonic,wheel_odometry,ekf,camera,vision";
   app.add_option("--config", config, "profile YAML")->required();
   app.add_option("--nodes", nodes, "comma-separated nodes")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
@@ -23,6 +23,9 @@ int main(int argc, char** argv) {
       spec.make(section, profile);
       section.finish();
     }
+    // sections of services not checked here, and the shared `cell`, are not typos
+    for (const auto& spec : tandem::all_node_specs()) profile.skip(spec.name);
+    profile.skip("cell");
     profile.finish();
   } catch (const tandem::ConfigError& e) {
     std::cerr << "config error: " << e.what() << "\n";

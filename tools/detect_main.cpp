@@ -90,7 +90,8 @@ int main(int argc, char** argv) {
       o << "]";
       if (cam && size > 0) {
         std::array<cv::Point2f, 4> c{corners[i][0], corners[i][1], corners[i][2], corners[i][3]};
-        const auto cands = tandem::vision::marker_pose_candidates(c, size, cv::Mat(cam->K), cv::Mat(cam->distortion));
+        auto cands = tandem::vision::marker_pose_candidates(c, size, cv::Mat(cam->K), cv::Mat(cam->distortion));
+        for (auto& cand : cands) tandem::vision::refine_pose(cand, c, size, cv::Mat(cam->K), cv::Mat(cam->distortion));
         if (!cands.empty()) {
           const auto& T = cands[0].T_C_A;
           const Eigen::Quaterniond q(T.linear());

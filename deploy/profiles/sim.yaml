@@ -138,7 +138,7 @@ camera:
 vision:
   roi_tracking: true
   edge_refinement: true             # corners from fitted edges after CORNER_REFINE_SUBPIX
-  roi_margin: 0.8                   # marker widths around the predicted box
+  roi_margin: 0.5                   # marker widths around the predicted box
   track_timeout_s: 0.5
   max_reprojection_px: 2.0
   max_normal_deviation_deg: 35      # the marker lies flat: its normal is U's +z (180: off)

@@ -1,6 +1,7 @@
 #pragma once
-// Pose of a square marker from its four corners: both IPPE solutions (SOLVEPNP_IPPE_SQUARE),
-// each refined with Levenberg-Marquardt (solvePnPRefineLM), best fit first.
+// Pose of a square marker from its four corners: both IPPE solutions (SOLVEPNP_IPPE_SQUARE) with
+// their reprojection errors, best fit first; the chosen one is then refined with
+// Levenberg-Marquardt (solvePnPRefineLM).
 // (estimatePoseSingleMarkers is not used: in OpenCV 4.6.0 it ignores the chosen method.)
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
@@ -18,6 +19,8 @@ struct PoseCandidate {
 // corners: TL, TR, BR, BL (px, distorted image); side: black square side (m).
 std::vector<PoseCandidate> marker_pose_candidates(const std::array<cv::Point2f, 4>& corners, double side,
                                                   const cv::Mat& K, const cv::Mat& D);
+// Levenberg-Marquardt refinement of one candidate; updates its pose and error.
+void refine_pose(PoseCandidate& c, const std::array<cv::Point2f, 4>& corners, double side, const cv::Mat& K, const cv::Mat& D);
 std::vector<cv::Point3d> marker_object_points(double side);
 
 }  // namespace tandem::vision

@@ -30,17 +30,22 @@ cv::Ptr<cv::aruco::DetectorParameters> detector_parameters() {
 }
 
 MarkerTracker::MarkerTracker(const TrackerParams& p, const CellGeometry& cell)
-    : p_(p), cell_(cell), dict_(cv::aruco::getPredefinedDictionary(cell.marker.dictionary)), params_(detector_parameters()) {
+    : p_(p),
+      cell_(cell),
+      dict_(cv::aruco::getPredefinedDictionary(cell.marker.dictionary)),
+      params_(detector_parameters()),
+      roi_params_(detector_parameters()) {
   K_ = cv::Mat(cell.camera.K).clone();
   D_ = cv::Mat(cell.camera.distortion).clone();
 }
 
 void MarkerTracker::hint(Utime t, const Eigen::Vector3d& robot_U) { hint_ = std::make_pair(t, robot_U); }
 
-bool MarkerTracker::detect(const cv::Mat& gray, const cv::Rect& roi, std::array<cv::Point2f, 4>& out) const {
+bool MarkerTracker::detect(const cv::Mat& gray, const cv::Rect& roi, const cv::Ptr<cv::aruco::DetectorParameters>& params,
+                           std::array<cv::Point2f, 4>& out) const {
   std::vector<std::vector<cv::Point2f>> corners;
   std::vector<int> ids;
-  cv::aruco::detectMarkers(gray(roi), dict_, corners, ids, params_);
+  cv::aruco::detectMarkers(gray(roi), dict_, corners, ids, params);
   double best_area = 0;
   bool found = false;
   for (size_t i = 0; i < ids.size(); ++i) {
@@ -54,7 +59,7 @@ bool MarkerTracker::detect(const cv::Mat& gray, const cv::Rect& roi, std::array<
   return found;
 }
 
-std::optional<cv::Rect> MarkerTracker::predicted_roi(Utime t, const Eigen::Isometry3d& T_U_C, const cv::Size& size) const {
+std::optional<MarkerTracker::Roi> MarkerTracker::predicted_roi(Utime t, const Eigen::Isometry3d& T_U_C, const cv::Size& size) const {
   std::vector<cv::Point2f> pts;
   double width_px = 0;
   if (last_ && to_seconds(t - last_->t) <= p_.track_timeout_s) {
@@ -92,7 +97,7 @@ std::optional<cv::Rect> MarkerTracker::predicted_roi(Utime t, const Eigen::Isome
   box.height += 2 * grow;
   box &= cv::Rect(0, 0, size.width, size.height);
   if (box.width < 16 || box.height < 16) return std::nullopt;
-  return box;
+  return Roi{box, width_px};
 }
 
 Detection MarkerTracker::process(const cv::Mat& gray, Utime t, const Eigen::Isometry3d& T_U_C) {
@@ -102,12 +107,20 @@ Detection MarkerTracker::process(const cv::Mat& gray, Utime t, const Eigen::Isom
   bool found = false;
   if (p_.roi_tracking) {
     if (auto roi = predicted_roi(t, T_U_C, gray.size())) {
-      found = detect(gray, *roi, corners);
+      // the marker's size is known here: look only for candidates of about that size, with one
+      // threshold window matched to it (detectMarkers' defaults are made for a whole frame)
+      const double dim = std::max(roi->box.width, roi->box.height);
+      roi_params_->minMarkerPerimeterRate = std::min(3.9, 0.6 * 4 * roi->marker_px / dim);
+      roi_params_->maxMarkerPerimeterRate = std::max(roi_params_->minMarkerPerimeterRate + 0.1, 1.7 * 4 * roi->marker_px / dim);
+      const int win = (static_cast<int>(std::clamp(roi->marker_px / 3, 3.0, 23.0)) / 2) * 2 + 1;
+      roi_params_->adaptiveThreshWinSizeMin = win;
+      roi_params_->adaptiveThreshWinSizeMax = win;
+      found = detect(gray, roi->box, roi_params_, corners);
       d.used_roi = found;
       ++(found ? c_.roi_hits : c_.roi_misses);
     }
   }
-  if (!found) found = detect(gray, cv::Rect(0, 0, gray.cols, gray.rows), corners);
+  if (!found) found = detect(gray, cv::Rect(0, 0, gray.cols, gray.rows), params_, corners);
   if (!found) {
     d.reason = "absent";
     return d;
@@ -160,6 +173,7 @@ Detection MarkerTracker::process(const cv::Mat& gray, Utime t, const Eigen::Isom
     d.reason = "ambiguous";
     return d;
   }
+  refine_pose(chosen, corners, cell_.marker.side_m, K_, D_);
   if (chosen.rms_px > p_.max_reprojection_px) {
     ++c_.rejected_reprojection;
     d.reason = "reprojection error";

@@ -18,7 +18,7 @@ namespace tandem::vision {
 struct TrackerParams {
   bool roi_tracking = true;
   bool edge_refinement = true;       // after CORNER_REFINE_SUBPIX: corners from fitted edge lines
-  double roi_margin = 0.8;           // ROI = predicted marker box grown by this many marker widths
+  double roi_margin = 0.5;           // ROI = predicted marker box grown by this many marker widths
   double track_timeout_s = 0.5;      // older tracks are not used for ROI or flip checks
   double max_reprojection_px = 2.0;  // worse fits are rejected
   // Flip handling: drop IPPE solutions whose marker normal is further than this from U's +z
@@ -63,13 +63,18 @@ class MarkerTracker {
   void hint(Utime t, const Eigen::Vector3d& robot_U);
 
  private:
-  bool detect(const cv::Mat& gray, const cv::Rect& roi, std::array<cv::Point2f, 4>& corners) const;
-  std::optional<cv::Rect> predicted_roi(Utime t, const Eigen::Isometry3d& T_U_C, const cv::Size& size) const;
+  bool detect(const cv::Mat& gray, const cv::Rect& roi, const cv::Ptr<cv::aruco::DetectorParameters>& params,
+              std::array<cv::Point2f, 4>& corners) const;
+  struct Roi {
+    cv::Rect box;
+    double marker_px;  // expected marker width
+  };
+  std::optional<Roi> predicted_roi(Utime t, const Eigen::Isometry3d& T_U_C, const cv::Size& size) const;
 
   TrackerParams p_;
   CellGeometry cell_;
   cv::Ptr<cv::aruco::Dictionary> dict_;
-  cv::Ptr<cv::aruco::DetectorParameters> params_;
+  cv::Ptr<cv::aruco::DetectorParameters> params_, roi_params_;
   cv::Mat K_, D_;
   struct Track {
     Utime t;

@@ -9,7 +9,10 @@
 
 #include <benchmark/benchmark.h>
 
+#include <cstdlib>
 #include <filesystem>
+
+#include <opencv2/core.hpp>
 
 using namespace tandem;
 
@@ -90,4 +93,8 @@ BENCHMARK(BM_EkfCore_Baseline_NoHistory)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_EkfCore_LatencyCompensation)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Replay_Baseline_ReadOnly)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Replay_EkfWheelOdometry)->Unit(benchmark::kMillisecond);
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  if (const char* t = std::getenv("TANDEM_CV_THREADS")) cv::setNumThreads(std::atoi(t));
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+}

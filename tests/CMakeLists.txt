@@ -3,7 +3,7 @@ include(Catch)
 
 function(tandem_test_executable target)
   add_executable(${target} main.cpp ${ARGN})
-  target_link_libraries(${target} PRIVATE tandem_offline Catch2::Catch2)
+  target_link_libraries(${target} PRIVATE tandem_offline tandem_calibration Catch2::Catch2)
   target_compile_definitions(${target} PRIVATE
     TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}" TANDEM_TEST_OUT="${CMAKE_BINARY_DIR}/test_out"
     TANDEM_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
@@ -17,7 +17,7 @@ endfunction()
 tandem_catch_tests(tandem_unit_tests unit
   test_ekf_filter.cpp test_config.cpp test_models.cpp test_loop_host.cpp test_log_io.cpp test_vision.cpp)
 # the acceptance figures on the simulated cell in simulated time
-tandem_catch_tests(tandem_sim_tests sim test_acceptance_sim.cpp test_vision_accuracy.cpp test_vision_cell.cpp)
+tandem_catch_tests(tandem_sim_tests sim test_acceptance_sim.cpp test_vision_accuracy.cpp test_vision_cell.cpp test_calibration.cpp)
 # replay determinism and regression on the committed live recording
 tandem_catch_tests(tandem_replay_tests replay test_replay.cpp)
 

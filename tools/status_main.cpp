@@ -22,7 +22,7 @@ const char* state_name(int8_t s) {
 
 int main(int argc, char** argv) {
   CLI::App app{"Print the latest STATUS of every tandem service on the bus"};
-  std::string url = "udpm://239.255.76.67:7667?ttl=0";
+  std::string url = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304";
   double seconds = 2.5;
   bool counters = false;
   app.add_option("--lcm-url", url, "LCM URL")->capture_default_str();

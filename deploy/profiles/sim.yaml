@@ -1,7 +1,8 @@
 # tandem profile "sim": the simulated cell (Sect. 5.1 of the paper). Every key is required;
 # an unknown, missing, mistyped or out-of-range key stops the service at start-up.
 bus:
-  lcm_url: "udpm://239.255.76.67:7667?ttl=0"   # ttl=0: nothing leaves this host
+  # ttl=0: nothing leaves this host; a 4 MB receive buffer holds several raw camera frames
+  lcm_url: "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
 
 # the cell's fixed geometry, shared by camera and vision (frames: DESIGN.md)
 cell:

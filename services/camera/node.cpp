@@ -83,6 +83,9 @@ class CameraNode : public Node {
 
   void render(NodeContext& ctx) {
     if (!gt_) return ctx.status().count("waiting_for_ground_truth");
+    // one frame per instant: no new ground truth since the last frame (its clock stalled)
+    if (gt_->utime == last_frame_utime_) return ctx.status().count("no_new_ground_truth");
+    last_frame_utime_ = gt_->utime;
     Eigen::Isometry3d T_U_C = cell_.T_U_C;
     if (cell_.camera_on_arm) {
       if (!arm_) return ctx.status().count("waiting_for_arm_state");
@@ -127,6 +130,7 @@ class CameraNode : public Node {
   std::optional<arm_state_t> arm_;
   std::optional<Utime> first_gt_;
   int64_t occluded_ = 0;
+  Utime last_frame_utime_ = 0;
 };
 
 }  // namespace

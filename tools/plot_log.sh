@@ -14,9 +14,11 @@ traj="$(series GROUND_TRUTH 'ground truth' 'with lines lw 3 lc rgb "#d62728"' '2
 traj+="$(series WHEEL_ODOMETRY 'wheel encoder' 'with lines dt 2 lw 2 lc rgb "#1f77b4"' '2:3')"
 traj+="$(series ULTRASONIC 'ultrasonic' 'with points pt 7 ps 0.5 lc rgb "#2ca02c"' '2:3')"
 traj+="$(series EKF_STATE 'EKF' 'with lines lw 1.5 lc rgb "#9467bd"' '2:3')"
+traj+="$(series MARKER_DETECTION 'vision' 'with points pt 6 ps 0.4 lc rgb "#ff7f0e"' '2:3')"
 err="$(series WHEEL_ODOMETRY 'wheel encoder' 'with lines dt 2 lw 2 lc rgb "#1f77b4"' '1:6')"
 err+="$(series ULTRASONIC 'ultrasonic' 'with points pt 7 ps 0.5 lc rgb "#2ca02c"' '1:6')"
 err+="$(series EKF_STATE 'EKF' 'with lines lw 1.5 lc rgb "#9467bd"' '1:6')"
+err+="$(series MARKER_DETECTION 'vision' 'with points pt 6 ps 0.4 lc rgb "#ff7f0e"' '1:6')"
 gnuplot <<GP
 set terminal pngcairo size 1400,650 font "DejaVu Sans,11"
 set output "$PNG"

@@ -75,17 +75,19 @@ std::optional<MarkerTracker::Roi> MarkerTracker::predicted_roi(Utime t, const Ei
     // project the expected marker corners from the hinted robot position
     const double h = cell_.marker.plate_side_m / 2;
     const Eigen::Isometry3d T_C_U = T_U_C.inverse();
+    // the plate's outline (any yaw fits inside a square of its diagonal)
     std::vector<cv::Point3d> cam;
-    for (double sx : {-h, h})
-      for (double sy : {-h, h}) {
-        const Eigen::Vector3d q = T_C_U * (hint_->second + cell_.T_M_A.translation() + Eigen::Vector3d(sx, sy, 0));
-        if (q.z() <= 0) return std::nullopt;
-        cam.emplace_back(q.x(), q.y(), q.z());
-      }
+    const double r = h * std::sqrt(2.0);
+    for (const auto& c : {Eigen::Vector2d(-r, -r), Eigen::Vector2d(r, -r), Eigen::Vector2d(r, r), Eigen::Vector2d(-r, r)}) {
+      const Eigen::Vector3d q = T_C_U * (hint_->second + cell_.T_M_A.translation() + Eigen::Vector3d(c.x(), c.y(), 0));
+      if (q.z() <= 0) return std::nullopt;
+      cam.emplace_back(q.x(), q.y(), q.z());
+    }
     std::vector<cv::Point2d> img;
     cv::projectPoints(cam, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K_, D_, img);
     for (const auto& q : img) pts.emplace_back(static_cast<float>(q.x), static_cast<float>(q.y));
-    width_px = std::sqrt(std::max(1.0, cv::contourArea(pts)));
+    // expected marker width: the outline's side scaled from 2r to the marker's side
+    width_px = std::sqrt(std::max(1.0, cv::contourArea(pts))) * cell_.marker.side_m / (2 * r);
   } else {
     return std::nullopt;
   }
@@ -169,9 +171,15 @@ Detection MarkerTracker::process(const cv::Mat& gray, Utime t, const Eigen::Isom
       return d;
     }
   } else if (ambiguous && upright.size() > 1) {
-    ++c_.rejected_ambiguous;
-    d.reason = "ambiguous";
-    return d;
+    if (p_.max_normal_deviation_deg >= 90) {
+      ++c_.rejected_ambiguous;
+      d.reason = "ambiguous";
+      return d;
+    }
+    // the marker lies flat: of two equally good fits, the one with the more upright normal
+    // (the other is its mirror about the line of sight, tilted by twice the viewing angle)
+    auto tilt = [&](const Candidate& c) { return (T_U_C.linear() * c.T_C_A.linear().col(2)).z(); };
+    chosen = tilt(upright[0]) >= tilt(upright[1]) ? upright[0] : upright[1];
   }
   refine_pose(chosen, corners, cell_.marker.side_m, K_, D_);
   if (chosen.rms_px > p_.max_reprojection_px) {

@@ -26,8 +26,9 @@ struct TrackerParams {
   double max_normal_deviation_deg = 35;
   // ... prefer the solution consistent with the previous pose and reject a change above this ...
   double max_rotation_change_deg = 25;
-  // ... and, with no previous pose, reject when both solutions fit about equally well
-  // (error ratio below `ambiguity_ratio`) yet differ by more than `ambiguity_deg`.
+  // ... and, with no previous pose, when both solutions fit about equally well (error ratio
+  // below `ambiguity_ratio`) yet differ by more than `ambiguity_deg`: take the more upright one
+  // if the normal prior is on (below 90 deg), else reject.
   double ambiguity_ratio = 1.5;
   double ambiguity_deg = 4;
   // The robot stands on the flat table: intersect the marker centre's ray with the marker's

@@ -1,0 +1,118 @@
+// The camera service's real source (cv::VideoCapture on a video file), ROI hints from
+// ROBOT_POSITION, and calibration from a "live" camera (a video of board views).
+#include "calibration.hpp"
+#include "camera/marker_renderer.hpp"
+#include "node_registry.hpp"
+#include "test_support.hpp"
+#include "vision/marker_tracker.hpp"
+
+#include <tandem/channels.hpp>
+#include <tandem/image_t.hpp>
+#include <tandem/loop_host.hpp>
+#include <tandem/rng.hpp>
+
+#include <catch2/catch.hpp>
+#include <opencv2/aruco.hpp>
+#include <opencv2/videoio.hpp>
+
+#include <cstdio>
+
+using namespace tandem;
+
+namespace {
+camera::SceneParams board_scene(const CalibrationTarget& t) {
+  camera::SceneParams sp;
+  sp.camera.K = cv::Matx33d(600, 0, 320, 0, 600, 240, 0, 0, 1);
+  sp.camera.distortion = {-0.12, 0.05, 0.0004, -0.0003, 0.0};
+  sp.board = draw_target(t, 80);
+  sp.board_width_m = t.squares_x * t.square_m;
+  sp.board_height_m = t.squares_y * t.square_m;
+  return sp;
+}
+
+// A video of the board moving about in front of the camera (MJPG in AVI: OpenCV's own writer).
+std::string board_video(const CalibrationTarget& t, int frames) {
+  const std::string path = test::out_path("board.avi");
+  camera::MarkerRenderer r(board_scene(t));
+  cv::VideoWriter w(path, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 30, cv::Size(640, 480), false);
+  REQUIRE(w.isOpened());
+  Rng rng(5);
+  for (int k = 0; k < frames; ++k) {
+    const double d = rng.uniform(0.3, 0.5), tilt = rng.uniform(10, 40) * M_PI / 180, az = k * 2 * M_PI / 12;
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() = (Eigen::AngleAxisd(tilt, Eigen::Vector3d(std::cos(az), std::sin(az), 0)) *
+                  Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()))
+                     .toRotationMatrix();
+    T.translation() = Eigen::Vector3d(rng.uniform(-0.3, 0.3) * d, rng.uniform(-0.22, 0.22) * d, d);
+    camera::FrameRequest f;
+    f.T_C_U = T * Eigen::Translation3d(0, 0, -0.3);
+    f.T_C_A = T;
+    w.write(r.render(f));
+  }
+  return path;
+}
+}  // namespace
+
+TEST_CASE("camera service, file source: frames of a video are published as CAMERA_IMAGE") {
+  CalibrationTarget t;
+  t.dictionary = cv::aruco::DICT_5X5_250;
+  const std::string video = board_video(t, 12);
+  LoopHost host;
+  Config profile = Config::load_file(test::sim_profile(), {"camera.source=file", "camera.device=" + video});
+  Config section = profile.section("camera");
+  host.add_node("camera", node_spec("camera").make(section, profile));
+  int frames = 0;
+  host.set_tap([&](const std::string& ch, const std::vector<uint8_t>& b, Utime) {
+    if (ch != channel::kCameraImage) return;
+    image_t m;
+    REQUIRE(m.decode(b.data(), 0, static_cast<int>(b.size())) > 0);
+    CHECK(m.width == 640);
+    CHECK(m.height == 480);
+    CHECK(m.pixelformat == image_t::GRAY8);
+    ++frames;
+  });
+  host.start(1000000);
+  host.run_until(1000000 + from_seconds(1.0));
+  CHECK(frames == 12);  // every frame of the file, then grab failures are counted
+  CHECK(host.status_of("camera")->counter("grab_failed") > 0);
+}
+
+TEST_CASE("tandem calibrate --camera: intrinsics from a video of board views") {
+  CalibrationTarget t;
+  t.dictionary = cv::aruco::DICT_5X5_250;
+  const std::string video = board_video(t, 240);  // calibrate takes every 10th frame
+  const CalibrationResult r = calibrate_from_camera(video, 24, t);
+  std::printf("calibration from video: %d views, fx %.2f fy %.2f cx %.2f cy %.2f, RMS %.3f px\n", r.views, r.camera.fx(),
+              r.camera.fy(), r.camera.cx(), r.camera.cy(), r.rms_px);
+  CHECK(r.views >= 15);
+  CHECK(r.camera.fx() == Approx(600).epsilon(0.01));
+  CHECK(r.camera.cy() == Approx(240).epsilon(0.01));
+}
+
+TEST_CASE("vision ROI from a ROBOT_POSITION hint: the first frame is found in the predicted region") {
+  camera::SceneParams sp;
+  sp.camera.K = cv::Matx33d(600, 0, 320, 0, 600, 240, 0, 0, 1);
+  sp.camera.distortion = {-0.12, 0.05, 0.0004, -0.0003, 0.0};
+  sp.dictionary = cv::aruco::DICT_5X5_250;
+  camera::MarkerRenderer r(sp);
+  CellGeometry cell;
+  cell.camera = sp.camera;
+  cell.marker.dictionary = sp.dictionary;
+  cell.T_M_A.translation() = Eigen::Vector3d(0, 0, 0.19);
+  // overhead camera 1.5 m above the table, looking down
+  Eigen::Isometry3d T_U_C = Eigen::Isometry3d::Identity();
+  T_U_C.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  T_U_C.translation() = Eigen::Vector3d(0.8, -0.8, 1.5);
+  const Eigen::Vector3d robot(0.9, -0.7, 0);
+  camera::FrameRequest f;
+  f.T_C_U = T_U_C.inverse();
+  f.T_C_A = T_U_C.inverse() * Eigen::Translation3d(robot) * cell.T_M_A;
+  const cv::Mat img = r.render(f);
+  vision::MarkerTracker tracker(vision::TrackerParams{}, cell);
+  tracker.hint(1000000, robot + Eigen::Vector3d(0.01, -0.01, 0));  // the switcher's estimate, 1.4 cm off
+  const vision::Detection d = tracker.process(img, 1010000, T_U_C);
+  INFO("reason: " << d.reason);
+  REQUIRE(d.detected);
+  CHECK(d.used_roi);
+  CHECK((d.robot_U - robot).norm() < 0.003);
+}

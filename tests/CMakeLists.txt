@@ -23,7 +23,8 @@ tandem_catch_tests(tandem_replay_tests replay test_replay.cpp)
 
 # bus tests start real executables: one ctest inside a private network namespace
 tandem_test_executable(tandem_bus_tests test_bus.cpp)
-add_dependencies(tandem_bus_tests tandem_ekf tandem_imu tandem_ultrasonic tandem_sim_world tandem_wheel_odometry)
+add_dependencies(tandem_bus_tests tandem_ekf tandem_imu tandem_ultrasonic tandem_sim_world tandem_wheel_odometry
+  tandem_camera tandem_vision)
 add_test(NAME bus_services_on_lcm_in_netns
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh $<TARGET_FILE:tandem_bus_tests>)
 set_tests_properties(bus_services_on_lcm_in_netns PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)

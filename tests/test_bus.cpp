@@ -154,3 +154,25 @@ TEST_CASE("a config with an unknown key stops the service with the key named") {
   CHECK(message.find("ekf.latency_compnsation") != std::string::npos);
   CHECK(message.find("unknown key") != std::string::npos);
 }
+
+TEST_CASE("a missing or malformed calibration file stops the vision service at start-up with the key and reason") {
+  const std::string err = out_path("vision_calib.stderr");
+  Process missing({bin("tandem_vision"), "--config", sim_profile(), "--lcm-url", kBusUrl, "--set",
+                   "cell.camera.calibration_file=/nonexistent/ost.yaml"},
+                  err);
+  CHECK(missing.wait() == 2);
+  std::ifstream e(err);
+  std::string message((std::istreambuf_iterator<char>(e)), std::istreambuf_iterator<char>());
+  CHECK(message.find("cell.camera.calibration_file") != std::string::npos);
+  CHECK(message.find("cannot open") != std::string::npos);
+
+  const std::string bad = out_path("malformed_ost.yaml"), err2 = out_path("vision_calib2.stderr");
+  std::ofstream(bad) << "image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [600, 0]}\n";
+  Process malformed({bin("tandem_camera"), "--config", sim_profile(), "--lcm-url", kBusUrl, "--set",
+                     "cell.camera.calibration_file=" + bad},
+                    err2);
+  CHECK(malformed.wait() == 2);
+  std::ifstream e2(err2);
+  std::string message2((std::istreambuf_iterator<char>(e2)), std::istreambuf_iterator<char>());
+  CHECK(message2.find("camera_matrix.data must have 9 values") != std::string::npos);
+}

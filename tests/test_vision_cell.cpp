@@ -6,6 +6,8 @@
 #include <tandem/channels.hpp>
 #include <tandem/log_io.hpp>
 #include <tandem/loop_host.hpp>
+#include <tandem/arm_state_t.hpp>
+#include <tandem/frames.hpp>
 #include <tandem/marker_detection_t.hpp>
 #include <tandem/pose_t.hpp>
 
@@ -14,6 +16,7 @@
 #include <catch2/catch.hpp>
 
 #include <cstdio>
+#include <deque>
 
 using namespace tandem;
 using namespace tandem::test;
@@ -112,4 +115,62 @@ TEST_CASE("vision node: truncated MJPEG, sizes that disagree and undecodable byt
   REQUIRE(st);
   CHECK(st->dropped_bad_input() == 4);
   CHECK(detections == 1);  // the good frame still gets its detected=false
+}
+
+namespace {
+// Stands in for arm_sim: the end-effector follows the robot 0.8 m above the table, 0.3 s late,
+// looking down with a slow yaw, and publishes ARM_STATE at 125 Hz.
+class FollowingArm : public Node {
+ public:
+  void start(NodeContext& ctx) override {
+    ctx.advertise(channel::kArmState);
+    ctx.subscribe<pose_t>(channel::kGroundTruth, [this](const pose_t& m) { history_.push_back(m); });
+    ctx.every(8000, [this, &ctx](Utime t) {
+      if (history_.empty()) return;
+      while (history_.size() > 1 && history_[1].utime <= t - 300000) history_.pop_front();
+      const pose_t& target = history_.front();
+      arm_state_t a{};
+      a.utime = t;
+      a.num_joints = 0;
+      a.ee_position[0] = target.position[0] + 0.05;
+      a.ee_position[1] = target.position[1] - 0.04;
+      a.ee_position[2] = 0.8;
+      const double yaw = 0.2 * std::sin(to_seconds(t) * 0.5);
+      const Eigen::Quaterniond q = Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ())) *
+                                   Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()));
+      a.ee_orientation[0] = q.w();
+      a.ee_orientation[1] = q.x();
+      a.ee_orientation[2] = q.y();
+      a.ee_orientation[3] = q.z();
+      ctx.publish(channel::kArmState, a);
+    });
+  }
+
+ private:
+  std::deque<pose_t> history_;
+};
+}  // namespace
+
+TEST_CASE("vision cell, eye-in-hand: the robot through ARM_STATE (interpolated) and T_E_C stays accurate") {
+  LoopHost host;
+  Config profile = Config::load_file(sim_profile(), {"cell.camera_mount=arm"});
+  for (const char* n : {"sim_world", "camera", "vision"}) {
+    Config section = profile.section(n);
+    host.add_node(n, node_spec(n).make(section, profile));
+  }
+  host.add_node("arm", std::make_unique<FollowingArm>());
+  const std::string log = out_path("vision_eye_in_hand.lcm");
+  {
+    LogWriter w(log);
+    host.set_tap([&](const std::string& ch, const std::vector<uint8_t>& b, Utime t) {
+      if (ch != channel::kCameraImage) w.write(ch, b, t);
+    });
+    host.start(1700000000000000);
+    host.run_until(1700000000000000 + from_seconds(30));
+  }
+  const auto& v = metrics(evaluate_log(log), channel::kMarkerDetection);
+  const DetectionCounts c = count_detections(log, 1, 1e9);
+  std::printf("eye-in-hand: MARKER_DETECTION RMSE %.2f mm, max %.2f mm, %d/%d frames detected\n", 1000 * v.rmse, 1000 * v.max, c.detected, c.frames);
+  CHECK(c.detected >= 0.95 * c.frames);
+  CHECK(v.rmse <= 0.005);
 }

@@ -1,10 +1,14 @@
 // EkfFilter core: calibration, convergence, gating, stale/late fixes, latency compensation.
 #include "ekf/filter.hpp"
+#include "ekf/node.hpp"
+#include "test_support.hpp"
 
 #include <tandem/frames.hpp>
 #include <tandem/rng.hpp>
 
 #include <catch2/catch.hpp>
+
+#include <fstream>
 
 using namespace tandem;
 using namespace tandem::ekf;
@@ -190,4 +194,66 @@ TEST_CASE("IMU samples whose time does not increase change nothing") {
   s.utime = run.t - 1000;
   CHECK_FALSE(run.f.on_imu(s));
   CHECK(run.f.state() == x);
+}
+
+TEST_CASE("calibration waits while the robot cruises at constant speed (quiet accelerometer, moving fixes)") {
+  EkfParams params;
+  EkfFilter f(params);
+  Rng rng(9);
+  Utime t = kT0, next_fix = kT0 + 274000;
+  Eigen::Vector2d p(0.3, -0.5);
+  const Eigen::Vector2d v(0.1, 0.0);
+  // 4 s cruising: the IMU sees no acceleration, but the fixes move 0.4 m
+  for (int i = 0; i < 800; ++i) {
+    t += kImuPeriod;
+    p += v * 0.005;
+    f.on_imu(still_sample(t, rng));
+    if (t >= next_fix) {
+      f.on_fix(Fix{t, p});
+      next_fix += 274000;
+    }
+  }
+  CHECK(f.phase() == Phase::Calibrating);
+  CHECK(f.counters().calibration_restarts >= 1);
+  // then it stops: calibration completes on the stationary window
+  for (int i = 0; i < 500; ++i) {
+    t += kImuPeriod;
+    f.on_imu(still_sample(t, rng));
+    if (t >= next_fix) {
+      f.on_fix(Fix{t, p + Eigen::Vector2d(rng.normal(0.006), rng.normal(0.006))});
+      next_fix += 274000;
+    }
+  }
+  CHECK(f.phase() == Phase::Running);
+  CHECK((f.state().head<2>() - p).norm() < 0.01);
+}
+
+TEST_CASE("a stored calibration is taken up again: the first fix starts the filter, no stationary window") {
+  EkfParams params;
+  StaticRun first(params, {0.8, -0.8}, 0.006);
+  first.run_for(3.0);
+  const auto cal = first.f.calibration();
+  REQUIRE(cal);
+  const std::string path = tandem::test::out_path("ekf_calibration.yaml");
+  REQUIRE(write_calibration(path, *cal));
+  std::string why;
+  const auto back = read_calibration(path, &why);
+  REQUIRE(back);
+  CHECK((back->accel_bias - cal->accel_bias).norm() < 1e-9);
+  CHECK((back->fix_sigma - cal->fix_sigma).norm() < 1e-9);
+
+  EkfFilter restarted(params);
+  restarted.preset_calibration(*back);
+  Rng rng(3);
+  const Utime t = first.t + 5000;
+  restarted.on_imu(still_sample(t, rng));
+  CHECK(restarted.on_fix(Fix{t, {0.8, -0.8}}) == FixVerdict::Initialised);
+  restarted.on_imu(still_sample(t + 5000, rng));
+  CHECK(restarted.phase() == Phase::Running);
+  CHECK(restarted.bias().x() == Approx(cal->accel_bias.x()));
+
+  CHECK_FALSE(read_calibration(tandem::test::out_path("missing_calibration.yaml"), &why));
+  std::ofstream(tandem::test::out_path("bad_calibration.yaml")) << "utime: 1\naccel_bias: [1, 2]\n";
+  CHECK_FALSE(read_calibration(tandem::test::out_path("bad_calibration.yaml"), &why));
+  CHECK(why.find("wrong length") != std::string::npos);
 }

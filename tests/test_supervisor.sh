@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # A service killed by a signal is restarted by supervisord and comes back to a sane state:
-# STATUS OK from a new process, EKF_STATE flowing again. Runs inside tests/netns.sh.
+# a new process, its stored start-up calibration taken up (the robot is moving by then), STATUS OK. Runs inside tests/netns.sh.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 export TANDEM_BUILD="${1:?build dir}"
@@ -18,7 +18,8 @@ sleep 4
 after="$(pid_of ekf)"
 echo "ekf pid before $before, after $after"
 [ "$after" != "$before" ] && [ "$after" != 0 ] || { echo "FAIL: ekf was not restarted"; exit 1; }
-status="$("$TANDEM_BUILD/bin/tandem_status" --listen 2.5)"
+status="$("$TANDEM_BUILD/bin/tandem_status" --listen 2.5 --counters)"
 echo "$status"
 echo "$status" | grep -E '^ekf +OK .*running' >/dev/null || { echo "FAIL: ekf not OK after restart"; exit 1; }
-echo "PASS: ekf restarted and running"
+echo "$status" | grep -E '^ +calibration_restored +1$' >/dev/null || { echo "FAIL: the restarted ekf did not take up its calibration"; exit 1; }
+echo "PASS: ekf restarted, took up its stored calibration, running"

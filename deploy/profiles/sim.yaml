@@ -93,6 +93,9 @@ ekf:
   calibration:
     samples: 400                    # 2 s of stationary IMU at 200 Hz (eq. 7, 9)
     stationary_accel_std_max: 0.1   # m/s^2
+    stationary_fix_sigma_max_m: 0.02    # m, robust spread of the window's fixes when stationary
+    state_file: ""                  # where the calibration is kept for a restart ("": nowhere)
+    state_max_age_s: 3600           # the paper: the bias changes little within an hour
     timeout_s: 30
     fallback_bias: [0.0, 0.0, 0.0]
     fallback_accel_sigma: 0.05

@@ -8,6 +8,33 @@
 #include <cmath>
 
 namespace tandem::ekf {
+namespace {
+
+double median(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+
+Eigen::Vector2d robust_centre(const std::vector<Fix>& fixes) {
+  std::vector<double> xs, ys;
+  for (const auto& f : fixes) {
+    xs.push_back(f.z.x());
+    ys.push_back(f.z.y());
+  }
+  return Eigen::Vector2d(median(xs), median(ys));
+}
+
+Eigen::Vector2d robust_sigma(const std::vector<Fix>& fixes) {
+  const Eigen::Vector2d c = robust_centre(fixes);
+  std::vector<double> dx, dy;
+  for (const auto& f : fixes) {
+    dx.push_back(std::fabs(f.z.x() - c.x()));
+    dy.push_back(std::fabs(f.z.y() - c.y()));
+  }
+  return 1.4826 * Eigen::Vector2d(median(dx), median(dy));
+}
 
 EkfFilter::EkfFilter(const EkfParams& p) : p_(p), reacq_(p.gate) {
   R_ = Eigen::Matrix2d::Identity() * p_.r_sigma * p_.r_sigma;
@@ -78,7 +105,8 @@ void EkfFilter::calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g, 
   }
   const Eigen::Vector3d mean = sum_f_ / n_;
   const Eigen::Vector3d var = (sum_f2_ / n_ - mean.cwiseProduct(mean)).cwiseMax(0.0);
-  if (var.cwiseSqrt().maxCoeff() > p_.stationary_accel_std_max) {
+  const bool fixes_moving = calib_fixes_.size() >= 3 && robust_sigma(calib_fixes_).maxCoeff() > p_.stationary_fix_sigma_max;
+  if (var.cwiseSqrt().maxCoeff() > p_.stationary_accel_std_max || fixes_moving) {
     // the robot moved during the window: not a bias measurement, start again
     ++c_.calibration_restarts;
     n_ = 0;
@@ -90,6 +118,7 @@ void EkfFilter::calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g, 
   }
   bias_ = mean;
   gyro_bias_ = sum_g_ / n_;
+  calibrated_at_ = s.utime;
   sigma_a_ = var.head<2>().cwiseSqrt();
   finish_calibration(false);
 }
@@ -106,21 +135,9 @@ void EkfFilter::finish_calibration(bool fallback) {
   if (!calib_fixes_.empty()) {
     // median and MAD, not mean and variance: an outlier among the few calibration fixes must not
     // inflate R (which would open the Mahalanobis gate) or move the start
-    auto median = [](std::vector<double> v) {
-      std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-      return v[v.size() / 2];
-    };
-    std::vector<double> xs, ys;
-    for (const auto& f : calib_fixes_) {
-      xs.push_back(f.z.x());
-      ys.push_back(f.z.y());
-    }
-    const Eigen::Vector2d mean(median(xs), median(ys));
+    const Eigen::Vector2d mean = robust_centre(calib_fixes_);
     if (p_.r_from_calibration && !fallback && static_cast<int>(calib_fixes_.size()) >= p_.min_calibration_fixes) {
-      for (auto& v : xs) v = std::fabs(v - mean.x());
-      for (auto& v : ys) v = std::fabs(v - mean.y());
-      Eigen::Vector2d sigma(1.4826 * median(xs), 1.4826 * median(ys));
-      sigma = sigma.cwiseMax(p_.r_sigma_min);
+      const Eigen::Vector2d sigma = robust_sigma(calib_fixes_).cwiseMax(p_.r_sigma_min);
       R_ = sigma.cwiseProduct(sigma).asDiagonal();
     }
     x_ << mean.x(), mean.y(), 0, 0;
@@ -131,6 +148,29 @@ void EkfFilter::finish_calibration(bool fallback) {
     last_accepted_ = LastAccepted{calib_fixes_.back().utime, calib_fixes_.back().z};
   }
   calib_fixes_.clear();
+}
+
+std::optional<Calibration> EkfFilter::calibration() const {
+  if (!calibrated_ || c_.calibration_fallback) return std::nullopt;
+  Calibration c;
+  c.utime = calibrated_at_;
+  c.accel_bias = bias_;
+  c.gyro_bias = gyro_bias_;
+  c.accel_sigma = sigma_a_;
+  c.fix_sigma = R_.diagonal().cwiseSqrt();
+  return c;
+}
+
+void EkfFilter::preset_calibration(const Calibration& c) {
+  bias_ = c.accel_bias;
+  gyro_bias_ = c.gyro_bias;
+  sigma_a_ = c.accel_sigma;
+  R_ = c.fix_sigma.cwiseProduct(c.fix_sigma).asDiagonal();
+  const Eigen::Vector2d s = (p_.q_scale * sigma_a_).cwiseMax(p_.q_sigma_min);
+  Q_ = s.cwiseProduct(s).asDiagonal();
+  calibrated_ = true;
+  calibrated_at_ = c.utime;
+  ++c_.calibrations_restored;
 }
 
 bool EkfFilter::on_imu(const ImuSample& s) {

@@ -24,6 +24,9 @@ struct EkfParams {
   // start-up calibration (eq. 7, 9)
   int calibration_samples = 400;          // stationary IMU samples for bias and sigma_a
   double stationary_accel_std_max = 0.1;  // m/s^2: a noisier window means "moving", start again
+  // m: fixes of the window whose robust spread (1.4826 MAD per axis) exceeds this mean "moving"
+  // too: a robot cruising at constant speed has a quiet accelerometer
+  double stationary_fix_sigma_max = 0.02;
   double calibration_timeout_s = 30;      // then fall back to the configured bias and sigma
   Eigen::Vector3d fallback_bias{0, 0, 0};  // m/s^2, body
   double fallback_accel_sigma = 0.05;     // m/s^2
@@ -62,8 +65,20 @@ enum class Phase { Calibrating, Running, DeadReckoning };
 
 struct Counters {
   int32_t accepted = 0, rejected_outlier = 0, rejected_stale = 0, rejected_late = 0, reacquisitions = 0;
-  int64_t imu_gaps = 0, calibration_restarts = 0;
+  int64_t imu_gaps = 0, calibration_restarts = 0, calibrations_restored = 0;
   bool calibration_fallback = false;
+};
+
+// Median and 1.4826 * MAD per axis of a set of fixes (robust to a few outliers).
+Eigen::Vector2d robust_centre(const std::vector<Fix>& fixes);
+Eigen::Vector2d robust_sigma(const std::vector<Fix>& fixes);
+
+// What start-up calibration found; a restarted service can take it up again.
+struct Calibration {
+  Utime utime = 0;  // when it was made (IMU time)
+  Eigen::Vector3d accel_bias = Eigen::Vector3d::Zero(), gyro_bias = Eigen::Vector3d::Zero();  // body
+  Eigen::Vector2d accel_sigma = Eigen::Vector2d::Constant(0.05);  // m/s^2
+  Eigen::Vector2d fix_sigma = Eigen::Vector2d::Constant(0.007);   // m
 };
 
 class EkfFilter {
@@ -86,6 +101,10 @@ class EkfFilter {
   Eigen::Vector2d accel_sigma() const { return sigma_a_; }
   Eigen::Matrix2d measurement_noise() const { return R_; }
   Utime last_fix_utime() const { return last_accepted_ ? last_accepted_->utime : 0; }
+  // Calibration result once calibrated (to persist it), and starting from a stored one: no
+  // stationary window needed, the first fix sets the position.
+  std::optional<Calibration> calibration() const;
+  void preset_calibration(const Calibration& c);
   // Sets the state directly (tests: a known initial error).
   void set_state(const Vec4& x) { x_ = x; }
   // Widens the position covariance to sigma (m) — an uncertain start.
@@ -117,7 +136,7 @@ class EkfFilter {
   EkfParams p_;
   Reacquirer reacq_;
   bool calibrated_ = false, have_position_ = false, have_time_ = false;
-  Utime t_ = 0, calib_start_ = 0;
+  Utime t_ = 0, calib_start_ = 0, calibrated_at_ = 0;
   Vec4 x_ = Vec4::Zero();
   Mat4 P_ = Mat4::Identity();
   Eigen::Vector3d bias_ = Eigen::Vector3d::Zero(), gyro_bias_ = Eigen::Vector3d::Zero();

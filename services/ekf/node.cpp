@@ -5,6 +5,11 @@
 #include <tandem/frames.hpp>
 #include <tandem/validate.hpp>
 
+#include <yaml-cpp/yaml.h>
+
+#include <cstdio>
+#include <fstream>
+
 namespace tandem::ekf {
 
 std::string check_imu(const imu_t& m, Utime last_utime) {
@@ -27,17 +32,22 @@ std::string check_fix(const position_fix_t& m, Utime last_utime) {
   return "";
 }
 
-EkfParams parse_ekf_params(const Config& c) {
+EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
   EkfParams p;
   Config cal = c.section("calibration");
   p.calibration_samples = static_cast<int>(cal.integer("samples", 10, 1000000));
   p.stationary_accel_std_max = cal.number("stationary_accel_std_max", 0.001, 10);
+  p.stationary_fix_sigma_max = cal.number("stationary_fix_sigma_max_m", 0.001, 100);
   p.calibration_timeout_s = cal.number("timeout_s", 0.1, 3600);
   auto fb = cal.numbers("fallback_bias", 3, -5, 5);
   p.fallback_bias = Eigen::Vector3d(fb[0], fb[1], fb[2]);
   p.fallback_accel_sigma = cal.number("fallback_accel_sigma", 0.0001, 10);
   p.r_from_calibration = cal.choice("r_source", {"calibration", "config"}) == "calibration";
   p.min_calibration_fixes = static_cast<int>(cal.integer("min_fixes", 2, 100000));
+  CalibrationStore s;
+  s.path = cal.string("state_file");
+  s.max_age_s = cal.number("state_max_age_s", 0, 1e9);
+  if (store) *store = s;
   cal.finish();
   p.gravity = c.number("gravity", 9.7, 9.9);
   p.q_scale = c.number("q_scale", 0, 1000);
@@ -63,6 +73,53 @@ EkfParams parse_ekf_params(const Config& c) {
   return p;
 }
 
+std::optional<Calibration> read_calibration(const std::string& path, std::string* error) {
+  std::ifstream probe(path);
+  if (!probe) {
+    if (error) *error = "no stored calibration";
+    return std::nullopt;
+  }
+  try {
+    const YAML::Node n = YAML::LoadFile(path);
+    auto vec = [&](const char* key, size_t len) {
+      const auto v = n[key].as<std::vector<double>>();
+      if (v.size() != len) throw std::runtime_error(std::string(key) + " has the wrong length");
+      for (double x : v)
+        if (!std::isfinite(x)) throw std::runtime_error(std::string(key) + " is not finite");
+      return v;
+    };
+    Calibration c;
+    c.utime = n["utime"].as<int64_t>();
+    auto b = vec("accel_bias", 3), g = vec("gyro_bias", 3), a = vec("accel_sigma", 2), f = vec("fix_sigma", 2);
+    c.accel_bias = Eigen::Vector3d(b[0], b[1], b[2]);
+    c.gyro_bias = Eigen::Vector3d(g[0], g[1], g[2]);
+    c.accel_sigma = Eigen::Vector2d(a[0], a[1]);
+    c.fix_sigma = Eigen::Vector2d(f[0], f[1]);
+    if ((c.accel_sigma.array() <= 0).any() || (c.fix_sigma.array() <= 0).any()) throw std::runtime_error("sigmas must be positive");
+    return c;
+  } catch (const std::exception& e) {
+    if (error) *error = path + ": " + e.what();
+    return std::nullopt;
+  }
+}
+
+bool write_calibration(const std::string& path, const Calibration& c) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp);
+    if (!f) return false;
+    f.precision(12);
+    f << "# tandem ekf start-up calibration (written by the ekf service; read on restart)\n"
+      << "utime: " << c.utime << "\n"
+      << "accel_bias: [" << c.accel_bias.x() << ", " << c.accel_bias.y() << ", " << c.accel_bias.z() << "]\n"
+      << "gyro_bias: [" << c.gyro_bias.x() << ", " << c.gyro_bias.y() << ", " << c.gyro_bias.z() << "]\n"
+      << "accel_sigma: [" << c.accel_sigma.x() << ", " << c.accel_sigma.y() << "]\n"
+      << "fix_sigma: [" << c.fix_sigma.x() << ", " << c.fix_sigma.y() << "]\n";
+    if (!f) return false;
+  }
+  return std::rename(tmp.c_str(), path.c_str()) == 0;  // atomic: never a half-written file
+}
+
 namespace {
 
 int8_t status_of(Phase p) {
@@ -76,12 +133,13 @@ int8_t status_of(Phase p) {
 
 class EkfNode : public Node {
  public:
-  explicit EkfNode(const Config& c) : filter_(parse_ekf_params(c)) {}
+  explicit EkfNode(const Config& c) : filter_(parse_ekf_params(c, &store_)) {}
 
   void start(NodeContext& ctx) override {
     ctx.advertise(channel::kEkfState);
     ctx.subscribe<imu_t>(channel::kImu, [this, &ctx](const imu_t& m) {
       if (auto why = check_imu(m, last_imu_); !why.empty()) return ctx.status().drop_bad_input(why);
+      if (!last_imu_) restore(ctx, m.utime);
       last_imu_ = m.utime;
       ImuSample s;
       s.utime = m.utime;
@@ -89,6 +147,12 @@ class EkfNode : public Node {
       s.gyro_body = vec3(m.angular_velocity);
       if (m.has_orientation) s.orientation = quat_from_wxyz(m.orientation);
       filter_.on_imu(s);
+      if (!store_.path.empty() && !stored_) {
+        if (auto cal = filter_.calibration()) {
+          stored_ = true;
+          if (!write_calibration(store_.path, *cal)) ctx.status().count("calibration_store_failed");
+        }
+      }
       publish(ctx);
     });
     ctx.subscribe<position_fix_t>(channel::kUltrasonic, [this, &ctx](const position_fix_t& m) {
@@ -132,7 +196,22 @@ class EkfNode : public Node {
     }
   }
 
+  // A restarted service takes up the calibration it made before, if it is recent: the robot may
+  // be moving now, and a new stationary window may be far off.
+  void restore(NodeContext& ctx, Utime first_imu) {
+    if (store_.path.empty()) return;
+    std::string why;
+    const auto cal = read_calibration(store_.path, &why);
+    if (!cal) return ctx.status().count("calibration_not_restored");
+    if (std::fabs(to_seconds(first_imu - cal->utime)) > store_.max_age_s) return ctx.status().count("calibration_too_old");
+    filter_.preset_calibration(*cal);
+    stored_ = true;  // it is already on disk
+    ctx.status().count("calibration_restored");
+  }
+
+  CalibrationStore store_;  // before filter_: the constructor fills it while building filter_
   EkfFilter filter_;
+  bool stored_ = false;
   Utime last_imu_ = 0, last_fix_ = 0;
 };
 

@@ -5,13 +5,23 @@
 #include <tandem/node.hpp>
 #include <tandem/position_fix_t.hpp>
 
+#include <optional>
 #include <string>
 
 namespace tandem::ekf {
 
 // ekf: IMU and ULTRASONIC in, EKF_STATE out (one per accepted IMU sample).
 NodeSpec ekf_spec();
-EkfParams parse_ekf_params(const Config& c);
+// Where a calibration is kept across restarts ("" = nowhere) and how old it may be.
+struct CalibrationStore {
+  std::string path;
+  double max_age_s = 3600;
+};
+EkfParams parse_ekf_params(const Config& c, CalibrationStore* store = nullptr);
+// Reads / writes a stored calibration (YAML); read returns nothing for a missing or bad file
+// and says why in `error`.
+std::optional<Calibration> read_calibration(const std::string& path, std::string* error);
+bool write_calibration(const std::string& path, const Calibration& c);
 
 // Input checks (pure): empty string = valid, else the reason for dropping.
 std::string check_imu(const imu_t& m, Utime last_utime);

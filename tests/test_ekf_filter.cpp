@@ -8,6 +8,7 @@
 
 #include <catch2/catch.hpp>
 
+#include <cstdio>
 #include <fstream>
 
 using namespace tandem;
@@ -92,7 +93,9 @@ TEST_CASE("convergence from a 5 cm initial error to below 1 cm within 0.5 s (Fig
   run.f.set_state(x);
   run.f.inflate_position(0.05);
   run.run_for(0.5);
-  CHECK((run.f.state().head<2>() - run.p).norm() < 0.01);
+  const double error = (run.f.state().head<2>() - run.p).norm();
+  std::printf("convergence: 5 cm initial error -> %.2f mm after 0.5 s\n", 1000 * error);
+  CHECK(error < 0.01);
 }
 
 TEST_CASE("repeated readings are dropped as stale, not used") {

@@ -31,7 +31,8 @@ inline std::string simulate(const std::string& name, const std::vector<std::stri
   return o.out;
 }
 
-inline const ChannelMetrics& metrics(const EvalReport& r, const std::string& ch) {
+// By value: callers may pass a temporary report.
+inline ChannelMetrics metrics(const EvalReport& r, const std::string& ch) {
   const ChannelMetrics* m = r.find(ch);
   if (!m) throw std::runtime_error("no " + ch + " in report");
   return *m;

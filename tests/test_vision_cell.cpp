@@ -81,7 +81,8 @@ TEST_CASE("vision cell: during a full occlusion detected=false from the first oc
   EvalWindow w;
   w.from_s = 15;
   w.to_s = 18;
-  const auto* m = evaluate_log(log, w).find(channel::kMarkerDetection);
+  const EvalReport covered = evaluate_log(log, w);
+  const auto* m = covered.find(channel::kMarkerDetection);
   if (m && m->count > 0) CHECK(m->max < 0.01);  // whatever is published under a covered corner is right
 }
 

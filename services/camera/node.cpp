@@ -8,6 +8,7 @@
 #include <tandem/channels.hpp>
 #include <tandem/frames.hpp>
 #include <tandem/input_checks.hpp>
+#include <tandem/pose_history.hpp>
 
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
@@ -68,7 +69,8 @@ class CameraNode : public Node {
     });
     ctx.subscribe<arm_state_t>(channel::kArmState, [this, &ctx](const arm_state_t& m) {
       if (!all_finite(m.ee_position) || !all_finite(m.ee_orientation)) return ctx.status().drop_bad_input("ARM_STATE: non-finite value");
-      arm_ = m;
+      if (!arm_.push(m.utime, make_isometry(vec3(m.ee_position), quat_from_wxyz(m.ee_orientation))))
+        return ctx.status().drop_bad_input("ARM_STATE: utime not increasing");
     });
     ctx.every(period_, [this, &ctx](Utime) { render(ctx); });
   }
@@ -86,21 +88,26 @@ class CameraNode : public Node {
     // one frame per instant: no new ground truth since the last frame (its clock stalled)
     if (gt_->utime == last_frame_utime_) return ctx.status().count("no_new_ground_truth");
     last_frame_utime_ = gt_->utime;
-    Eigen::Isometry3d T_U_C = cell_.T_U_C;
-    if (cell_.camera_on_arm) {
-      if (!arm_) return ctx.status().count("waiting_for_arm_state");
-      T_U_C = make_isometry(vec3(arm_->ee_position), quat_from_wxyz(arm_->ee_orientation)) * cell_.T_E_C;
-    }
-    const Eigen::Isometry3d T_C_U = T_U_C.inverse();
+    // camera pose at an instant: fixed, or the arm's end-effector then (relative motion blurs)
+    auto camera_at = [&](Utime t) -> std::optional<Eigen::Isometry3d> {
+      if (!cell_.camera_on_arm) return cell_.T_U_C;
+      const auto T_U_E = arm_.at(t);
+      if (!T_U_E) return std::nullopt;
+      return *T_U_E * cell_.T_E_C;
+    };
+    const auto T_U_C = camera_at(gt_->utime);
+    if (!T_U_C) return ctx.status().count("waiting_for_arm_state");
+    const Eigen::Isometry3d T_C_U = T_U_C->inverse();
+    const double half = renderer_->params().exposure_s / 2;
     auto robot_at = [&](double dt) {
       const double yaw = yaw_of(quat_from_wxyz(gt_->orientation)) + gt_->angular_velocity[2] * dt;
       const Eigen::Vector3d p = vec3(gt_->position) + vec3(gt_->velocity) * dt;
-      return T_C_U * make_isometry(p, quat_from_yaw(yaw)) * cell_.T_M_A;
+      const Eigen::Isometry3d T_C = camera_at(gt_->utime + from_seconds(dt)).value_or(*T_U_C).inverse();
+      return T_C * make_isometry(p, quat_from_yaw(yaw)) * cell_.T_M_A;
     };
     FrameRequest f;
     f.T_C_U = T_C_U;
     f.T_C_A = robot_at(0);
-    const double half = renderer_->params().exposure_s / 2;
     f.T_C_A_start = robot_at(-half);
     f.T_C_A_end = robot_at(half);
     f.occluder = occluder_at(gt_->utime);
@@ -127,7 +134,7 @@ class CameraNode : public Node {
   cv::VideoCapture capture_;
   PoseStreamCheck gt_check_{channel::kGroundTruth};
   std::optional<pose_t> gt_;
-  std::optional<arm_state_t> arm_;
+  PoseHistory arm_{2.0};
   std::optional<Utime> first_gt_;
   int64_t occluded_ = 0;
   Utime last_frame_utime_ = 0;

@@ -9,7 +9,7 @@
 #include <tandem/robot_position_t.hpp>
 #include <tandem/validate.hpp>
 
-#include <deque>
+#include <tandem/pose_history.hpp>
 
 namespace tandem::vision {
 
@@ -35,16 +35,15 @@ class VisionNode : public Node {
  public:
   VisionNode(const Config& c, const Config& profile)
       : cell_(parse_cell(profile.section("cell"))), tracker_(parse_tracker_params(c), cell_) {
-    arm_history_s_ = c.number("arm_history_s", 0.1, 60);
+    arm_ = PoseHistory(c.number("arm_history_s", 0.1, 60));
   }
 
   void start(NodeContext& ctx) override {
     ctx.advertise(channel::kMarkerDetection);
     ctx.subscribe<arm_state_t>(channel::kArmState, [this, &ctx](const arm_state_t& m) {
       if (!all_finite(m.ee_position) || !all_finite(m.ee_orientation)) return ctx.status().drop_bad_input("ARM_STATE: non-finite value");
-      if (!arm_.empty() && m.utime <= arm_.back().utime) return ctx.status().drop_bad_input("ARM_STATE: utime not increasing");
-      arm_.push_back(m);
-      while (arm_.size() > 2 && to_seconds(m.utime - arm_.front().utime) > arm_history_s_) arm_.pop_front();
+      if (!arm_.push(m.utime, make_isometry(vec3(m.ee_position), quat_from_wxyz(m.ee_orientation))))
+        return ctx.status().drop_bad_input("ARM_STATE: utime not increasing");
     });
     ctx.subscribe<robot_position_t>(channel::kRobotPosition, [this](const robot_position_t& m) {
       if (m.source != robot_position_t::NONE && all_finite(m.position)) tracker_.hint(m.utime, vec3(m.position));
@@ -93,26 +92,14 @@ class VisionNode : public Node {
   // T_U_C at the image's time: fixed, or the arm's end-effector (interpolated) times T_E_C.
   std::optional<Eigen::Isometry3d> camera_pose(Utime t) const {
     if (!cell_.camera_on_arm) return cell_.T_U_C;
-    if (arm_.empty()) return std::nullopt;
-    auto pose = [](const arm_state_t& a) { return make_isometry(vec3(a.ee_position), quat_from_wxyz(a.ee_orientation)); };
-    if (t <= arm_.front().utime) return pose(arm_.front()) * cell_.T_E_C;
-    if (t >= arm_.back().utime) return pose(arm_.back()) * cell_.T_E_C;
-    for (size_t i = 1; i < arm_.size(); ++i) {
-      if (arm_[i].utime < t) continue;
-      const auto& a = arm_[i - 1];
-      const auto& b = arm_[i];
-      const double w = static_cast<double>(t - a.utime) / static_cast<double>(b.utime - a.utime);
-      const Eigen::Quaterniond q = quat_from_wxyz(a.ee_orientation).slerp(w, quat_from_wxyz(b.ee_orientation));
-      const Eigen::Vector3d p = (1 - w) * vec3(a.ee_position) + w * vec3(b.ee_position);
-      return make_isometry(p, q) * cell_.T_E_C;
-    }
-    return pose(arm_.back()) * cell_.T_E_C;
+    const auto T_U_E = arm_.at(t);
+    if (!T_U_E) return std::nullopt;
+    return *T_U_E * cell_.T_E_C;
   }
 
   CellGeometry cell_;
   MarkerTracker tracker_;
-  double arm_history_s_ = 2;
-  std::deque<arm_state_t> arm_;
+  PoseHistory arm_;
   Utime last_image_ = 0;
 };
 

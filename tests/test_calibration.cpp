@@ -1,6 +1,7 @@
 // tandem calibrate recovers the simulated camera's intrinsics from rendered ChArUco views.
 #include "calibration.hpp"
 #include "camera/marker_renderer.hpp"
+#include "render_support.hpp"
 #include "test_support.hpp"
 
 #include <tandem/camera_model.hpp>
@@ -24,13 +25,7 @@ TEST_CASE("tandem calibrate: intrinsics of the simulated camera within 1 % from 
   target.marker_m = 0.03;
   target.dictionary = cv::aruco::DICT_5X5_250;
 
-  camera::SceneParams sp;
-  sp.camera.K = cv::Matx33d(600, 0, 320, 0, 600, 240, 0, 0, 1);
-  sp.camera.distortion = {-0.12, 0.05, 0.0004, -0.0003, 0.0};
-  sp.board = draw_target(target, 80);
-  sp.board_width_m = target.squares_x * target.square_m;
-  sp.board_height_m = target.squares_y * target.square_m;
-  camera::MarkerRenderer renderer(sp);
+  camera::MarkerRenderer renderer(test::board_scene(target));
 
   const std::string folder = test::out_path("charuco_views");
   std::filesystem::remove_all(folder);

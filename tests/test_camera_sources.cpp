@@ -3,6 +3,7 @@
 #include "calibration.hpp"
 #include "camera/marker_renderer.hpp"
 #include "node_registry.hpp"
+#include "render_support.hpp"
 #include "test_support.hpp"
 #include "vision/marker_tracker.hpp"
 
@@ -20,20 +21,10 @@
 using namespace tandem;
 
 namespace {
-camera::SceneParams board_scene(const CalibrationTarget& t) {
-  camera::SceneParams sp;
-  sp.camera.K = cv::Matx33d(600, 0, 320, 0, 600, 240, 0, 0, 1);
-  sp.camera.distortion = {-0.12, 0.05, 0.0004, -0.0003, 0.0};
-  sp.board = draw_target(t, 80);
-  sp.board_width_m = t.squares_x * t.square_m;
-  sp.board_height_m = t.squares_y * t.square_m;
-  return sp;
-}
-
 // A video of the board moving about in front of the camera (MJPG in AVI: OpenCV's own writer).
 std::string board_video(const CalibrationTarget& t, int frames) {
   const std::string path = test::out_path("board.avi");
-  camera::MarkerRenderer r(board_scene(t));
+  camera::MarkerRenderer r(test::board_scene(t));
   cv::VideoWriter w(path, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 30, cv::Size(640, 480), false);
   REQUIRE(w.isOpened());
   Rng rng(5);
@@ -91,8 +82,7 @@ TEST_CASE("tandem calibrate --camera: intrinsics from a video of board views") {
 
 TEST_CASE("vision ROI from a ROBOT_POSITION hint: the first frame is found in the predicted region") {
   camera::SceneParams sp;
-  sp.camera.K = cv::Matx33d(600, 0, 320, 0, 600, 240, 0, 0, 1);
-  sp.camera.distortion = {-0.12, 0.05, 0.0004, -0.0003, 0.0};
+  sp.camera = test::sim_camera();
   sp.dictionary = cv::aruco::DICT_5X5_250;
   camera::MarkerRenderer r(sp);
   CellGeometry cell;

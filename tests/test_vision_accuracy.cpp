@@ -1,6 +1,7 @@
 // Vision accuracy on frames from the camera service's own renderer, with ground truth from the
 // render: a grid of poses, moving sequences (no flips), and background-only frames.
 #include "camera/marker_renderer.hpp"
+#include "render_support.hpp"
 #include "test_support.hpp"
 #include "vision/edge_refinement.hpp"
 #include "vision/marker_pose.hpp"
@@ -19,12 +20,7 @@ using namespace tandem;
 
 namespace {
 
-CameraIntrinsics sim_camera() {
-  CameraIntrinsics c;
-  c.K = cv::Matx33d(600, 0, 320, 0, 600, 240, 0, 0, 1);
-  c.distortion = {-0.12, 0.05, 0.0004, -0.0003, 0.0};
-  return c;
-}
+using test::sim_camera;
 
 camera::SceneParams scene() {
   camera::SceneParams p;

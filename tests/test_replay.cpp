@@ -83,3 +83,23 @@ TEST_CASE("regression: replaying logs/dynamic_live.lcm through ekf and wheel_odo
   }
   CHECK(checked >= 6);
 }
+
+TEST_CASE("eval on a log without GROUND_TRUTH (a real run) gives counts and rates, no errors") {
+  // the replay's output less GROUND_TRUTH
+  const std::string with = out_path("eval_with_gt.lcm"), without = out_path("eval_without_gt.lcm");
+  replay(kLiveLog, with);
+  {
+    LogWriter w(without);
+    read_log(with, [&](const LogEvent& e) {
+      if (e.channel != channel::kGroundTruth) w.write(e.channel, e.data, e.timestamp);
+    });
+  }
+  const EvalReport r = evaluate_log(without);
+  CHECK_FALSE(r.has_ground_truth);
+  const auto ekf = metrics(r, channel::kEkfState);
+  CHECK(ekf.count == metrics(evaluate_log(with), channel::kEkfState).count);
+  CHECK(ekf.rate_hz == Approx(200).margin(1));
+  CHECK(std::isnan(ekf.rmse));
+  CHECK(to_json(r).find("\"rmse\": null") != std::string::npos);
+  CHECK(to_table(r).find("counts and rates only") != std::string::npos);
+}

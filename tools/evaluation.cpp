@@ -57,6 +57,12 @@ ChannelMetrics summarise(const std::string& channel, const std::vector<double>& 
   m.channel = channel;
   m.count = static_cast<int64_t>(ex.size());
   if (ex.empty()) return m;
+  const double span0 = to_seconds(t.back() - t.front());
+  if (std::isnan(ex.front())) {  // no ground truth
+    m.rmse = m.p50 = m.p95 = m.std = m.max = std::nan("");
+    m.rate_hz = span0 > 0 ? (static_cast<double>(ex.size()) - 1) / span0 : 0;
+    return m;
+  }
   std::vector<double> e(ex.size());
   double s2 = 0, mx = 0, my = 0;
   size_t imax = 0;
@@ -130,16 +136,27 @@ EvalReport evaluate_log(const std::string& path, const EvalWindow& window) {
       if (m.detected) add(e.channel, m.utime, m.position[0], m.position[1]);
     }
   });
-  if (truth.empty()) throw std::runtime_error(path + ": no GROUND_TRUTH to evaluate against");
   std::sort(truth.begin(), truth.end(), [](const Truth& a, const Truth& b) { return a.t < b.t; });
   for (auto& kv : ekf_last) series[channel::kEkfState].extra[kv.first] = kv.second;
   if (series.count(channel::kEkfState)) series[channel::kEkfState].extra["imu_messages"] = imu_messages;
 
   EvalReport r;
-  const Utime t0 = truth.front().t;
-  r.duration_s = to_seconds(truth.back().t - t0);
+  r.has_ground_truth = !truth.empty();
+  Utime t0 = INT64_MAX, t_end = INT64_MIN;
+  if (r.has_ground_truth) {
+    t0 = truth.front().t;
+    t_end = truth.back().t;
+  } else {
+    for (const auto& kv : series)
+      if (!kv.second.t.empty()) {
+        t0 = std::min(t0, *std::min_element(kv.second.t.begin(), kv.second.t.end()));
+        t_end = std::max(t_end, *std::max_element(kv.second.t.begin(), kv.second.t.end()));
+      }
+    if (t0 > t_end) t0 = t_end = 0;
+  }
+  r.duration_s = to_seconds(t_end - t0);
   r.ground_truth_count = static_cast<int64_t>(truth.size());
-  if (!window.csv_dir.empty()) {
+  if (!window.csv_dir.empty() && r.has_ground_truth) {
     std::ofstream gt(window.csv_dir + "/GROUND_TRUTH.csv");
     gt << "t_s,x,y\n";
     for (const auto& g : truth) gt << to_seconds(g.t - t0) << "," << g.x << "," << g.y << "\n";
@@ -161,7 +178,16 @@ EvalReport evaluate_log(const std::string& path, const EvalWindow& window) {
     }
     for (size_t i = 0; i < s.t.size(); ++i) {
       const Utime t = s.t[i];
-      if (t < lo || t > hi || t < truth.front().t || t > truth.back().t) continue;
+      if (t < lo || t > hi) continue;
+      if (!r.has_ground_truth) {
+        // no reference: the estimate counts, its error is unknown
+        ex.push_back(std::nan(""));
+        ey.push_back(std::nan(""));
+        ts.push_back(t - t0);
+        if (csv) csv << to_seconds(t - t0) << "," << s.x[i] << "," << s.y[i] << ",nan,nan,nan\n";
+        continue;
+      }
+      if (t < truth.front().t || t > truth.back().t) continue;
       auto j = std::lower_bound(truth.begin(), truth.end(), t, [](const Truth& a, Utime u) { return a.t < u; });
       double gx = j->x, gy = j->y;
       if (j != truth.begin() && j->t != t) {
@@ -191,15 +217,22 @@ EvalReport evaluate_log(const std::string& path, const EvalWindow& window) {
 std::string to_table(const EvalReport& r) {
   std::ostringstream o;
   char line[256];
-  std::snprintf(line, sizeof line, "ground truth: %lld samples over %.1f s\n", static_cast<long long>(r.ground_truth_count),
-                r.duration_s);
+  if (r.has_ground_truth)
+    std::snprintf(line, sizeof line, "ground truth: %lld samples over %.1f s\n", static_cast<long long>(r.ground_truth_count),
+                  r.duration_s);
+  else
+    std::snprintf(line, sizeof line, "no GROUND_TRUTH in this log (%.1f s): counts and rates only\n", r.duration_s);
   o << line;
   std::snprintf(line, sizeof line, "%-17s %7s %8s %8s %8s %8s %8s %8s %8s\n", "channel", "n", "rate_Hz", "RMSE_m",
                 "p50_m", "p95_m", "STD_m", "max_m", "at_s");
   o << line;
   for (const auto& c : r.channels) {
-    std::snprintf(line, sizeof line, "%-17s %7lld %8.2f %8.4f %8.4f %8.4f %8.4f %8.4f %8.1f\n", c.channel.c_str(),
-                  static_cast<long long>(c.count), c.rate_hz, c.rmse, c.p50, c.p95, c.std, c.max, c.max_utime_s);
+    if (std::isnan(c.rmse))
+      std::snprintf(line, sizeof line, "%-17s %7lld %8.2f %8s %8s %8s %8s %8s %8s\n", c.channel.c_str(),
+                    static_cast<long long>(c.count), c.rate_hz, "-", "-", "-", "-", "-", "-");
+    else
+      std::snprintf(line, sizeof line, "%-17s %7lld %8.2f %8.4f %8.4f %8.4f %8.4f %8.4f %8.1f\n", c.channel.c_str(),
+                    static_cast<long long>(c.count), c.rate_hz, c.rmse, c.p50, c.p95, c.std, c.max, c.max_utime_s);
     o << line;
   }
   for (const auto& c : r.channels) {
@@ -214,12 +247,19 @@ std::string to_table(const EvalReport& r) {
 std::string to_json(const EvalReport& r) {
   std::ostringstream o;
   o.precision(9);
-  o << "{\"duration_s\": " << r.duration_s << ", \"ground_truth_count\": " << r.ground_truth_count << ", \"channels\": {";
+  auto num = [](double v) {  // JSON has no NaN
+    std::ostringstream s;
+    s.precision(9);
+    if (std::isnan(v)) s << "null";
+    else s << v;
+    return s.str();
+  };
+  o << "{\"has_ground_truth\": " << (r.has_ground_truth ? "true" : "false") << ", \"duration_s\": " << r.duration_s << ", \"ground_truth_count\": " << r.ground_truth_count << ", \"channels\": {";
   for (size_t i = 0; i < r.channels.size(); ++i) {
     const auto& c = r.channels[i];
     o << (i ? ", " : "") << "\"" << c.channel << "\": {\"count\": " << c.count << ", \"rate_hz\": " << c.rate_hz
-      << ", \"rmse\": " << c.rmse << ", \"p50\": " << c.p50 << ", \"p95\": " << c.p95 << ", \"std\": " << c.std
-      << ", \"max\": " << c.max << ", \"max_at_s\": " << c.max_utime_s;
+      << ", \"rmse\": " << num(c.rmse) << ", \"p50\": " << num(c.p50) << ", \"p95\": " << num(c.p95)
+      << ", \"std\": " << num(c.std) << ", \"max\": " << num(c.max) << ", \"max_at_s\": " << num(c.max_utime_s);
     for (const auto& kv : c.extra) o << ", \"" << kv.first << "\": " << kv.second;
     o << "}";
   }

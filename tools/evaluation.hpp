@@ -25,13 +25,15 @@ struct EvalWindow {
 };
 
 struct EvalReport {
+  bool has_ground_truth = false;  // without it: counts and rates only, errors are NaN
   double duration_s = 0;
   int64_t ground_truth_count = 0;
   std::vector<ChannelMetrics> channels;
   const ChannelMetrics* find(const std::string& channel) const;
 };
 
-// Throws std::runtime_error if the log cannot be read or has no GROUND_TRUTH.
+// Throws std::runtime_error if the log cannot be read. A log without GROUND_TRUTH (a real
+// run) still gives every channel's count and rate.
 EvalReport evaluate_log(const std::string& path, const EvalWindow& window = {});
 std::string to_table(const EvalReport& r);
 std::string to_json(const EvalReport& r);

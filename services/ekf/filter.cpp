@@ -129,8 +129,7 @@ void EkfFilter::finish_calibration(bool fallback) {
     sigma_a_ = Eigen::Vector2d::Constant(p_.fallback_accel_sigma);
     c_.calibration_fallback = true;
   }
-  const Eigen::Vector2d s = (p_.q_scale * sigma_a_).cwiseMax(p_.q_sigma_min);
-  Q_ = s.cwiseProduct(s).asDiagonal();
+  set_process_noise();
   calibrated_ = true;
   if (!calib_fixes_.empty()) {
     // median and MAD, not mean and variance: an outlier among the few calibration fixes must not
@@ -150,6 +149,12 @@ void EkfFilter::finish_calibration(bool fallback) {
   calib_fixes_.clear();
 }
 
+void EkfFilter::set_process_noise() {
+  // eq. 7 with a floor: the calibrated sensor noise alone leaves out model error
+  const Eigen::Vector2d s = (p_.q_scale * sigma_a_).cwiseMax(p_.q_sigma_min);
+  Q_ = s.cwiseProduct(s).asDiagonal();
+}
+
 std::optional<Calibration> EkfFilter::calibration() const {
   if (!calibrated_ || c_.calibration_fallback) return std::nullopt;
   Calibration c;
@@ -166,8 +171,7 @@ void EkfFilter::preset_calibration(const Calibration& c) {
   gyro_bias_ = c.gyro_bias;
   sigma_a_ = c.accel_sigma;
   R_ = c.fix_sigma.cwiseProduct(c.fix_sigma).asDiagonal();
-  const Eigen::Vector2d s = (p_.q_scale * sigma_a_).cwiseMax(p_.q_sigma_min);
-  Q_ = s.cwiseProduct(s).asDiagonal();
+  set_process_noise();
   calibrated_ = true;
   calibrated_at_ = c.utime;
   ++c_.calibrations_restored;

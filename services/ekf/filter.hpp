@@ -123,6 +123,7 @@ class EkfFilter {
   };
   void calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g, const Eigen::Quaterniond& q);
   void finish_calibration(bool fallback);
+  void set_process_noise();
   Eigen::Quaterniond orientation_of(const ImuSample& s, double dt);
   Eigen::Vector2d control(const ImuSample& s, const Eigen::Quaterniond& q) const;
   void predict(Vec4& x, Mat4& P, double dt, const Eigen::Vector2d& a) const;

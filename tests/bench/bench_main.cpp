@@ -94,6 +94,7 @@ BENCHMARK(BM_EkfCore_LatencyCompensation)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Replay_Baseline_ReadOnly)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Replay_EkfWheelOdometry)->Unit(benchmark::kMillisecond);
 int main(int argc, char** argv) {
+  // TANDEM_CV_THREADS=N: OpenCV's thread count for the vision figures (default: OpenCV's choice)
   if (const char* t = std::getenv("TANDEM_CV_THREADS")) cv::setNumThreads(std::atoi(t));
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();

@@ -4,6 +4,7 @@
 
 #include <tandem/channels.hpp>
 #include <tandem/ekf_state_t.hpp>
+#include <tandem/image_t.hpp>
 #include <tandem/imu_t.hpp>
 #include <tandem/position_fix_t.hpp>
 #include <tandem/status_t.hpp>
@@ -175,4 +176,22 @@ TEST_CASE("a missing or malformed calibration file stops the vision service at s
   std::ifstream e2(err2);
   std::string message2((std::istreambuf_iterator<char>(e2)), std::istreambuf_iterator<char>());
   CHECK(message2.find("camera_matrix.data must have 9 values") != std::string::npos);
+}
+
+TEST_CASE("bus: a CAMERA_IMAGE with a negative length field is counted on STATUS; the vision service lives on") {
+  Process vision({bin("tandem_vision"), "--config", sim_profile(), "--lcm-url", kBusUrl});
+  lcm::LCM lcm(kBusUrl);
+  REQUIRE(lcm.good());
+  Listener l;
+  lcm.subscribe(channel::kStatus, &Listener::on_status, &l);
+  REQUIRE(pump_until(lcm, 5, [&] { return l.status.count("vision") > 0; }));
+  image_t m{};
+  m.utime = wall_utime();
+  std::vector<uint8_t> bytes(static_cast<size_t>(m.getEncodedSize()));
+  m.encode(bytes.data(), 0, static_cast<int>(bytes.size()));
+  for (int i = 32; i < 36; ++i) bytes[i] = 0xFF;  // size = -1
+  lcm.publish(channel::kCameraImage, bytes.data(), static_cast<unsigned>(bytes.size()));
+  CHECK(pump_until(lcm, 4, [&] { return l.dropped("vision") == 1; }));
+  CHECK(l.status["vision"].message.find("undecodable") != std::string::npos);
+  CHECK(vision.stop() == 0);  // still running, stops cleanly
 }

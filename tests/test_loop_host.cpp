@@ -1,6 +1,7 @@
 // LoopHost: ordering by (time, sequence), timers, STATUS heartbeat, bad bytes counted.
 #include <tandem/channels.hpp>
 #include <tandem/loop_host.hpp>
+#include <tandem/image_t.hpp>
 #include <tandem/mobile_command_t.hpp>
 
 #include <catch2/catch.hpp>
@@ -52,4 +53,32 @@ TEST_CASE("loop host: events in time order, time never goes back, heartbeat at 1
   CHECK(std::count(tapped.begin(), tapped.end(), std::string(channel::kStatus)) == 2);
   CHECK(std::count(tapped.begin(), tapped.end(), std::string("OUT")) == 2);
   CHECK(host.advertised().count("OUT") == 1);
+}
+
+namespace {
+class ImageSink : public Node {
+ public:
+  int images = 0;
+  void start(NodeContext& ctx) override {
+    ctx.subscribe<image_t>("IMG", [this](const image_t&) { ++images; });
+  }
+};
+}  // namespace
+
+TEST_CASE("loop host: a message whose array length is negative is counted as undecodable, not thrown") {
+  LoopHost host;
+  auto sink = std::make_unique<ImageSink>();
+  ImageSink* s = sink.get();
+  host.add_node("sink", std::move(sink));
+  host.start(1000000);
+  image_t m{};
+  m.utime = 1000000;
+  std::vector<uint8_t> bytes(static_cast<size_t>(m.getEncodedSize()));
+  m.encode(bytes.data(), 0, static_cast<int>(bytes.size()));
+  // hash 8, utime 8, width, height, row_stride, pixelformat 4 each: `size` at byte 32
+  for (int i = 32; i < 36; ++i) bytes[i] = 0xFF;  // size = -1: LCM's decode resizes first
+  host.push("IMG", bytes, 1100000);
+  CHECK_NOTHROW(host.run_until(1200000));
+  CHECK(s->images == 0);
+  CHECK(host.status_of("sink")->dropped_bad_input() == 1);
 }

@@ -61,7 +61,13 @@ ReplaySummary replay_log(const ReplayOptions& o) {
     }
     if (e.channel == channel::kStatus) {
       status_t s;
-      if (s.decode(e.data.data(), 0, static_cast<int>(e.data.size())) > 0 && hosted.count(s.service)) {
+      bool hosted_status = false;
+      try {
+        hosted_status = s.decode(e.data.data(), 0, static_cast<int>(e.data.size())) > 0 && hosted.count(s.service);
+      } catch (const std::exception&) {
+        // a malformed STATUS (negative array length) is passed on like any other input
+      }
+      if (hosted_status) {
         ++sum.events_replaced;
         return;
       }

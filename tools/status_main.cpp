@@ -13,7 +13,19 @@
 namespace {
 struct Listener {
   std::map<std::string, tandem::status_t> latest;
-  void on_status(const lcm::ReceiveBuffer*, const std::string&, const tandem::status_t* m) { latest[m->service] = *m; }
+  int64_t undecodable = 0;
+  // raw, so that a malformed STATUS is counted instead of throwing out of LCM's callback
+  void on_status(const lcm::ReceiveBuffer* rbuf, const std::string&) {
+    tandem::status_t m;
+    try {
+      if (m.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) == static_cast<int>(rbuf->data_size)) {
+        latest[m.service] = m;
+        return;
+      }
+    } catch (const std::exception&) {
+    }
+    ++undecodable;
+  }
 };
 const char* state_name(int8_t s) {
   return s == tandem::status_t::OK ? "OK" : s == tandem::status_t::DEGRADED ? "DEGRADED" : "ERROR";
@@ -52,5 +64,6 @@ int main(int argc, char** argv) {
       for (int i = 0; i < m.num_counters; ++i)
         std::printf("    %-30s %lld\n", m.counter_names[i].c_str(), static_cast<long long>(m.counter_values[i]));
   }
+  if (l.undecodable) std::printf("(%lld undecodable STATUS messages ignored)\n", static_cast<long long>(l.undecodable));
   return 0;
 }

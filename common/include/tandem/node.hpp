@@ -39,12 +39,20 @@ class NodeContext {
     status_.count_out();
   }
 
-  // Decoded delivery. Bytes that do not decode as T are counted as bad input and dropped.
+  // Decoded delivery. Bytes that do not decode as T are counted as bad input and dropped; no
+  // exception from decoding or from the handler ever leaves (live, it would cross LCM's C callback).
   template <class T>
   void subscribe(const std::string& channel, std::function<void(const T&)> handler) {
     subscribe_raw(channel, [this, channel, handler](const uint8_t* data, size_t size) {
       T msg;
-      if (msg.decode(data, 0, static_cast<int>(size)) != static_cast<int>(size)) {
+      bool decoded = false;
+      try {
+        decoded = msg.decode(data, 0, static_cast<int>(size)) == static_cast<int>(size);
+      } catch (const std::exception&) {
+        // lcm-gen's decode resizes arrays to the length field before reading them: a negative
+        // or absurd length throws (length_error, bad_alloc) instead of returning -1
+      }
+      if (!decoded) {
         status_.drop_bad_input(channel + ": undecodable");
         return;
       }

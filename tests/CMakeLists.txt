@@ -15,23 +15,33 @@ endfunction()
 
 # cores, one file per core
 tandem_catch_tests(tandem_unit_tests unit
-  test_ekf_filter.cpp test_config.cpp test_models.cpp test_loop_host.cpp test_log_io.cpp test_vision.cpp)
+  test_ekf_filter.cpp test_config.cpp test_models.cpp test_loop_host.cpp test_log_io.cpp test_vision.cpp
+  test_switcher.cpp test_eval_switching.cpp)
 # the acceptance figures on the simulated cell in simulated time
-tandem_catch_tests(tandem_sim_tests sim test_acceptance_sim.cpp test_vision_accuracy.cpp test_vision_cell.cpp test_calibration.cpp test_camera_sources.cpp)
+tandem_catch_tests(tandem_sim_tests sim test_acceptance_sim.cpp test_vision_accuracy.cpp test_vision_cell.cpp test_calibration.cpp
+  test_camera_sources.cpp test_switching_cell.cpp)
 # replay determinism and regression on the committed live recording
 tandem_catch_tests(tandem_replay_tests replay test_replay.cpp)
 
 # bus tests start real executables: one ctest inside a private network namespace
 tandem_test_executable(tandem_bus_tests test_bus.cpp)
 add_dependencies(tandem_bus_tests tandem_ekf tandem_imu tandem_ultrasonic tandem_sim_world tandem_wheel_odometry
-  tandem_camera tandem_vision)
+  tandem_camera tandem_vision tandem_switcher tandem_arm)
 add_test(NAME bus_services_on_lcm_in_netns
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh $<TARGET_FILE:tandem_bus_tests>)
 set_tests_properties(bus_services_on_lcm_in_netns PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
 
+# the whole cell under supervisord on the live bus: vision killed, the switch to the EKF and back
+tandem_test_executable(tandem_supervised_cell_tests test_supervised_cell.cpp)
+add_dependencies(tandem_supervised_cell_tests tandem_ekf tandem_imu tandem_ultrasonic tandem_sim_world
+  tandem_wheel_odometry tandem_camera tandem_vision tandem_switcher tandem_arm tandem_check_config)
+add_test(NAME supervisor_vision_crash_switches_to_ekf_and_back
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh $<TARGET_FILE:tandem_supervised_cell_tests>)
+set_tests_properties(supervisor_vision_crash_switches_to_ekf_and_back PROPERTIES TIMEOUT 90 RUN_SERIAL TRUE)
+
 if(TANDEM_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
-  add_executable(tandem_bench bench/bench_main.cpp bench/bench_vision.cpp)
+  add_executable(tandem_bench bench/bench_main.cpp bench/bench_vision.cpp bench/bench_switcher.cpp)
   target_link_libraries(tandem_bench PRIVATE tandem_offline benchmark::benchmark)
   target_compile_definitions(tandem_bench PRIVATE TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 endif()

@@ -1,12 +1,15 @@
 // Bus integration tests: real service executables on LCM, in a private network namespace.
 #include "bus_support.hpp"
+#include "switcher_inputs.hpp"
 #include "test_support.hpp"
 
 #include <tandem/channels.hpp>
 #include <tandem/ekf_state_t.hpp>
 #include <tandem/image_t.hpp>
 #include <tandem/imu_t.hpp>
+#include <tandem/marker_detection_t.hpp>
 #include <tandem/position_fix_t.hpp>
+#include <tandem/robot_position_t.hpp>
 #include <tandem/status_t.hpp>
 
 #include <catch2/catch.hpp>
@@ -194,4 +197,75 @@ TEST_CASE("bus: a CAMERA_IMAGE with a negative length field is counted on STATUS
   CHECK(pump_until(lcm, 4, [&] { return l.dropped("vision") == 1; }));
   CHECK(l.status["vision"].message.find("undecodable") != std::string::npos);
   CHECK(vision.stop() == 0);  // still running, stops cleanly
+}
+
+namespace {
+struct PositionListener {
+  std::map<std::string, status_t> status;
+  std::vector<robot_position_t> positions;
+  void on_status(const lcm::ReceiveBuffer*, const std::string&, const status_t* m) { status[m->service] = *m; }
+  void on_position(const lcm::ReceiveBuffer*, const std::string&, const robot_position_t* m) { positions.push_back(*m); }
+};
+}  // namespace
+
+TEST_CASE("bus: undecodable bytes, NaN and backwards utime on EKF_STATE and MARKER_DETECTION are counted; ROBOT_POSITION intact") {
+  Process sw({bin("tandem_switcher"), "--config", sim_profile(), "--lcm-url", kBusUrl});
+  lcm::LCM lcm(kBusUrl);
+  REQUIRE(lcm.good());
+  PositionListener l;
+  lcm.subscribe(channel::kStatus, &PositionListener::on_status, &l);
+  lcm.subscribe(channel::kRobotPosition, &PositionListener::on_position, &l);
+  REQUIRE(pump_until(lcm, 5, [&] { return l.status.count("switcher") > 0; }));
+
+  Utime t = wall_utime();
+  const auto ekf = [](Utime u, double x) { return running_ekf(u, x); };
+  const auto det = [](Utime u, double x) { return seen_at(u, x); };
+  int sent = 0;
+  auto send_good = [&](int n) {
+    for (int i = 0; i < n; ++i) {
+      t += 5000;
+      ekf_state_t e = ekf(t, 0.5);
+      lcm.publish(channel::kEkfState, &e);
+      ++sent;
+      if (i % 7 == 0) {
+        marker_detection_t d = det(t - 2000, 0.5);
+        lcm.publish(channel::kMarkerDetection, &d);
+      }
+      lcm.handleTimeout(0);
+      std::this_thread::sleep_for(std::chrono::microseconds(500));  // paced: a UDP burst would overflow buffers
+    }
+  };
+  send_good(200);
+  REQUIRE(pump_until(lcm, 3, [&] { return static_cast<int>(l.positions.size()) >= sent - 5; }));
+  pump_until(lcm, 0.3, [&] { return static_cast<int>(l.positions.size()) >= sent; });
+  REQUIRE(l.positions.back().source == robot_position_t::VISION);
+
+  const uint8_t junk[] = {9, 8, 7, 6, 5, 4, 3, 2, 1};
+  lcm.publish(channel::kEkfState, junk, sizeof junk);
+  lcm.publish(channel::kMarkerDetection, junk, sizeof junk);
+  ekf_state_t nan_ekf = ekf(t + 1000, std::nan(""));
+  lcm.publish(channel::kEkfState, &nan_ekf);
+  marker_detection_t nan_det = det(t + 1000, std::numeric_limits<double>::infinity());
+  lcm.publish(channel::kMarkerDetection, &nan_det);
+  ekf_state_t back_ekf = ekf(t - 500000, 0.9);
+  lcm.publish(channel::kEkfState, &back_ekf);
+  marker_detection_t back_det = det(t - 500000, 0.9);
+  lcm.publish(channel::kMarkerDetection, &back_det);
+
+  const size_t outputs_before = l.positions.size();
+  send_good(20);
+  CHECK(pump_until(lcm, 4, [&] { return l.status["switcher"].dropped_bad_input == 6; }));
+  CHECK(l.status["switcher"].dropped_bad_input == 6);
+  pump_until(lcm, 1, [&] { return static_cast<int>(l.positions.size()) >= sent; });
+  INFO("sent " << sent << " good EKF_STATE, received " << l.positions.size() << " ROBOT_POSITION");
+  // one answer per good EKF_STATE (UDP may lose a few; never more than were sent), none for the bad
+  CHECK(static_cast<int>(l.positions.size()) <= sent);
+  CHECK(static_cast<int>(l.positions.size()) >= sent - 3);
+  for (size_t k = outputs_before; k < l.positions.size(); ++k) {
+    CHECK(std::isfinite(l.positions[k].position[0]));
+    CHECK(std::fabs(l.positions[k].position[0] - 0.5) < 1e-6);
+    CHECK(l.positions[k].source == robot_position_t::VISION);
+  }
+  CHECK(l.status["switcher"].message.find("last bad input") != std::string::npos);
+  CHECK(sw.stop() == 0);
 }

@@ -189,3 +189,54 @@ TEST_CASE("background only: no false detection over 1000 frames") {
   std::printf("background only: %d false detections in 1000 frames\n", false_detections);
   CHECK(false_detections == 0);
 }
+
+TEST_CASE("ROI from a ROBOT_POSITION hint: a wrong hint costs a full-frame search, never a different detection") {
+  camera::MarkerRenderer renderer(scene());
+  CellGeometry cell = cell_for_tests();
+  cell.T_M_A = Eigen::Isometry3d(Eigen::Translation3d(0, 0, 0.19));
+  vision::TrackerParams full_frame;
+  full_frame.roi_tracking = false;
+  vision::TrackerParams tracked;  // the service's defaults: ROI from the hint
+  // the eye-in-hand camera 0.45 m above the marker, looking down
+  Eigen::Isometry3d T_U_C = Eigen::Isometry3d::Identity();
+  T_U_C.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  T_U_C.translation() = Eigen::Vector3d(0.8, -0.8, 0.64);
+  Rng rng(31);
+  int frames = 0, same = 0, roi_hits = 0, fallbacks = 0;
+  double worst_px = 0, worst_m = 0;
+  // hint errors from none to far off, including ones whose ROI cuts through the marker
+  const std::vector<double> errors = {0, 0.01, 0.03, 0.05, 0.07, 0.09, 0.12, 0.2, 0.5, 1.5};
+  for (int k = 0; k < 12; ++k) {
+    const Eigen::Vector3d robot(0.8 + rng.uniform(-0.12, 0.12), -0.8 + rng.uniform(-0.08, 0.08), 0);
+    const double yaw = rng.uniform(-M_PI, M_PI);
+    camera::FrameRequest f;
+    f.T_C_U = T_U_C.inverse();
+    f.T_C_A = f.T_C_A_start = f.T_C_A_end =
+        f.T_C_U * make_isometry(robot, quat_from_yaw(yaw)) * cell.T_M_A;
+    const cv::Mat img = renderer.render(f);
+    const Utime t = 1000000 + k * 33333;
+    vision::MarkerTracker reference(full_frame, cell);
+    const vision::Detection ref = reference.process(img, t, T_U_C);
+    REQUIRE(ref.detected);
+    for (double e : errors) {
+      const double dir = rng.uniform(0, 2 * M_PI);
+      vision::MarkerTracker tracker(tracked, cell);
+      tracker.hint(t, robot + e * Eigen::Vector3d(std::cos(dir), std::sin(dir), 0));
+      const vision::Detection d = tracker.process(img, t, T_U_C);
+      ++frames;
+      roi_hits += d.used_roi;
+      fallbacks += tracker.counters().roi_misses;
+      if (!d.detected) continue;
+      double px = 0;
+      for (int i = 0; i < 4; ++i) px = std::max(px, static_cast<double>(cv::norm(d.corners[i] - ref.corners[i])));
+      worst_px = std::max(worst_px, px);
+      worst_m = std::max(worst_m, (d.robot_U - ref.robot_U).norm());
+      same += px < 0.05 && (d.robot_U - ref.robot_U).norm() < 1e-4;
+    }
+  }
+  std::printf("wrong hints: %d/%d detections equal to the full frame's (worst %.4f px, %.5f mm), %d from the ROI, %d ROI misses "
+              "answered by the full frame\n", same, frames, worst_px, 1000 * worst_m, roi_hits, fallbacks);
+  CHECK(same == frames);
+  CHECK(roi_hits > 0);
+  CHECK(fallbacks > 0);
+}

@@ -53,7 +53,7 @@ DetectionCounts count_detections(const std::string& log, double from_s, double t
 }  // namespace
 
 TEST_CASE("vision cell: dynamic path, fixed overhead camera: MARKER_DETECTION RMSE <= 0.005 m") {
-  const std::string log = simulate("vision_dynamic", {}, 50, kVisionNodes);
+  const std::string log = simulate("vision_dynamic", {"cell.camera_mount=fixed", "camera.occlusions=[]", "camera.freezes=[]"}, 50, kVisionNodes);
   const EvalReport r = evaluate_log(log);
   const auto& v = metrics(r, channel::kMarkerDetection);
   const DetectionCounts c = count_detections(log, 0, 1e9);
@@ -67,7 +67,8 @@ TEST_CASE("vision cell: dynamic path, fixed overhead camera: MARKER_DETECTION RM
 TEST_CASE("vision cell: during a full occlusion detected=false from the first occluded frame; a covered corner never gives a wrong pose") {
   const std::string log = simulate("vision_occluded",
                                    {"camera.occlusions=[{start_s: 8, duration_s: 3, kind: full}, "
-                                    "{start_s: 15, duration_s: 3, kind: corner}]"},
+                                    "{start_s: 15, duration_s: 3, kind: corner}]",
+                                    "cell.camera_mount=fixed", "camera.freezes=[]"},
                                    20, kVisionNodes);
   const DetectionCounts full = count_detections(log, 8, 11);
   const DetectionCounts corner = count_detections(log, 15, 18);
@@ -154,7 +155,7 @@ class FollowingArm : public Node {
 
 TEST_CASE("vision cell, eye-in-hand: the robot through ARM_STATE (interpolated) and T_E_C stays accurate") {
   LoopHost host;
-  Config profile = Config::load_file(sim_profile(), {"cell.camera_mount=arm"});
+  Config profile = Config::load_file(sim_profile(), {"cell.camera_mount=arm", "camera.occlusions=[]", "camera.freezes=[]"});
   for (const char* n : {"sim_world", "camera", "vision"}) {
     Config section = profile.section(n);
     host.add_node(n, node_spec(n).make(section, profile));

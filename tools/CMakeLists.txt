@@ -2,7 +2,7 @@ add_library(tandem_offline STATIC node_registry.cpp offline.cpp evaluation.cpp)
 target_include_directories(tandem_offline PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tandem_offline PUBLIC
   tandem_sim_world_lib tandem_imu_lib tandem_ultrasonic_lib tandem_wheel_odometry_lib tandem_ekf_lib
-  tandem_camera_lib tandem_vision_lib)
+  tandem_camera_lib tandem_vision_lib tandem_switcher_lib tandem_arm_lib)
 
 add_executable(tandem_replay replay_main.cpp)
 target_link_libraries(tandem_replay PRIVATE tandem_offline)

@@ -11,7 +11,7 @@
 
 int main(int argc, char** argv) {
   CLI::App app{"Check a tandem profile for the named nodes"};
-  std::string config, nodes = "sim_world,imu,ultrasonic,wheel_odometry,ekf,camera,vision";
+  std::string config, nodes = tandem::kCellNodes;
   app.add_option("--config", config, "profile YAML")->required();
   app.add_option("--nodes", nodes, "comma-separated nodes")->capture_default_str();
   CLI11_PARSE(app, argc, argv);

@@ -1,4 +1,5 @@
-// tandem_eval: accuracy of every estimate channel in a log against GROUND_TRUTH.
+// tandem_eval: accuracy of every estimate channel in a log against GROUND_TRUTH, and how
+// ROBOT_POSITION switches between its sources.
 #include "evaluation.hpp"
 
 #include <CLI/CLI.hpp>
@@ -15,7 +16,10 @@ int main(int argc, char** argv) {
   app.add_flag("--json", json, "print JSON instead of a table");
   app.add_option("--from", from, "start of the window, s after the first GROUND_TRUTH");
   app.add_option("--to", to, "end of the window, s after the first GROUND_TRUTH");
-  app.add_option("--csv", w.csv_dir, "also write one CSV per channel into this folder")->check(CLI::ExistingDirectory);
+  app.add_option("--csv", w.csv_dir,
+                 "also write one CSV per channel into this folder (with ROBOT_POSITION: its source column, and "
+                 "NAIVE_SWITCH.csv)")
+      ->check(CLI::ExistingDirectory);
   CLI11_PARSE(app, argc, argv);
   if (from >= 0) w.from_s = from;
   if (to >= 0) w.to_s = to;

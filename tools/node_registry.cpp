@@ -1,9 +1,11 @@
 #include "node_registry.hpp"
 
+#include "arm/node.hpp"
 #include "camera/node.hpp"
 #include "ekf/node.hpp"
 #include "imu/node.hpp"
 #include "sim_world/node.hpp"
+#include "switcher/node.hpp"
 #include "ultrasonic/node.hpp"
 #include "vision/node.hpp"
 #include "wheel_odometry/node.hpp"
@@ -17,6 +19,7 @@ const std::vector<NodeSpec>& all_node_specs() {
   static const std::vector<NodeSpec> specs = {
       sim::sim_world_spec(), imu::imu_spec(), ultrasonic::ultrasonic_spec(), odometry::wheel_odometry_spec(),
       ekf::ekf_spec(),        camera::camera_spec(),   vision::vision_spec(),
+      switcher::switcher_spec(), arm::arm_spec(),
   };
   return specs;
 }

@@ -1,6 +1,8 @@
 #pragma once
 // In-process runs of service nodes: replay over a recorded log and simulated time. Both use the
 // same node objects as the live executables, on a LoopHost.
+#include "node_registry.hpp"
+
 #include <tandem/time.hpp>
 
 #include <string>
@@ -26,7 +28,7 @@ ReplaySummary replay_log(const ReplayOptions& o);
 struct SimOptions {
   std::string config;
   std::vector<std::string> overrides;
-  std::string nodes = "sim_world,imu,ultrasonic,wheel_odometry,ekf";
+  std::string nodes = kCellNodes;
   double duration_s = 50;
   Utime start_utime = 1700000000000000;  // 2023-11-14, fixed so runs repeat exactly
   std::string out;                        // log path

@@ -15,8 +15,8 @@ cell:
     cx: 320.0
     cy: 240.0
     distortion: [-0.12, 0.05, 0.0004, -0.0003, 0.0]   # k1 k2 p1 p2 k3
-  camera_mount: fixed               # fixed (T_U_C) | arm (ARM_STATE end-effector * T_E_C)
-  T_U_C:                            # fixed overhead camera, 2 m above the table, looking down
+  camera_mount: arm                 # arm (ARM_STATE end-effector * T_E_C, the paper's eye-in-hand) | fixed (T_U_C)
+  T_U_C:                            # fixed overhead camera (camera_mount: fixed), 2 m above the table
     position: [0.8, -0.85, 2.0]
     orientation: [0.0, 1.0, 0.0, 0.0]
   T_E_C:                            # hand-eye: camera on the end-effector
@@ -137,7 +137,15 @@ camera:
     gradient: 0.15
     ambient: 1.0
     seed: 33
-  occlusions: []                    # [{start_s, duration_s, kind: full | corner}]
+  # the paper's occlusion experiment (Sect. 5.3): the marker covered in two phases, a short
+  # cover with one clear frame inside it (a flicker), and the camera freezing (no frames)
+  occlusions:                       # [{start_s, duration_s, kind: full | corner}], s after start
+    - {start_s: 13.0, duration_s: 4.0, kind: full}
+    - {start_s: 20.0, duration_s: 0.50, kind: full}
+    - {start_s: 20.53, duration_s: 0.50, kind: full}   # the gap between the two: one frame
+    - {start_s: 28.0, duration_s: 4.5, kind: full}
+  freezes:                          # [{start_s, duration_s}]: no frames at all
+    - {start_s: 37.0, duration_s: 1.0}
 
 vision:
   roi_tracking: true
@@ -152,3 +160,36 @@ vision:
   plane_constraint: true            # robot on the flat table: use the marker's known height
   table_z_m: 0.0
   arm_history_s: 2.0
+
+# the two-stage switch (Sect. 4.3): ROBOT_POSITION from vision while the marker is seen, from
+# the EKF (plus the last vision-EKF offset) when not; see services/switcher/position_switch.hpp
+switcher:
+  frame_rate_hz: 30                 # camera rate: staleness is counted in its frame periods
+  stale_after_frames: 4             # no MARKER_DETECTION for 4 frames (0.133 s): vision stale
+  reacquire_frames: 3               # consecutive agreeing detections before VISION again
+  agree_gate_m: 0.03                # a detection agrees with the estimate within max(gate, ...
+  agree_sigmas: 3.0                 # ... this many sigma of the EKF's position)
+  override_frames: 15               # consistent detections that disagree: vision wins anyway
+  consistency_m: 0.01               # m, detections consistent with each other
+  anchor_smoothing_s: 0.1           # s, low-pass of the vision anchor that the offset keeps
+  offset_fade_s: 3.0                # s, the offset fades with this time constant while fixes come
+  fix_gap_s: 1.0                    # s, older last fix: the EKF coasts and the offset holds
+  blend_s: 0.2                      # s, back to vision over this window
+  ekf_timeout_s: 0.1                # s, no EKF_STATE for this long: vision alone, else NONE
+  history_s: 1.0                    # s, EKF samples kept for image-time look-ups
+  table_z_m: 0.0                    # m, robot origin's z before any detection
+  heartbeat_hz: 10                  # checks for silence (NONE while both sources are silent)
+
+# the arm; `hover` is a Cartesian stand-in that carries the eye-in-hand camera above the robot
+# (ROBOT_POSITION) until the joint-level simulator lands
+arm:
+  source: hover
+  rate_hz: 125                      # ARM_STATE
+  hover:
+    home: [0.8, -0.8, 0.7]          # m, U: end-effector before any robot position
+    height_m: 0.45                  # m, camera above the marker
+    lead_s: 0.3                     # s, aim ahead by the robot's velocity times this
+    gain: 3.0                       # 1/s
+    max_speed_mps: 0.5
+    max_accel_mps2: 1.5
+    target_timeout_s: 0.5           # s, older ROBOT_POSITION: hold still

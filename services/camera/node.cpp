@@ -22,6 +22,10 @@ struct Occlusion {
   double start_s, duration_s;
   Occluder kind;
 };
+struct Window {
+  double start_s, duration_s;
+  bool contains(double s) const { return s >= start_s && s < start_s + duration_s; }
+};
 
 class CameraNode : public Node {
  public:
@@ -51,6 +55,8 @@ class CameraNode : public Node {
       const auto kind = o.choice("kind", {"full", "corner"}) == "full" ? Occluder::Full : Occluder::Corner;
       occlusions_.push_back({o.number("start_s", 0, 1e6), o.number("duration_s", 0, 1e6), kind});
     }
+    // the camera freezes: no frames at all (a stuck driver, an unplugged cable)
+    for (const Config& f : c.sections("freezes")) freezes_.push_back({f.number("start_s", 0, 1e6), f.number("duration_s", 0, 1e6)});
     if (source_ == "sim") renderer_.emplace(sp);
   }
 
@@ -79,30 +85,45 @@ class CameraNode : public Node {
   Occluder occluder_at(Utime t) const {
     const double s = to_seconds(t - *first_gt_);
     for (const auto& o : occlusions_)
-      if (s >= o.start_s && s < o.start_s + o.duration_s) return o.kind;
+      if (Window{o.start_s, o.duration_s}.contains(s)) return o.kind;
     return Occluder::None;
+  }
+  bool frozen_at(Utime t) const {
+    for (const auto& f : freezes_)
+      if (f.contains(to_seconds(t - *first_gt_))) return true;
+    return false;
   }
 
   void render(NodeContext& ctx) {
     if (!gt_) return ctx.status().count("waiting_for_ground_truth");
+    // The frame's instant: the newest ground truth, or on the arm the newest ARM_STATE before it
+    // (the arm's pose is known only up to there, and vision interpolates it at this instant).
+    Utime t = gt_->utime;
+    if (cell_.camera_on_arm) {
+      if (arm_.empty()) return ctx.status().count("waiting_for_arm_state");
+      t = std::min(t, arm_.newest());
+    }
     // one frame per instant: no new ground truth since the last frame (its clock stalled)
-    if (gt_->utime == last_frame_utime_) return ctx.status().count("no_new_ground_truth");
-    last_frame_utime_ = gt_->utime;
+    if (t == last_frame_utime_) return ctx.status().count("no_new_ground_truth");
+    last_frame_utime_ = t;
+    if (frozen_at(t)) return ctx.status().set("frozen_frames", ++frozen_);
     // camera pose at an instant: fixed, or the arm's end-effector then (relative motion blurs)
-    auto camera_at = [&](Utime t) -> std::optional<Eigen::Isometry3d> {
+    auto camera_at = [&](Utime when) -> std::optional<Eigen::Isometry3d> {
       if (!cell_.camera_on_arm) return cell_.T_U_C;
-      const auto T_U_E = arm_.at(t);
+      const auto T_U_E = arm_.at(when);
       if (!T_U_E) return std::nullopt;
       return *T_U_E * cell_.T_E_C;
     };
-    const auto T_U_C = camera_at(gt_->utime);
+    const auto T_U_C = camera_at(t);
     if (!T_U_C) return ctx.status().count("waiting_for_arm_state");
     const Eigen::Isometry3d T_C_U = T_U_C->inverse();
     const double half = renderer_->params().exposure_s / 2;
+    const double since_gt = to_seconds(t - gt_->utime);  // <= 0: a few ms before the newest truth
     auto robot_at = [&](double dt) {
-      const double yaw = yaw_of(quat_from_wxyz(gt_->orientation)) + gt_->angular_velocity[2] * dt;
-      const Eigen::Vector3d p = vec3(gt_->position) + vec3(gt_->velocity) * dt;
-      const Eigen::Isometry3d T_C = camera_at(gt_->utime + from_seconds(dt)).value_or(*T_U_C).inverse();
+      const double d = since_gt + dt;
+      const double yaw = yaw_of(quat_from_wxyz(gt_->orientation)) + gt_->angular_velocity[2] * d;
+      const Eigen::Vector3d p = vec3(gt_->position) + vec3(gt_->velocity) * d;
+      const Eigen::Isometry3d T_C = camera_at(t + from_seconds(dt)).value_or(*T_U_C).inverse();
       return T_C * make_isometry(p, quat_from_yaw(yaw)) * cell_.T_M_A;
     };
     FrameRequest f;
@@ -110,10 +131,10 @@ class CameraNode : public Node {
     f.T_C_A = robot_at(0);
     f.T_C_A_start = robot_at(-half);
     f.T_C_A_end = robot_at(half);
-    f.occluder = occluder_at(gt_->utime);
+    f.occluder = occluder_at(t);
     const cv::Mat img = renderer_->render(f);
-    // the image refers to the middle of its exposure: the ground truth's instant
-    ctx.publish(channel::kCameraImage, encode_image(img, gt_->utime, format_, jpeg_quality_));
+    // the image refers to the middle of its exposure
+    ctx.publish(channel::kCameraImage, encode_image(img, t, format_, jpeg_quality_));
     ctx.status().set("occluded_frames", occluded_ += (f.occluder != Occluder::None));
   }
 
@@ -130,13 +151,14 @@ class CameraNode : public Node {
   Utime period_;
   int format_, jpeg_quality_;
   std::vector<Occlusion> occlusions_;
+  std::vector<Window> freezes_;
   std::optional<MarkerRenderer> renderer_;
   cv::VideoCapture capture_;
   PoseStreamCheck gt_check_{channel::kGroundTruth};
   std::optional<pose_t> gt_;
   PoseHistory arm_{2.0};
   std::optional<Utime> first_gt_;
-  int64_t occluded_ = 0;
+  int64_t occluded_ = 0, frozen_ = 0;
   Utime last_frame_utime_ = 0;
 };
 

@@ -46,10 +46,20 @@ bool MarkerTracker::detect(const cv::Mat& gray, const cv::Rect& roi, const cv::P
   std::vector<std::vector<cv::Point2f>> corners;
   std::vector<int> ids;
   cv::aruco::detectMarkers(gray(roi), dict_, corners, ids, params);
+  // A region from a prediction or a hint may cut through the marker or its quiet zone: a marker
+  // whose corners come that close to a cut edge (not the image's own edge) is not trusted, so a
+  // wrong hint can cost a full-frame search but never a detection that the full frame would not give.
+  const float margin = static_cast<float>(params->cornerRefinementWinSize + 3);
+  auto near_cut = [&](const cv::Point2f& c) {
+    return (roi.x > 0 && c.x < margin) || (roi.y > 0 && c.y < margin) ||
+           (roi.x + roi.width < gray.cols && c.x > roi.width - 1 - margin) ||
+           (roi.y + roi.height < gray.rows && c.y > roi.height - 1 - margin);
+  };
   double best_area = 0;
   bool found = false;
   for (size_t i = 0; i < ids.size(); ++i) {
     if (ids[i] != cell_.marker.id) continue;
+    if (std::any_of(corners[i].begin(), corners[i].end(), near_cut)) continue;
     const double area = cv::contourArea(corners[i]);
     if (area <= best_area) continue;
     best_area = area;

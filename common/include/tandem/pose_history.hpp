@@ -17,6 +17,8 @@ class PoseHistory {
   bool push(Utime t, const Eigen::Isometry3d& T);
   std::optional<Eigen::Isometry3d> at(Utime t) const;
   bool empty() const { return poses_.empty(); }
+  // utime of the newest pose (0 if none).
+  Utime newest() const { return poses_.empty() ? 0 : poses_.back().first; }
 
  private:
   Utime keep_;

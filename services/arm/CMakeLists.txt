@@ -1,0 +1,1 @@
+tandem_service(arm SOURCES hover_arm.cpp node.cpp LIBS tandem_camera_model)

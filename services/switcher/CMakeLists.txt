@@ -1,0 +1,1 @@
+tandem_service(switcher SOURCES position_switch.cpp node.cpp)

@@ -48,6 +48,8 @@ struct Scenario {
   std::function<bool(double)> covered = [](double) { return false; };
   // an extra error on a detection (s since start) -> offset in m
   std::function<Eigen::Vector2d(double)> vision_error = [](double) { return Eigen::Vector2d(0, 0); };
+  // an extra jump of the EKF's error at an EKF sample (utime) -> m
+  std::function<Eigen::Vector2d(Utime)> ekf_jump = [](Utime) { return Eigen::Vector2d(0, 0); };
 
   struct Out {
     SwitchOutput o;
@@ -80,6 +82,7 @@ struct Scenario {
       last_fix = t - 150000;  // measured 150 ms before
       next_fix += kFixPeriod;
     }
+    ekf_err += ekf_jump(t);
     EkfInput e;
     e.utime = t;
     e.running = ekf_running;
@@ -214,6 +217,23 @@ TEST_CASE("switcher: EKF within one frame of the first detected=false, back afte
   std::printf("switcher: first 0.55 s of the cover: EKF+offset %.2f mm RMSE vs bare EKF %.2f mm\n",
               1000 * std::sqrt(ours2 / n), 1000 * std::sqrt(bare2 / n));
   CHECK(ours2 < bare2);
+}
+
+TEST_CASE("switcher: an EKF correction landing on the very sample of the return to vision does not step") {
+  auto run = [](Utime jump_at) {
+    Scenario sc;
+    sc.covered = [](double s) { return s >= 3.0 && s < 5.0; };
+    sc.ekf_jump = [=](Utime t) { return t == jump_at ? Eigen::Vector2d(0.005, -0.004) : Eigen::Vector2d(0, 0); };
+    sc.run_for(6);
+    return sc;
+  };
+  const Scenario first = run(0);
+  const double back = first.first_source(Source::Vision, 4.9);
+  const Scenario sc = run(kT0 + from_seconds(back));
+  REQUIRE(sc.first_source(Source::Vision, 4.9) == back);
+  const double step = sc.max_step(back - 0.001, back + 0.25);
+  std::printf("switcher: 6.4 mm EKF jump on the switching sample: largest step over the blend %.3f mm\n", 1000 * step);
+  CHECK(step < 0.0015);
 }
 
 TEST_CASE("switcher: a single good frame inside a cover does not switch (flicker)") {

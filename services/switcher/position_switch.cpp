@@ -200,7 +200,8 @@ void PositionSwitch::switch_to(Source s, SwitchReason why, Utime t) {
       // the EKF-side estimate at the switch, carried on by the smooth displacement S (so the
       // EKF's correction jumps during the blend do not reach the output)
       blend_start_ = t;
-      blend_from_ = E + offset_ - S;
+      // from the previous output, so that an EKF correction landing on this very sample does not step
+      blend_from_ = last_S_ ? Eigen::Vector2d(last_position_.head<2>() - *last_S_) : Eigen::Vector2d(E + offset_ - S);
     }
     reacquired_ = false;
     good_run_ = 0;
@@ -288,6 +289,8 @@ SwitchOutput PositionSwitch::output(Utime t) {
   o.source = source_;
   o.switches = static_cast<int32_t>(c_.switches);
   last_position_ = o.position;
+  last_S_.reset();
+  if (covered) last_S_ = S;
   return o;
 }
 

@@ -157,6 +157,7 @@ class PositionSwitch {
   Utime blend_start_ = 0;         // > 0: blending from `blend_from_` towards vision
   Eigen::Vector2d blend_from_{0, 0};  // the EKF-side estimate at the switch, minus S there
   Eigen::Vector3d last_position_{0, 0, 0};
+  std::optional<Eigen::Vector2d> last_S_;  // S at the previous output (if the EKF covered it)
   double z_ = 0;
 };
 

@@ -16,9 +16,10 @@ endfunction()
 # cores, one file per core
 tandem_catch_tests(tandem_unit_tests unit
   test_ekf_filter.cpp test_config.cpp test_models.cpp test_loop_host.cpp test_log_io.cpp test_vision.cpp
-  test_switcher.cpp test_eval_switching.cpp)
+  test_switcher.cpp test_eval_switching.cpp test_arm_control.cpp)
 # the acceptance figures on the simulated cell in simulated time
 tandem_catch_tests(tandem_sim_tests sim test_acceptance_sim.cpp test_vision_accuracy.cpp test_vision_cell.cpp test_calibration.cpp
+  test_arm_cell.cpp
   test_camera_sources.cpp test_switching_cell.cpp)
 # replay determinism and regression on the committed live recording
 tandem_catch_tests(tandem_replay_tests replay test_replay.cpp)
@@ -34,10 +35,10 @@ set_tests_properties(bus_services_on_lcm_in_netns PROPERTIES TIMEOUT 120 RUN_SER
 # the whole cell under supervisord on the live bus: vision killed, the switch to the EKF and back
 tandem_test_executable(tandem_supervised_cell_tests test_supervised_cell.cpp)
 add_dependencies(tandem_supervised_cell_tests tandem_ekf tandem_imu tandem_ultrasonic tandem_sim_world
-  tandem_wheel_odometry tandem_camera tandem_vision tandem_switcher tandem_arm tandem_check_config)
-add_test(NAME supervisor_vision_crash_switches_to_ekf_and_back
+  tandem_wheel_odometry tandem_camera tandem_vision tandem_switcher tandem_arm tandem_arm_control tandem_check_config)
+add_test(NAME supervisor_kills_in_the_whole_cell
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh $<TARGET_FILE:tandem_supervised_cell_tests>)
-set_tests_properties(supervisor_vision_crash_switches_to_ekf_and_back PROPERTIES TIMEOUT 90 RUN_SERIAL TRUE)
+set_tests_properties(supervisor_kills_in_the_whole_cell PROPERTIES TIMEOUT 180 RUN_SERIAL TRUE)
 
 if(TANDEM_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
@@ -49,3 +50,7 @@ endif()
 add_test(NAME supervisor_restarts_crashed_service
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh ${CMAKE_CURRENT_SOURCE_DIR}/test_supervisor.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(supervisor_restarts_crashed_service PROPERTIES TIMEOUT 90 RUN_SERIAL TRUE)
+
+# arm kinematics (common/arm_kinematics): unit tests and the IK benchmark
+include(${CMAKE_CURRENT_SOURCE_DIR}/kinematics_tests.cmake)
+include(${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists_bus_latency.cmake)

@@ -1,5 +1,5 @@
-// The two-stage switch in the whole simulated cell (simulated time): the eye-in-hand camera on
-// the stand-in arm, the paper's occlusion experiment (two covers, a flicker, a camera freeze),
+// The two-stage switch in the simulated cell (simulated time): the eye-in-hand camera on the
+// following stand-in arm, the paper's occlusion experiment (two covers, a flicker, a camera freeze),
 // across seeds and paths; replay of the switcher over a log is byte-identical.
 #include "test_support.hpp"
 
@@ -26,6 +26,14 @@ using namespace tandem;
 using namespace tandem::test;
 
 namespace {
+
+// The paper's dynamic experiment (Sect. 5.3): the arm keeps the eye-in-hand camera above the
+// robot all along (the hover arm), no interaction stops; the marker covered as in the profile.
+const char* kFollowingCell = "sim_world,imu,ultrasonic,wheel_odometry,ekf,camera,vision,switcher,arm";
+std::vector<std::string> following(std::vector<std::string> overrides) {
+  overrides.push_back("arm.source=hover");
+  return overrides;
+}
 
 constexpr double kFrame = 1.0 / 30;
 constexpr double kStale = 4 * kFrame;  // the profile's stale_after_frames / frame_rate_hz
@@ -220,7 +228,7 @@ Figures check_occlusion_run(const std::string& log, const std::string& name, dou
 }  // namespace
 
 TEST_CASE("switching cell: the occlusion scenario (default seeds) — VISION when seen, EKF within a frame, no jump, RMSE <= 4 mm") {
-  const std::string log = simulate("switching_default", {}, 48, kCellNodes);
+  const std::string log = simulate("switching_default", following({}), 48, kFollowingCell);
   const Figures f = check_occlusion_run(log, "occlusion, default seeds", 20.0, 21.03);
   CHECK(f.naive_step > f.max_handover_step);
 
@@ -262,7 +270,8 @@ TEST_CASE("switching cell: other seeds and a figure-eight hold the same figures"
         "imu.seed=7", "ultrasonic.seed=8", "camera.render.seed=9"}},
   };
   for (const auto& v : variants) {
-    const std::string log = simulate(std::string("switching_") + std::to_string(&v - variants.data()), v.overrides, 40, kCellNodes);
+    const std::string log =
+        simulate(std::string("switching_") + std::to_string(&v - variants.data()), following(v.overrides), 40, kFollowingCell);
     check_occlusion_run(log, v.name, 20.0, 21.03);
   }
 }

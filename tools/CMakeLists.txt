@@ -1,8 +1,8 @@
-add_library(tandem_offline STATIC node_registry.cpp offline.cpp evaluation.cpp)
+add_library(tandem_offline STATIC node_registry.cpp offline.cpp evaluation.cpp interaction_figure.cpp)
 target_include_directories(tandem_offline PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tandem_offline PUBLIC
   tandem_sim_world_lib tandem_imu_lib tandem_ultrasonic_lib tandem_wheel_odometry_lib tandem_ekf_lib
-  tandem_camera_lib tandem_vision_lib tandem_switcher_lib tandem_arm_lib)
+  tandem_camera_lib tandem_vision_lib tandem_switcher_lib tandem_arm_lib tandem_arm_control_lib)
 
 add_executable(tandem_replay replay_main.cpp)
 target_link_libraries(tandem_replay PRIVATE tandem_offline)
@@ -21,3 +21,5 @@ add_executable(tandem_detect detect_main.cpp)
 target_link_libraries(tandem_detect PRIVATE tandem_vision_lib)
 add_executable(tandem_calibrate calibrate_main.cpp)
 target_link_libraries(tandem_calibrate PRIVATE tandem_calibration)
+add_executable(tandem_interaction interaction_main.cpp)
+target_link_libraries(tandem_interaction PRIVATE tandem_offline)

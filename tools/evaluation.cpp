@@ -1,6 +1,8 @@
 #include "evaluation.hpp"
 
+#include <tandem/arm_state_t.hpp>
 #include <tandem/channels.hpp>
+#include <tandem/interaction_t.hpp>
 #include <tandem/ekf_state_t.hpp>
 #include <tandem/log_io.hpp>
 #include <tandem/marker_detection_t.hpp>
@@ -190,7 +192,28 @@ EvalReport evaluate_log(const std::string& path, const EvalWindow& window) {
     Utime t = 0;
     double x = 0, y = 0;
   } newest_detection;  // in log order, for the naive switch
+  struct ArmRow {
+    Utime t;
+    double x, y, z;
+  };
+  struct ModeRow {
+    Utime t;
+    int mode;
+    double d_rel;
+  };
+  std::vector<ArmRow> arm_rows;    // end-effector (ARM_STATE), for the plot
+  std::vector<ModeRow> mode_rows;  // INTERACTION, for the plot
   read_log(path, [&](const LogEvent& e) {
+    if (!window.csv_dir.empty() && e.channel == channel::kArmState) {
+      arm_state_t m{};
+      if (decode(e, m)) arm_rows.push_back({m.utime, m.ee_position[0], m.ee_position[1], m.ee_position[2]});
+      return;
+    }
+    if (!window.csv_dir.empty() && e.channel == channel::kInteraction) {
+      interaction_t m{};
+      if (decode(e, m)) mode_rows.push_back({m.utime, m.mode, m.relative_distance});
+      return;
+    }
     if (e.channel == channel::kGroundTruth) {
       pose_t m{};
       if (decode(e, m)) truth.push_back({m.utime, m.position[0], m.position[1]});
@@ -266,6 +289,16 @@ EvalReport evaluate_log(const std::string& path, const EvalWindow& window) {
     std::ofstream gt(window.csv_dir + "/GROUND_TRUTH.csv");
     gt << "t_s,x,y\n";
     for (const auto& g : truth) gt << to_seconds(g.t - t0) << "," << g.x << "," << g.y << "\n";
+  }
+  if (!window.csv_dir.empty() && !arm_rows.empty()) {
+    std::ofstream f(window.csv_dir + "/ARM_STATE.csv");
+    f << "t_s,x,y,z\n";
+    for (const auto& a : arm_rows) f << to_seconds(a.t - t0) << "," << a.x << "," << a.y << "," << a.z << "\n";
+  }
+  if (!window.csv_dir.empty() && !mode_rows.empty()) {
+    std::ofstream f(window.csv_dir + "/INTERACTION.csv");
+    f << "t_s,mode,d_rel\n";
+    for (const auto& m : mode_rows) f << to_seconds(m.t - t0) << "," << m.mode << "," << m.d_rel << "\n";
   }
   const Utime lo = window.from_s ? t0 + from_seconds(*window.from_s) : INT64_MIN;
   const Utime hi = window.to_s ? t0 + from_seconds(*window.to_s) : INT64_MAX;

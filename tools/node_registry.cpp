@@ -1,6 +1,7 @@
 #include "node_registry.hpp"
 
 #include "arm/node.hpp"
+#include "arm_control/node.hpp"
 #include "camera/node.hpp"
 #include "ekf/node.hpp"
 #include "imu/node.hpp"
@@ -19,7 +20,7 @@ const std::vector<NodeSpec>& all_node_specs() {
   static const std::vector<NodeSpec> specs = {
       sim::sim_world_spec(), imu::imu_spec(), ultrasonic::ultrasonic_spec(), odometry::wheel_odometry_spec(),
       ekf::ekf_spec(),        camera::camera_spec(),   vision::vision_spec(),
-      switcher::switcher_spec(), arm::arm_spec(),
+      switcher::switcher_spec(), arm::arm_spec(), arm_control::arm_control_spec(),
   };
   return specs;
 }

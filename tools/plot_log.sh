@@ -36,6 +36,7 @@ traj+="$(series ULTRASONIC 'ultrasonic' 'with points pt 7 ps 0.5 lc rgb "#2ca02c
 traj+="$(series EKF_STATE 'EKF' 'with lines lw 1.5 lc rgb "#9467bd"' '2:3')"
 traj+="$(series MARKER_DETECTION 'vision' 'with points pt 6 ps 0.4 lc rgb "#ff7f0e"' '2:3')"
 traj+="$(series ROBOT_POSITION 'ROBOT_POSITION' "$rp_style" '2:3')"
+traj+="$(series ARM_STATE 'end-effector' 'with lines lw 1.5 lc rgb "#e6b800"' '2:3')"
 err="$(series WHEEL_ODOMETRY 'wheel encoder' 'with lines dt 2 lw 2 lc rgb "#1f77b4"' '1:(on_axis(column(6)))')"
 err+="$(series ULTRASONIC 'ultrasonic' 'with points pt 7 ps 0.5 lc rgb "#2ca02c"' '1:(on_axis(column(6)))')"
 err+="$(series EKF_STATE 'EKF' 'with lines lw 1.5 lc rgb "#9467bd"' '1:(on_axis(column(6)))')"
@@ -49,17 +50,22 @@ if [ "$elo" = none ]; then  # no GROUND_TRUTH: an empty panel that says so
 else
   err_axis="set yrange [$elo:$ehi]; set logscale y; set format y '%g'; set ytics add ('≤$elo' $elo)"
 fi
+have_mode=0
+[ -s "$tmp/INTERACTION.csv" ] && have_mode=1
 if [ "$have_rp" = 1 ]; then
   # the source strip shares the error panel's time axis, which loses its own labels
   err_bottom=0.31 err_right=0.90 err_xaxis='unset xlabel; set format x ""'
+  src_bottom=0.10
+  [ "$have_mode" = 1 ] && src_bottom=0.20
   # one box per sample, as wide as the median spacing, so gaps in the messages show as gaps
   box_w="$(awk -F, 'FNR > 2 { print $1 - p } FNR > 1 { p = $1 }' "$rp_csv" | sort -g | awk '{ d[NR] = $1 }
     END { print d[int((NR + 1) / 2)] * 1.05 }')"
   band() { printf '"%s" using 1:(column(7) == %s ? 1 : NaN) with boxes lc rgb "%s" title "%s", ' "$rp_csv" "$@"; }
   bands="$(band 1 '#ff7f0e' VISION)$(band 2 '#9467bd' EKF)$(band 0 '#7f7f7f' NONE)"
 else
-  err_bottom=0.10 err_right=0.98 err_xaxis='set xlabel "t [s]"' box_w=0 bands=""
+  err_bottom=0.10 err_right=0.98 err_xaxis='set xlabel "t [s]"' box_w=0 bands="" src_bottom=0.10
 fi
+if [ "$have_mode" = 1 ] && [ "$have_rp" = 0 ]; then err_bottom=0.22 err_xaxis='unset xlabel; set format x ""'; fi
 gnuplot <<GP
 set terminal pngcairo size 1500,720 font "DejaVu Sans,11"
 set encoding utf8
@@ -88,15 +94,26 @@ set key top left horizontal maxcols 3 opaque
 plot ${err%, }
 if ($have_rp) {
   unset logscale y; unset label 1
-  set tmargin at screen 0.28; set bmargin at screen 0.10
+  set tmargin at screen 0.28; set bmargin at screen $src_bottom
   unset title; set ylabel "source"
-  set xlabel "t [s]"; set format x "%g"
+  if ($have_mode) { unset xlabel; set format x "" } else { set xlabel "t [s]"; set format x "%g" }
   set yrange [0:1]; unset ytics
   set grid noytics
   set style fill solid 0.85 noborder
   set boxwidth $box_w absolute
   set key outside right center vertical noopaque
   plot ${bands%, }
+}
+if ($have_mode) {
+  # the interaction mode (Sect. 3.1) on the same time axis
+  unset logscale y; unset label 1
+  set tmargin at screen 0.18; set bmargin at screen 0.06
+  unset title; set ylabel "mode" offset 1
+  set xlabel "t [s]" offset 0,0.6; set format x "%g"
+  set yrange [-0.5:5.5]
+  set ytics ("OUT" 0, "APPR" 1, "STOP" 2, "FAIL" 3, "WDRAW" 4, "FEED" 5) font ",8"
+  set key outside right center vertical noopaque
+  plot "$tmp/INTERACTION.csv" using 1:2 with steps lw 2 lc rgb "#2ca02c" notitle
 }
 unset multiplot
 GP

@@ -10,7 +10,7 @@ pids=()
 cleanup() { kill "${pids[@]}" 2>/dev/null || true; wait 2>/dev/null || true; }
 trap cleanup EXIT
 Xvfb :77 -screen 0 1280x800x24 >/dev/null 2>&1 & pids+=($!)
-for s in ekf wheel_odometry switcher vision arm imu ultrasonic camera sim_world; do "$BIN/tandem_$s" --config "$PROFILE" 2>/dev/null & pids+=($!); done
+for s in ekf wheel_odometry switcher vision arm_control arm imu ultrasonic camera sim_world; do "$BIN/tandem_$s" --config "$PROFILE" 2>/dev/null & pids+=($!); done
 sleep 1
 DISPLAY=:77 "$ROOT/tools/tandem" spy >/dev/null 2>&1 & pids+=($!)
 sleep "${SPY_WAIT:-10}"

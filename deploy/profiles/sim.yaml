@@ -19,9 +19,9 @@ cell:
   T_U_C:                            # fixed overhead camera (camera_mount: fixed), 2 m above the table
     position: [0.8, -0.85, 2.0]
     orientation: [0.0, 1.0, 0.0, 0.0]
-  T_E_C:                            # hand-eye: camera on the end-effector
-    position: [0.0, 0.06, 0.03]
-    orientation: [1.0, 0.0, 0.0, 0.0]
+  T_E_C:                            # hand-eye: camera on the end-effector, 6 cm beside the tool axis,
+    position: [0.0, 0.06, 0.03]     # tilted 9 deg towards it (the axes meet ~0.38 m below the flange)
+    orientation: [0.996917, 0.078459, 0.0, 0.0]
   T_M_A:                            # marker on the robot's top plate, centred, facing up
     position: [0.0, 0.0, 0.19]
     orientation: [1.0, 0.0, 0.0, 0.0]
@@ -180,11 +180,31 @@ switcher:
   table_z_m: 0.0                    # m, robot origin's z before any detection
   heartbeat_hz: 10                  # checks for silence (NONE while both sources are silent)
 
-# the arm; `hover` is a Cartesian stand-in that carries the eye-in-hand camera above the robot
-# (ROBOT_POSITION) until the joint-level simulator lands
+# the arm (UR10e-class), shared by the arm simulator and arm_control
+arm_model:
+  model: ur10e                      # ur10e | two_link (the paper's Figs. 2-3)
+  T_U_B:                            # base 1.25 m above the table, pointing down, off the paths' lines
+    position: [0.8, -1.1, 1.25]     # (with the tool down it cannot reach ~0.12 m around the point below it)
+    orientation: [0.0, 1.0, 0.0, 0.0]
+  ur10e:                            # standard DH, Universal Robots' published table
+    d: [0.1807, 0.0, 0.0, 0.17415, 0.11985, 0.11655]
+    a: [0.0, -0.6127, -0.57155, 0.0, 0.0, 0.0]
+    alpha: [1.5707963267948966, 0.0, 0.0, 1.5707963267948966, -1.5707963267948966, 0.0]
+  two_link:
+    l1_m: 0.6
+    l2_m: 0.5
+  joint_lower: [-6.283185307179586, -6.283185307179586, -6.283185307179586, -6.283185307179586, -6.283185307179586, -6.283185307179586]
+  joint_upper: [6.283185307179586, 6.283185307179586, 6.283185307179586, 6.283185307179586, 6.283185307179586, 6.283185307179586]
+  max_joint_speed: [2.0943951023931953, 2.0943951023931953, 3.141592653589793, 3.141592653589793, 3.141592653589793, 3.141592653589793]   # 120, 120, 180 deg/s ...
+  max_joint_accel: [1.4, 1.4, 1.4, 1.4, 1.4, 1.4]   # rad/s^2 (URScript's movej default)
+
 arm:
-  source: hover
+  source: sim                       # sim (joints track ARM_COMMAND) | hover (Cartesian stand-in)
   rate_hz: 125                      # ARM_STATE
+  sim:
+    gain: 20.0                      # 1/s, joint position error -> velocity (on top of the command's rate)
+    command_timeout_s: 0.1          # no ARM_COMMAND for this long: brake and hold
+    initial_joints: [-1.6220, 2.6285, 1.9158, 0.1681, 1.5708, -3.0904]   # tool down at (0.6, -0.6, 0.69), elbow up
   hover:
     home: [0.8, -0.8, 0.7]          # m, U: end-effector before any robot position
     height_m: 0.45                  # m, camera above the marker
@@ -193,3 +213,30 @@ arm:
     max_speed_mps: 0.5
     max_accel_mps2: 1.5
     target_timeout_s: 0.5           # s, older ROBOT_POSITION: hold still
+
+# the interaction mode (Sect. 3.1, eq. 1) and the grasp cycle; see services/arm_control/
+arm_control:
+  feeding: stop                     # stop (both stop for the grasp, the paper) | non_stop (the arm rides along)
+  rate_hz: 125                      # ARM_COMMAND
+  report_hz: 10                     # INTERACTION and MOBILE_COMMAND besides every change
+  grasp_point_z_m: 0.19             # the part on the robot's top plate, above the robot origin
+  hover_height_m: 0.50              # end-effector above the grasp point while following
+  align_m: 0.03                     # horizontal error under which the arm descends
+  descend_speed_mps: 0.08
+  d_stop_m: 0.35                    # both stop at d_rel <= d_stop (eq. 1)
+  stop_band_m: 0.03                 # hysteresis: the stop is abandoned only above d_stop + band
+  grasp_height_m: 0.30              # non_stop: end-effector above the grasp point through the dwell
+  grasp_dwell_s: 2.0
+  cooldown_s: 8.0                   # after a grasp, before the next descent
+  scope_radius_m: 1.0               # workspace: horizontal distance of the grasp point from the base axis
+  scope_min_radius_m: 0.15          # closer to the base axis: the tool-down dead zone
+  scope_band_m: 0.03                # hysteresis of both radii
+  setpoint_min_radius_m: 0.13       # the end-effector goes around the base axis, not through it
+  lead_s: 0.02                      # s, aim ahead by the robot's velocity times this (the arm's own lag)
+  gain: 3.0                         # 1/s
+  max_speed_mps: 0.5                # end-effector setpoint limits
+  max_accel_mps2: 1.0
+  robot_decel_mps2: 0.2             # the robot's braking (sim_world.accel_mps2)
+  position_timeout_s: 0.3           # older ROBOT_POSITION: fail-safe
+  failsafe_min_s: 0.5
+  yaw: 0.0                          # rad, end-effector yaw in U

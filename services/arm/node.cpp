@@ -1,11 +1,14 @@
 #include "node.hpp"
 
+#include <tandem/arm_command_t.hpp>
 #include <tandem/arm_state_t.hpp>
 #include <tandem/cell_geometry.hpp>
 #include <tandem/channels.hpp>
 #include <tandem/frames.hpp>
 #include <tandem/robot_position_t.hpp>
 #include <tandem/validate.hpp>
+
+#include <cmath>
 
 namespace tandem::arm {
 namespace {
@@ -26,16 +29,66 @@ HoverParams parse_hover(const Config& c, const Config& profile) {
   return p;
 }
 
-class HoverArmNode : public Node {
+class ArmNode : public Node {
  public:
-  HoverArmNode(const Config& c, const Config& profile) {
-    c.choice("source", {"hover"});
+  ArmNode(const Config& c, const Config& profile) {
+    source_ = c.choice("source", {"sim", "hover"});
     period_ = from_seconds(1.0 / c.number("rate_hz", 1, 1000));
-    core_.emplace(parse_hover(c.section("hover"), profile));
+    if (source_ == "hover") {
+      hover_.emplace(parse_hover(c.section("hover"), profile));
+      c.skip("sim");
+      return;
+    }
+    c.skip("hover");
+    model_ = parse_arm_model(profile.section("arm_model"));
+    Config s = c.section("sim");
+    JointArmParams jp;
+    jp.gain = s.number("gain", 0.1, 1000);
+    jp.command_timeout_s = s.number("command_timeout_s", 0.001, 10);
+    const int dof = model_.kinematics->dof();
+    const auto q0 = s.numbers("initial_joints", static_cast<size_t>(dof), -20, 20);
+    const Eigen::VectorXd q = Eigen::Map<const Eigen::VectorXd>(q0.data(), dof);
+    if (!model_.kinematics->within_limits(q)) s.fail("initial_joints", "outside arm_model's joint limits");
+    s.finish();
+    sim_params_ = jp;
+    q0_ = q;
   }
 
   void start(NodeContext& ctx) override {
     ctx.advertise(channel::kArmState);
+    if (hover_) return start_hover(ctx);
+    sim_.emplace(*model_.kinematics, sim_params_, q0_, ctx.now());
+    ctx.subscribe<arm_command_t>(channel::kArmCommand, [this, &ctx](const arm_command_t& m) {
+      if (auto why = check_command(m); !why.empty()) return ctx.status().drop_bad_input(why);
+      last_command_ = m.utime;
+      const Eigen::VectorXd q = Eigen::Map<const Eigen::VectorXd>(m.joint_position.data(), m.num_joints);
+      if (!sim_->command(m.utime, q)) return ctx.status().drop_bad_input("ARM_COMMAND: outside the joint limits");
+    });
+    ctx.every(period_, [this, &ctx](Utime t) {
+      sim_->advance_to(t);
+      const Eigen::Isometry3d T_U_E = model_.T_U_B * sim_->T_B_E();
+      arm_state_t s{};
+      s.utime = t;
+      s.num_joints = static_cast<int32_t>(sim_->q().size());
+      s.joint_position.assign(sim_->q().data(), sim_->q().data() + sim_->q().size());
+      s.joint_velocity.assign(sim_->qd().data(), sim_->qd().data() + sim_->qd().size());
+      to_array(T_U_E.translation(), s.ee_position);
+      quat_to_wxyz(Eigen::Quaterniond(T_U_E.linear()), s.ee_orientation);
+      ctx.publish(channel::kArmState, s);
+    });
+  }
+
+ private:
+  std::string check_command(const arm_command_t& m) const {
+    if (m.num_joints != model_.kinematics->dof()) return "ARM_COMMAND: num_joints is not the model's";
+    for (double v : m.joint_position)
+      if (!std::isfinite(v)) return "ARM_COMMAND: non-finite value";
+    if (!all_finite(m.target_position)) return "ARM_COMMAND: non-finite value";
+    if (m.utime <= last_command_) return "ARM_COMMAND: utime not increasing";
+    return "";
+  }
+
+  void start_hover(NodeContext& ctx) {
     ctx.subscribe<robot_position_t>(channel::kRobotPosition, [this, &ctx](const robot_position_t& m) {
       if (!all_finite(m.position) || !all_finite(m.velocity) || !all_within(m.position, 1000.0) ||
           !all_within(m.velocity, 100.0))
@@ -43,10 +96,10 @@ class HoverArmNode : public Node {
       if (m.utime <= last_position_) return ctx.status().drop_bad_input("ROBOT_POSITION: utime not increasing");
       last_position_ = m.utime;
       if (m.source == robot_position_t::NONE) return ctx.status().count("position_none");
-      core_->on_robot(m.utime, vec3(m.position), vec3(m.velocity));
+      hover_->on_robot(m.utime, vec3(m.position), vec3(m.velocity));
     });
     ctx.every(period_, [this, &ctx](Utime t) {
-      const Eigen::Isometry3d T_U_E = core_->step(t);
+      const Eigen::Isometry3d T_U_E = hover_->step(t);
       arm_state_t s{};
       s.utime = t;
       s.num_joints = 0;  // the stand-in has no joints
@@ -56,16 +109,20 @@ class HoverArmNode : public Node {
     });
   }
 
- private:
-  std::optional<HoverArm> core_;
+  std::string source_;
   Utime period_ = 8000;
-  Utime last_position_ = 0;
+  std::optional<HoverArm> hover_;
+  ArmModel model_;
+  JointArmParams sim_params_;
+  Eigen::VectorXd q0_;
+  std::optional<JointArm> sim_;
+  Utime last_position_ = 0, last_command_ = 0;
 };
 
 }  // namespace
 
 NodeSpec arm_spec() {
-  return {"arm", [](const Config& c, const Config& profile) { return std::make_unique<HoverArmNode>(c, profile); }};
+  return {"arm", [](const Config& c, const Config& profile) { return std::make_unique<ArmNode>(c, profile); }};
 }
 
 }  // namespace tandem::arm

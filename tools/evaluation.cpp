@@ -1,6 +1,7 @@
 #include "evaluation.hpp"
 
 #include <tandem/arm_state_t.hpp>
+#include <tandem/bounded_decode.hpp>
 #include <tandem/channels.hpp>
 #include <tandem/interaction_t.hpp>
 #include <tandem/ekf_state_t.hpp>
@@ -49,7 +50,7 @@ const char* const kSourceNames[3] = {"NONE", "VISION", "EKF"};
 
 template <class T>
 bool decode(const LogEvent& e, T& m) {
-  return m.decode(e.data.data(), 0, static_cast<int>(e.data.size())) == static_cast<int>(e.data.size());
+  return decode_bounded(m, e.data.data(), e.data.size());
 }
 
 double quantile(std::vector<double> v, double q) {

@@ -2,6 +2,7 @@
 
 #include "node_registry.hpp"
 
+#include <tandem/bounded_decode.hpp>
 #include <tandem/channels.hpp>
 #include <tandem/log_io.hpp>
 #include <tandem/loop_host.hpp>
@@ -61,12 +62,8 @@ ReplaySummary replay_log(const ReplayOptions& o) {
     }
     if (e.channel == channel::kStatus) {
       status_t s;
-      bool hosted_status = false;
-      try {
-        hosted_status = s.decode(e.data.data(), 0, static_cast<int>(e.data.size())) > 0 && hosted.count(s.service);
-      } catch (const std::exception&) {
-        // a malformed STATUS (negative array length) is passed on like any other input
-      }
+      // a malformed STATUS is passed on like any other input
+      const bool hosted_status = decode_bounded(s, e.data.data(), e.data.size()) && hosted.count(s.service);
       if (hosted_status) {
         ++sum.events_replaced;
         return;

@@ -1,4 +1,5 @@
 // tandem_status: listens to STATUS on the bus for a moment and prints one line per service.
+#include <tandem/bounded_decode.hpp>
 #include <tandem/channels.hpp>
 #include <tandem/status_t.hpp>
 #include <tandem/time.hpp>
@@ -17,12 +18,9 @@ struct Listener {
   // raw, so that a malformed STATUS is counted instead of throwing out of LCM's callback
   void on_status(const lcm::ReceiveBuffer* rbuf, const std::string&) {
     tandem::status_t m;
-    try {
-      if (m.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) == static_cast<int>(rbuf->data_size)) {
-        latest[m.service] = m;
-        return;
-      }
-    } catch (const std::exception&) {
+    if (tandem::decode_bounded(m, static_cast<const uint8_t*>(rbuf->data), rbuf->data_size)) {
+      latest[m.service] = m;
+      return;
     }
     ++undecodable;
   }

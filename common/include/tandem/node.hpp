@@ -3,6 +3,7 @@
 // and publishes. It sees the world only through a NodeContext, so the same node object runs
 // live (LCM, wall clock), in replay (events from a log, time from their utime) and in
 // simulated time (virtual clock), unchanged.
+#include <tandem/bounded_decode.hpp>
 #include <tandem/config.hpp>
 #include <tandem/status.hpp>
 #include <tandem/time.hpp>
@@ -45,14 +46,7 @@ class NodeContext {
   void subscribe(const std::string& channel, std::function<void(const T&)> handler) {
     subscribe_raw(channel, [this, channel, handler](const uint8_t* data, size_t size) {
       T msg;
-      bool decoded = false;
-      try {
-        decoded = msg.decode(data, 0, static_cast<int>(size)) == static_cast<int>(size);
-      } catch (const std::exception&) {
-        // lcm-gen's decode resizes arrays to the length field before reading them: a negative
-        // or absurd length throws (length_error, bad_alloc) instead of returning -1
-      }
-      if (!decoded) {
+      if (!decode_bounded(msg, data, size)) {
         status_.drop_bad_input(channel + ": undecodable");
         return;
       }

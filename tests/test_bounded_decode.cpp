@@ -1,0 +1,149 @@
+// Bounded decoding: length fields that would overflow LCM 1.3.1's array decoders (a read past
+// the buffer) or make lcm-gen allocate gigabytes are refused before decode; nodes count them.
+#include "test_support.hpp"
+
+#include <tandem/bounded_decode.hpp>
+#include <tandem/channels.hpp>
+#include <tandem/loop_host.hpp>
+#include <tandem/rng.hpp>
+
+#include "node_registry.hpp"
+
+#include <catch2/catch.hpp>
+
+#include <chrono>
+
+using namespace tandem;
+
+namespace {
+template <class T>
+std::vector<uint8_t> encode(const T& m) {
+  std::vector<uint8_t> b(static_cast<size_t>(m.getEncodedSize()));
+  m.encode(b.data(), 0, static_cast<int>(b.size()));
+  return b;
+}
+void put_i32(std::vector<uint8_t>& b, size_t at, uint32_t v) {
+  for (int i = 0; i < 4; ++i) b[at + i] = static_cast<uint8_t>(v >> (24 - 8 * i));
+}
+arm_state_t six_joints() {
+  arm_state_t a{};
+  a.utime = 123;
+  a.num_joints = 6;
+  a.joint_position.assign(6, 0.5);
+  a.joint_velocity.assign(6, 0.1);
+  a.ee_orientation[0] = 1;
+  return a;
+}
+status_t a_status() {
+  status_t s{};
+  s.utime = 5;
+  s.service = "ekf";
+  s.message = "running";
+  s.num_counters = 2;
+  s.counter_names = {"a", "bb"};
+  s.counter_values = {1, 2};
+  return s;
+}
+}  // namespace
+
+TEST_CASE("bounded decode: real messages of every variable-length type decode") {
+  arm_state_t a;
+  auto b = encode(six_joints());
+  CHECK(decode_bounded(a, b.data(), b.size()));
+  CHECK(a.num_joints == 6);
+  arm_command_t c{};
+  c.num_joints = 6;
+  c.joint_position.assign(6, 1.0);
+  b = encode(c);
+  arm_command_t c2;
+  CHECK(decode_bounded(c2, b.data(), b.size()));
+  image_t img{};
+  img.width = 4;
+  img.height = 2;
+  img.size = 8;
+  img.data.assign(8, 7);
+  b = encode(img);
+  image_t img2;
+  CHECK(decode_bounded(img2, b.data(), b.size()));
+  b = encode(a_status());
+  status_t s;
+  CHECK(decode_bounded(s, b.data(), b.size()));
+  CHECK(s.counter_names[1] == "bb");
+}
+
+TEST_CASE("bounded decode: the 76-byte ARM_STATE with num_joints = 2^28, a 2^31-1 image and 2^26 counters are refused at once") {
+  arm_state_t none{};
+  none.num_joints = 0;
+  auto b = encode(none);
+  REQUIRE(b.size() == 76);
+  put_i32(b, 16, 1u << 28);
+  arm_state_t a;
+  const auto t0 = std::chrono::steady_clock::now();
+  CHECK(!decode_bounded(a, b.data(), b.size()));
+  put_i32(b, 16, 17);  // more joints than any arm has, and more than the bytes hold
+  CHECK(!decode_bounded(a, b.data(), b.size()));
+  put_i32(b, 16, 0xFFFFFFFFu);  // negative
+  CHECK(!decode_bounded(a, b.data(), b.size()));
+
+  image_t img{};
+  auto bi = encode(img);
+  put_i32(bi, 32, 0x7FFFFFFFu);
+  image_t img2;
+  CHECK(!decode_bounded(img2, bi.data(), bi.size()));
+
+  auto bs = encode(a_status());
+  // num_counters sits after fingerprint, utime, "ekf", state, "running" and three int64
+  const size_t at = 8 + 8 + (4 + 4) + 1 + (4 + 8) + 24;
+  put_i32(bs, at, 1u << 26);
+  status_t s;
+  CHECK(!decode_bounded(s, bs.data(), bs.size()));
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  CHECK(ms < 50);  // no allocation behind any of them
+}
+
+TEST_CASE("bounded decode: every truncation and 20 000 random corruptions of the length-carrying types never crash") {
+  Rng rng(17);
+  const std::vector<std::vector<uint8_t>> good = {encode(six_joints()), encode(a_status())};
+  int refused = 0, decoded = 0;
+  for (const auto& g : good) {
+    for (size_t n = 0; n < g.size(); ++n) {
+      arm_state_t a;
+      status_t s;
+      CHECK(!decode_bounded(a, g.data(), n));
+      CHECK(!decode_bounded(s, g.data(), n));
+    }
+    for (int k = 0; k < 10000; ++k) {
+      std::vector<uint8_t> b = g;
+      const int flips = 1 + static_cast<int>(rng.uniform(0, 4));
+      for (int f = 0; f < flips; ++f)
+        b[static_cast<size_t>(rng.uniform(0, static_cast<double>(b.size())))] = static_cast<uint8_t>(rng.uniform(0, 256));
+      arm_state_t a;
+      status_t s;
+      const bool ok = decode_bounded(a, b.data(), b.size()) || decode_bounded(s, b.data(), b.size());
+      ok ? ++decoded : ++refused;
+    }
+  }
+  INFO("decoded " << decoded << ", refused " << refused);
+  CHECK(refused > 0);
+}
+
+TEST_CASE("bounded decode in the nodes: vision, camera and arm_control count the 76-byte ARM_STATE and live on") {
+  LoopHost host;
+  Config profile = Config::load_file(test::sim_profile());
+  for (const char* n : {"vision", "camera", "arm_control"}) {
+    Config section = profile.section(n);
+    host.add_node(n, node_spec(n).make(section, profile));
+  }
+  host.start(1000000);
+  arm_state_t none{};
+  none.utime = 1100000;
+  auto b = encode(none);
+  put_i32(b, 16, 1u << 28);
+  host.push(channel::kArmState, b, 1100000);
+  host.run_until(2500000);
+  for (const char* n : {"vision", "camera", "arm_control"}) {
+    INFO(n);
+    REQUIRE(host.status_of(n));
+    CHECK(host.status_of(n)->dropped_bad_input() == 1);
+  }
+}

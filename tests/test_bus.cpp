@@ -61,7 +61,8 @@ TEST_CASE("bus: undecodable bytes, NaN and backwards utime on IMU and ULTRASONIC
   lcm.subscribe(channel::kEkfState, &Listener::on_ekf, &l);
   REQUIRE(pump_until(lcm, 5, [&] { return l.status.count("ekf") > 0; }));
 
-  Utime t = wall_utime();
+  // stamps paced faster than real time: start them in the past so they never run ahead of the clock
+  Utime t = wall_utime() - from_seconds(3);
   int32_t seq = 0;
   auto send_good_imu = [&](int n) {
     for (int i = 0; i < n; ++i) {
@@ -217,6 +218,7 @@ TEST_CASE("bus: undecodable bytes, NaN and backwards utime on EKF_STATE and MARK
   lcm.subscribe(channel::kRobotPosition, &PositionListener::on_position, &l);
   REQUIRE(pump_until(lcm, 5, [&] { return l.status.count("switcher") > 0; }));
 
+  // paced faster than real time, 1.1 s of stamps: they stay within the 2 s a stamp may be ahead of the clock
   Utime t = wall_utime();
   const auto ekf = [](Utime u, double x) { return running_ekf(u, x); };
   const auto det = [](Utime u, double x) { return seen_at(u, x); };

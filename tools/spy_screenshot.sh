@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# spy_screenshot.sh PNG — runs the simulated backup stage and `tandem spy` under Xvfb in a
+# spy_screenshot.sh PNG — runs the simulated cell and `tandem spy` under Xvfb in a
 # private network namespace and saves a screenshot of lcm-spy decoding the tandem channels.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"

@@ -5,6 +5,7 @@
 #include <tandem/cell_geometry.hpp>
 #include <tandem/channels.hpp>
 #include <tandem/frames.hpp>
+#include <tandem/input_checks.hpp>
 #include <tandem/robot_position_t.hpp>
 #include <tandem/validate.hpp>
 
@@ -60,7 +61,7 @@ class ArmNode : public Node {
     sim_.emplace(*model_.kinematics, sim_params_, q0_, ctx.now());
     ctx.subscribe<arm_command_t>(channel::kArmCommand, [this, &ctx](const arm_command_t& m) {
       if (auto why = check_command(m); !why.empty()) return ctx.status().drop_bad_input(why);
-      last_command_ = m.utime;
+      if (!command_gate_.admit(m.utime, ctx.now(), ctx.status())) return;
       const Eigen::VectorXd q = Eigen::Map<const Eigen::VectorXd>(m.joint_position.data(), m.num_joints);
       if (!sim_->command(m.utime, q)) return ctx.status().drop_bad_input("ARM_COMMAND: outside the joint limits");
     });
@@ -84,7 +85,6 @@ class ArmNode : public Node {
     for (double v : m.joint_position)
       if (!std::isfinite(v)) return "ARM_COMMAND: non-finite value";
     if (!all_finite(m.target_position)) return "ARM_COMMAND: non-finite value";
-    if (m.utime <= last_command_) return "ARM_COMMAND: utime not increasing";
     return "";
   }
 
@@ -93,8 +93,7 @@ class ArmNode : public Node {
       if (!all_finite(m.position) || !all_finite(m.velocity) || !all_within(m.position, 1000.0) ||
           !all_within(m.velocity, 100.0))
         return ctx.status().drop_bad_input("ROBOT_POSITION: non-finite or absurd value");
-      if (m.utime <= last_position_) return ctx.status().drop_bad_input("ROBOT_POSITION: utime not increasing");
-      last_position_ = m.utime;
+      if (!position_gate_.admit(m.utime, ctx.now(), ctx.status())) return;
       if (m.source == robot_position_t::NONE) return ctx.status().count("position_none");
       hover_->on_robot(m.utime, vec3(m.position), vec3(m.velocity));
     });
@@ -116,7 +115,7 @@ class ArmNode : public Node {
   JointArmParams sim_params_;
   Eigen::VectorXd q0_;
   std::optional<JointArm> sim_;
-  Utime last_position_ = 0, last_command_ = 0;
+  UtimeGate position_gate_{channel::kRobotPosition}, command_gate_{channel::kArmCommand};
 };
 
 }  // namespace

@@ -3,6 +3,7 @@
 #include <tandem/arm_command_t.hpp>
 #include <tandem/channels.hpp>
 #include <tandem/frames.hpp>
+#include <tandem/input_checks.hpp>
 #include <tandem/interaction_t.hpp>
 #include <tandem/mobile_command_t.hpp>
 #include <tandem/validate.hpp>
@@ -40,22 +41,20 @@ InteractionParams parse_interaction_params(const Config& c) {
   return p;
 }
 
-std::string check_robot_position(const robot_position_t& m, Utime last_utime) {
+std::string check_robot_position(const robot_position_t& m) {
   if (!all_finite(m.position) || !all_finite(m.velocity) || !std::isfinite(m.age_s)) return "ROBOT_POSITION: non-finite value";
   if (!all_within(m.position, 1000.0) || !all_within(m.velocity, 100.0)) return "ROBOT_POSITION: value out of range";
   if (m.source != robot_position_t::NONE && m.source != robot_position_t::VISION && m.source != robot_position_t::EKF)
     return "ROBOT_POSITION: unknown source";
-  if (m.utime <= last_utime) return "ROBOT_POSITION: utime not increasing";
   return "";
 }
 
-std::string check_arm_state(const arm_state_t& m, int dof, Utime last_utime) {
+std::string check_arm_state(const arm_state_t& m, int dof) {
   if (m.num_joints != dof) return "ARM_STATE: num_joints is not the model's " + std::to_string(dof);
   for (int j = 0; j < m.num_joints; ++j)
     if (!std::isfinite(m.joint_position[j]) || !std::isfinite(m.joint_velocity[j])) return "ARM_STATE: non-finite value";
   if (!all_finite(m.ee_position) || !all_finite(m.ee_orientation)) return "ARM_STATE: non-finite value";
   if (!all_within(m.ee_position, 100.0)) return "ARM_STATE: value out of range";
-  if (m.utime <= last_utime) return "ARM_STATE: utime not increasing";
   return "";
 }
 
@@ -75,14 +74,13 @@ class ArmControlNode : public Node {
     ctx.advertise(channel::kInteraction);
     ctx.advertise(channel::kMobileCommand);
     ctx.subscribe<robot_position_t>(channel::kRobotPosition, [this, &ctx](const robot_position_t& m) {
-      if (auto why = check_robot_position(m, last_position_); !why.empty()) return ctx.status().drop_bad_input(why);
-      last_position_ = m.utime;
+      if (auto why = check_robot_position(m); !why.empty()) return ctx.status().drop_bad_input(why);
+      if (!position_gate_.admit(m.utime, ctx.now(), ctx.status())) return;
       core_.on_robot(RobotInput{m.utime, m.source != robot_position_t::NONE, vec3(m.position), vec3(m.velocity)});
     });
     ctx.subscribe<arm_state_t>(channel::kArmState, [this, &ctx](const arm_state_t& m) {
-      if (auto why = check_arm_state(m, model_.kinematics->dof(), last_arm_); !why.empty())
-        return ctx.status().drop_bad_input(why);
-      last_arm_ = m.utime;
+      if (auto why = check_arm_state(m, model_.kinematics->dof()); !why.empty()) return ctx.status().drop_bad_input(why);
+      if (!arm_gate_.admit(m.utime, ctx.now(), ctx.status())) return;
       ArmInput a;
       a.utime = m.utime;
       a.q = Eigen::Map<const Eigen::VectorXd>(m.joint_position.data(), m.num_joints);
@@ -142,7 +140,8 @@ class ArmControlNode : public Node {
   ArmModel model_;
   InteractionController core_;
   Utime period_ = 8000, report_period_ = 100000;
-  Utime last_position_ = 0, last_arm_ = 0, last_report_ = 0;
+  UtimeGate position_gate_{channel::kRobotPosition}, arm_gate_{channel::kArmState};
+  Utime last_report_ = 0;
   Mode last_mode_ = Mode::Failsafe;
   std::string last_reason_;
   bool last_stop_ = true;

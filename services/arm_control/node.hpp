@@ -15,7 +15,8 @@ NodeSpec arm_control_spec();
 InteractionParams parse_interaction_params(const Config& c);
 
 // Input checks (pure): empty string = valid, else the reason for dropping.
-std::string check_robot_position(const robot_position_t& m, Utime last_utime);
-std::string check_arm_state(const arm_state_t& m, int dof, Utime last_utime);
+// (time is checked by each stream's UtimeGate)
+std::string check_robot_position(const robot_position_t& m);
+std::string check_arm_state(const arm_state_t& m, int dof);
 
 }  // namespace tandem::arm_control

@@ -69,14 +69,14 @@ class CameraNode : public Node {
       return;
     }
     ctx.subscribe<pose_t>(channel::kGroundTruth, [this, &ctx](const pose_t& m) {
-      if (!gt_check_.accept(m, ctx.status())) return;
+      if (!gt_check_.accept(m, ctx.now(), ctx.status())) return;
       if (!first_gt_) first_gt_ = m.utime;
       gt_ = m;
     });
     ctx.subscribe<arm_state_t>(channel::kArmState, [this, &ctx](const arm_state_t& m) {
       if (!all_finite(m.ee_position) || !all_finite(m.ee_orientation)) return ctx.status().drop_bad_input("ARM_STATE: non-finite value");
-      if (!arm_.push(m.utime, make_isometry(vec3(m.ee_position), quat_from_wxyz(m.ee_orientation))))
-        return ctx.status().drop_bad_input("ARM_STATE: utime not increasing");
+      push_checked(arm_, arm_gate_, m.utime, make_isometry(vec3(m.ee_position), quat_from_wxyz(m.ee_orientation)), ctx.now(),
+                   ctx.status());
     });
     ctx.every(period_, [this, &ctx](Utime) { render(ctx); });
   }
@@ -157,6 +157,7 @@ class CameraNode : public Node {
   PoseStreamCheck gt_check_{channel::kGroundTruth};
   std::optional<pose_t> gt_;
   PoseHistory arm_{2.0};
+  UtimeGate arm_gate_{channel::kArmState};
   std::optional<Utime> first_gt_;
   int64_t occluded_ = 0, frozen_ = 0;
   Utime last_frame_utime_ = 0;

@@ -3,6 +3,7 @@
 #include <tandem/channels.hpp>
 #include <tandem/ekf_state_t.hpp>
 #include <tandem/frames.hpp>
+#include <tandem/input_checks.hpp>
 #include <tandem/validate.hpp>
 
 #include <yaml-cpp/yaml.h>
@@ -12,7 +13,7 @@
 
 namespace tandem::ekf {
 
-std::string check_imu(const imu_t& m, Utime last_utime) {
+std::string check_imu(const imu_t& m) {
   if (!all_finite(m.linear_accel) || !all_finite(m.angular_velocity) || !all_finite(m.orientation))
     return "IMU: non-finite value";
   if (!all_within(m.linear_accel, 160.0) || !all_within(m.angular_velocity, 35.0)) return "IMU: value out of range";
@@ -21,14 +22,12 @@ std::string check_imu(const imu_t& m, Utime last_utime) {
                                m.orientation[2] * m.orientation[2] + m.orientation[3] * m.orientation[3]);
     if (std::fabs(n - 1.0) > 0.1) return "IMU: orientation not a unit quaternion";
   }
-  if (m.utime <= last_utime) return "IMU: utime not increasing";
   return "";
 }
 
-std::string check_fix(const position_fix_t& m, Utime last_utime) {
+std::string check_fix(const position_fix_t& m) {
   if (!all_finite(m.position)) return "ULTRASONIC: non-finite value";
   if (!all_within(m.position, 1000.0)) return "ULTRASONIC: position out of range";
-  if (m.utime < last_utime) return "ULTRASONIC: utime going backwards";
   return "";
 }
 
@@ -138,9 +137,10 @@ class EkfNode : public Node {
   void start(NodeContext& ctx) override {
     ctx.advertise(channel::kEkfState);
     ctx.subscribe<imu_t>(channel::kImu, [this, &ctx](const imu_t& m) {
-      if (auto why = check_imu(m, last_imu_); !why.empty()) return ctx.status().drop_bad_input(why);
-      if (!last_imu_) restore(ctx, m.utime);
-      last_imu_ = m.utime;
+      if (auto why = check_imu(m); !why.empty()) return ctx.status().drop_bad_input(why);
+      const bool first = !imu_gate_.last();
+      if (!imu_gate_.admit(m.utime, ctx.now(), ctx.status())) return;
+      if (first) restore(ctx, m.utime);
       ImuSample s;
       s.utime = m.utime;
       s.accel_body = vec3(m.linear_accel);
@@ -156,9 +156,9 @@ class EkfNode : public Node {
       publish(ctx);
     });
     ctx.subscribe<position_fix_t>(channel::kUltrasonic, [this, &ctx](const position_fix_t& m) {
-      if (auto why = check_fix(m, last_fix_); !why.empty()) return ctx.status().drop_bad_input(why);
+      if (auto why = check_fix(m); !why.empty()) return ctx.status().drop_bad_input(why);
+      if (!fix_gate_.admit(m.utime, ctx.now(), ctx.status())) return;
       if (m.flags & position_fix_t::FLAG_NOT_AVAILABLE) return ctx.status().count("fix_not_available");
-      last_fix_ = m.utime;
       filter_.on_fix(Fix{m.utime, Eigen::Vector2d(m.position[0], m.position[1])});
     });
   }
@@ -212,7 +212,9 @@ class EkfNode : public Node {
   CalibrationStore store_;  // before filter_: the constructor fills it while building filter_
   EkfFilter filter_;
   bool stored_ = false;
-  Utime last_imu_ = 0, last_fix_ = 0;
+  // IMU gaps past 2 s are restarts; fixes may pause for a long blackout, and repeat (stale)
+  UtimeGate imu_gate_{channel::kImu, {2.0, 2.0, 10, false}};
+  UtimeGate fix_gate_{channel::kUltrasonic, {120.0, 2.0, 5, true}};
 };
 
 }  // namespace

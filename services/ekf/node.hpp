@@ -24,7 +24,8 @@ std::optional<Calibration> read_calibration(const std::string& path, std::string
 bool write_calibration(const std::string& path, const Calibration& c);
 
 // Input checks (pure): empty string = valid, else the reason for dropping.
-std::string check_imu(const imu_t& m, Utime last_utime);
-std::string check_fix(const position_fix_t& m, Utime last_utime);
+// (time is checked by each stream's UtimeGate)
+std::string check_imu(const imu_t& m);
+std::string check_fix(const position_fix_t& m);
 
 }  // namespace tandem::ekf

@@ -32,7 +32,7 @@ class ImuNode : public Node {
   void start(NodeContext& ctx) override {
     ctx.advertise(channel::kImu);
     ctx.subscribe<pose_t>(channel::kGroundTruth, [this, &ctx](const pose_t& gt) {
-      if (!check_.accept(gt, ctx.status())) return;
+      if (!check_.accept(gt, ctx.now(), ctx.status())) return;
       if (auto m = model_.on_ground_truth(gt)) ctx.publish(channel::kImu, *m);
     });
   }

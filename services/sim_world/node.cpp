@@ -3,6 +3,7 @@
 #include "world.hpp"
 
 #include <tandem/channels.hpp>
+#include <tandem/input_checks.hpp>
 #include <tandem/mobile_command_t.hpp>
 
 #include <memory>
@@ -49,7 +50,8 @@ class SimWorldNode : public Node {
     world_.emplace(params_, ctx.now());
     ctx.advertise(channel::kGroundTruth);
     ctx.advertise(channel::kWheelTicks);
-    ctx.subscribe<mobile_command_t>(channel::kMobileCommand, [this](const mobile_command_t& m) {
+    ctx.subscribe<mobile_command_t>(channel::kMobileCommand, [this, &ctx](const mobile_command_t& m) {
+      if (!command_gate_.admit(m.utime, ctx.now(), ctx.status())) return;  // a stray stamp stops nothing
       world_->set_stop(m.stop);
     });
     ctx.every(gt_period_, [this, &ctx](Utime t) {
@@ -66,6 +68,7 @@ class SimWorldNode : public Node {
   WorldParams params_;
   Utime gt_period_, ticks_period_;
   std::optional<DiffDriveWorld> world_;
+  UtimeGate command_gate_{channel::kMobileCommand};
 };
 
 }  // namespace

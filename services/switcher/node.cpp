@@ -2,6 +2,7 @@
 
 #include <tandem/channels.hpp>
 #include <tandem/frames.hpp>
+#include <tandem/input_checks.hpp>
 #include <tandem/robot_position_t.hpp>
 #include <tandem/validate.hpp>
 
@@ -26,7 +27,7 @@ SwitchParams parse_switch_params(const Config& c) {
   return p;
 }
 
-std::string check_ekf_state(const ekf_state_t& m, Utime last_utime) {
+std::string check_ekf_state(const ekf_state_t& m) {
   if (!all_finite(m.state) || !all_finite(m.covariance)) return "EKF_STATE: non-finite value";
   if (std::fabs(m.state[0]) > 1000 || std::fabs(m.state[1]) > 1000 || std::fabs(m.state[2]) > 100 ||
       std::fabs(m.state[3]) > 100)
@@ -34,15 +35,13 @@ std::string check_ekf_state(const ekf_state_t& m, Utime last_utime) {
   if (m.covariance[0] < 0 || m.covariance[5] < 0) return "EKF_STATE: negative variance";
   if (m.status != ekf_state_t::CALIBRATING && m.status != ekf_state_t::RUNNING && m.status != ekf_state_t::DEAD_RECKONING)
     return "EKF_STATE: unknown status";
-  if (m.utime <= last_utime) return "EKF_STATE: utime not increasing";
   return "";
 }
 
-std::string check_detection(const marker_detection_t& m, Utime last_utime) {
+std::string check_detection(const marker_detection_t& m) {
   // detected=false: every other field is meaningless, so only the time is checked
   if (m.detected && !all_finite(m.position)) return "MARKER_DETECTION: non-finite value";
   if (m.detected && !all_within(m.position, 1000.0)) return "MARKER_DETECTION: position out of range";
-  if (m.utime <= last_utime) return "MARKER_DETECTION: utime not increasing";
   return "";
 }
 
@@ -57,8 +56,8 @@ class SwitcherNode : public Node {
   void start(NodeContext& ctx) override {
     ctx.advertise(channel::kRobotPosition);
     ctx.subscribe<ekf_state_t>(channel::kEkfState, [this, &ctx](const ekf_state_t& m) {
-      if (auto why = check_ekf_state(m, last_ekf_); !why.empty()) return ctx.status().drop_bad_input(why);
-      last_ekf_ = m.utime;
+      if (auto why = check_ekf_state(m); !why.empty()) return ctx.status().drop_bad_input(why);
+      if (!ekf_gate_.admit(m.utime, ctx.now(), ctx.status())) return;
       EkfInput e;
       e.utime = m.utime;
       e.running = m.status == ekf_state_t::RUNNING;
@@ -70,8 +69,8 @@ class SwitcherNode : public Node {
       publish(ctx, core_.on_ekf(e));
     });
     ctx.subscribe<marker_detection_t>(channel::kMarkerDetection, [this, &ctx](const marker_detection_t& m) {
-      if (auto why = check_detection(m, last_detection_); !why.empty()) return ctx.status().drop_bad_input(why);
-      last_detection_ = m.utime;
+      if (auto why = check_detection(m); !why.empty()) return ctx.status().drop_bad_input(why);
+      if (!detection_gate_.admit(m.utime, ctx.now(), ctx.status())) return;
       if (auto out = core_.on_vision(VisionInput{m.utime, m.detected != 0, vec3(m.position)})) publish(ctx, *out);
     });
     ctx.every(tick_, [this, &ctx](Utime now) {
@@ -117,7 +116,8 @@ class SwitcherNode : public Node {
 
   PositionSwitch core_;
   Utime tick_;
-  Utime last_ekf_ = 0, last_detection_ = 0;
+  UtimeGate ekf_gate_{channel::kEkfState, {2.0, 2.0, 10, false}};
+  UtimeGate detection_gate_{channel::kMarkerDetection};
 };
 
 }  // namespace

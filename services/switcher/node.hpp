@@ -14,7 +14,8 @@ NodeSpec switcher_spec();
 SwitchParams parse_switch_params(const Config& c);
 
 // Input checks (pure): empty string = valid, else the reason for dropping.
-std::string check_ekf_state(const ekf_state_t& m, Utime last_utime);
-std::string check_detection(const marker_detection_t& m, Utime last_utime);
+// (time is checked by each stream's UtimeGate)
+std::string check_ekf_state(const ekf_state_t& m);
+std::string check_detection(const marker_detection_t& m);
 
 }  // namespace tandem::switcher

@@ -39,7 +39,7 @@ class UltrasonicNode : public Node {
   void start(NodeContext& ctx) override {
     ctx.advertise(channel::kUltrasonic);
     ctx.subscribe<pose_t>(channel::kGroundTruth, [this, &ctx](const pose_t& gt) {
-      if (!check_.accept(gt, ctx.status())) return;
+      if (!check_.accept(gt, ctx.now(), ctx.status())) return;
       auto s = model_.on_ground_truth(gt);
       if (!s) return;
       position_fix_t fix = s->fix;

@@ -42,18 +42,20 @@ class VisionNode : public Node {
     ctx.advertise(channel::kMarkerDetection);
     ctx.subscribe<arm_state_t>(channel::kArmState, [this, &ctx](const arm_state_t& m) {
       if (!all_finite(m.ee_position) || !all_finite(m.ee_orientation)) return ctx.status().drop_bad_input("ARM_STATE: non-finite value");
-      if (!arm_.push(m.utime, make_isometry(vec3(m.ee_position), quat_from_wxyz(m.ee_orientation))))
-        return ctx.status().drop_bad_input("ARM_STATE: utime not increasing");
+      push_checked(arm_, arm_gate_, m.utime, make_isometry(vec3(m.ee_position), quat_from_wxyz(m.ee_orientation)), ctx.now(),
+                   ctx.status());
     });
-    ctx.subscribe<robot_position_t>(channel::kRobotPosition, [this](const robot_position_t& m) {
-      if (m.source != robot_position_t::NONE && all_finite(m.position)) tracker_.hint(m.utime, vec3(m.position));
+    ctx.subscribe<robot_position_t>(channel::kRobotPosition, [this, &ctx](const robot_position_t& m) {
+      if (!all_finite(m.position) || !all_within(m.position, 1000.0))
+        return ctx.status().drop_bad_input("ROBOT_POSITION: non-finite or absurd value");
+      if (!hint_gate_.admit(m.utime, ctx.now(), ctx.status())) return;
+      if (m.source != robot_position_t::NONE) tracker_.hint(m.utime, vec3(m.position));  // only a hint: see README
     });
     ctx.subscribe<image_t>(channel::kCameraImage, [this, &ctx](const image_t& m) {
       std::string why;
       const cv::Mat gray = camera::decode_image(m, &why);
       if (gray.empty()) return ctx.status().drop_bad_input(why);
-      if (m.utime <= last_image_) return ctx.status().drop_bad_input("CAMERA_IMAGE: utime not increasing");
-      last_image_ = m.utime;
+      if (!image_gate_.admit(m.utime, ctx.now(), ctx.status())) return;
       if (gray.cols != cell_.camera.width || gray.rows != cell_.camera.height)
         return ctx.status().drop_bad_input("CAMERA_IMAGE: size differs from the calibration");
       marker_detection_t out{};
@@ -100,7 +102,7 @@ class VisionNode : public Node {
   CellGeometry cell_;
   MarkerTracker tracker_;
   PoseHistory arm_;
-  Utime last_image_ = 0;
+  UtimeGate arm_gate_{channel::kArmState}, image_gate_{channel::kCameraImage}, hint_gate_{channel::kRobotPosition};
 };
 
 }  // namespace

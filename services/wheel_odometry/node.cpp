@@ -23,16 +23,12 @@ class WheelOdometryNode : public Node {
       // aligns the dead-reckoning start with the reference, as the paper does with OptiTrack
       ctx.subscribe<pose_t>(channel::kGroundTruth, [this, &ctx](const pose_t& gt) {
         if (odo_.has_initial_pose()) return;
-        if (!gt_check_.accept(gt, ctx.status())) return;
+        if (!gt_check_.accept(gt, ctx.now(), ctx.status())) return;
         odo_.set_initial_pose(gt.position[0], gt.position[1], yaw_of(quat_from_wxyz(gt.orientation)));
       });
     }
     ctx.subscribe<wheel_ticks_t>(channel::kWheelTicks, [this, &ctx](const wheel_ticks_t& t) {
-      if (t.utime <= last_utime_) {
-        ctx.status().drop_bad_input("WHEEL_TICKS: utime not increasing");
-        return;
-      }
-      last_utime_ = t.utime;
+      if (!ticks_gate_.admit(t.utime, ctx.now(), ctx.status())) return;
       if (!odo_.has_initial_pose()) {
         ctx.status().count("waiting_for_initial_pose");
         return;
@@ -54,7 +50,7 @@ class WheelOdometryNode : public Node {
   WheelOdometry odo_;
   std::string initial_source_;
   PoseStreamCheck gt_check_{channel::kGroundTruth};
-  Utime last_utime_ = 0;
+  UtimeGate ticks_gate_{channel::kWheelTicks};
 };
 
 }  // namespace

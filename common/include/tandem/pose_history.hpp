@@ -1,6 +1,7 @@
 #pragma once
 // A short history of timed poses (e.g. the arm's end-effector from ARM_STATE), interpolated at
 // any instant inside it: linear in position, slerp in orientation; held at the ends.
+#include <tandem/input_checks.hpp>
 #include <tandem/time.hpp>
 
 #include <Eigen/Geometry>
@@ -10,6 +11,10 @@
 
 namespace tandem {
 
+class PoseHistory;
+// Adds a timed pose to `h` through `gate`; a re-anchored stream starts the history anew.
+bool push_checked(PoseHistory& h, UtimeGate& gate, Utime t, const Eigen::Isometry3d& T, Utime now, StatusCounters& status);
+
 class PoseHistory {
  public:
   explicit PoseHistory(double keep_s = 2.0) : keep_(from_seconds(keep_s)) {}
@@ -17,6 +22,7 @@ class PoseHistory {
   bool push(Utime t, const Eigen::Isometry3d& T);
   std::optional<Eigen::Isometry3d> at(Utime t) const;
   bool empty() const { return poses_.empty(); }
+  void clear() { poses_.clear(); }
   // utime of the newest pose (0 if none).
   Utime newest() const { return poses_.empty() ? 0 : poses_.back().first; }
 
@@ -47,6 +53,21 @@ inline std::optional<Eigen::Isometry3d> PoseHistory::at(Utime t) const {
     return T;
   }
   return poses_.back().second;
+}
+
+inline bool push_checked(PoseHistory& h, UtimeGate& gate, Utime t, const Eigen::Isometry3d& T, Utime now,
+                         StatusCounters& status) {
+  std::string why;
+  const UtimeGate::Verdict v = gate.admit(t, now, &why);
+  if (v == UtimeGate::Verdict::Reject) {
+    status.drop_bad_input(why);
+    return false;
+  }
+  if (v == UtimeGate::Verdict::Reanchor) {
+    status.count("ARM_STATE: time re-anchored");
+    h.clear();
+  }
+  return h.push(t, T);
 }
 
 }  // namespace tandem

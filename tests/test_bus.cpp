@@ -271,3 +271,48 @@ TEST_CASE("bus: undecodable bytes, NaN and backwards utime on EKF_STATE and MARK
   CHECK(l.status["switcher"].message.find("last bad input") != std::string::npos);
   CHECK(sw.stop() == 0);
 }
+
+TEST_CASE("bus: a flood of 20 000 IMU in about a second: every message is processed or counted as lost") {
+  Process ekf({bin("tandem_ekf"), "--config", sim_profile(), "--lcm-url", kBusUrl});
+  lcm::LCM lcm(kBusUrl);
+  REQUIRE(lcm.good());
+  Listener l;
+  lcm.subscribe(channel::kStatus, &Listener::on_status, &l);
+  REQUIRE(pump_until(lcm, 5, [&] { return l.status.count("ekf") > 0; }));
+  const int flood = 20000, trail = 20;
+  // stamps 50 us apart, starting in the past: the whole flood stays behind the clock
+  Utime t = wall_utime() - from_seconds(2);
+  int32_t seq = 0;
+  for (int i = 0; i < flood; ++i) {
+    t += 50;
+    imu_t m = still_imu(t, seq++);
+    lcm.publish(channel::kImu, &m);
+    if (i % 2000 == 0) lcm.handleTimeout(0);
+  }
+  for (int i = 0; i < trail; ++i) {  // paced, so that the last gap is closed by a message that arrives
+    t += 5000;
+    imu_t m = still_imu(t, seq++);
+    lcm.publish(channel::kImu, &m);
+    lcm.handleTimeout(10);
+  }
+  const int64_t sent = flood + trail;
+  auto accounted = [&] {
+    const auto it = l.status.find("ekf");
+    if (it == l.status.end()) return int64_t{0};
+    int64_t lost = 0;
+    for (int k = 0; k < it->second.num_counters; ++k)
+      if (it->second.counter_names[k] == "IMU: messages lost") lost = it->second.counter_values[k];
+    return it->second.messages_in + lost;
+  };
+  // messages_in counts the IMU (and nothing else is sent to it); lost comes from the seq gaps
+  CHECK(pump_until(lcm, 6, [&] { return accounted() == sent; }));
+  const status_t& st = l.status["ekf"];
+  int64_t lost = 0;
+  for (int k = 0; k < st.num_counters; ++k)
+    if (st.counter_names[k] == "IMU: messages lost") lost = st.counter_values[k];
+  std::printf("IMU flood: %lld sent, %lld received by the ekf, %lld counted as lost, %lld dropped as bad input\n",
+              static_cast<long long>(sent), static_cast<long long>(st.messages_in), static_cast<long long>(lost),
+              static_cast<long long>(st.dropped_bad_input));
+  CHECK(accounted() == sent);
+  CHECK(ekf.stop() == 0);
+}

@@ -33,7 +33,13 @@ class LiveHost::Context : public NodeContext {
   }
   void subscribe_raw(const std::string& channel, std::function<void(const uint8_t*, size_t)> fn) override {
     auto& subs = host_.subscribers_[channel];
-    if (subs.empty()) host_.lcm_.subscribe(channel, &LiveHost::on_message, &host_);
+    if (subs.empty()) {
+      // LCM keeps 30 messages per subscription by default and drops the rest unseen: a node
+      // descheduled for 150 ms at 200 Hz would lose data. Room for ~5 s of any 200 Hz stream,
+      // a few camera frames (300 KB each).
+      lcm::Subscription* s = host_.lcm_.subscribe(channel, &LiveHost::on_message, &host_);
+      if (s) s->setQueueCapacity(channel == channel::kCameraImage ? 8 : 1000);
+    }
     subs.push_back(std::move(fn));
   }
 

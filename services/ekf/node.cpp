@@ -141,6 +141,7 @@ class EkfNode : public Node {
       const bool first = !imu_gate_.last();
       if (!imu_gate_.admit(m.utime, ctx.now(), ctx.status())) return;
       if (first) restore(ctx, m.utime);
+      imu_lost_.see(m.seq, ctx.status());
       ImuSample s;
       s.utime = m.utime;
       s.accel_body = vec3(m.linear_accel);
@@ -158,6 +159,7 @@ class EkfNode : public Node {
     ctx.subscribe<position_fix_t>(channel::kUltrasonic, [this, &ctx](const position_fix_t& m) {
       if (auto why = check_fix(m); !why.empty()) return ctx.status().drop_bad_input(why);
       if (!fix_gate_.admit(m.utime, ctx.now(), ctx.status())) return;
+      fix_lost_.see(m.seq, ctx.status());
       if (m.flags & position_fix_t::FLAG_NOT_AVAILABLE) return ctx.status().count("fix_not_available");
       filter_.on_fix(Fix{m.utime, Eigen::Vector2d(m.position[0], m.position[1])});
     });
@@ -215,6 +217,7 @@ class EkfNode : public Node {
   // IMU gaps past 2 s are restarts; fixes may pause for a long blackout, and repeat (stale)
   UtimeGate imu_gate_{channel::kImu, {2.0, 2.0, 10, false}};
   UtimeGate fix_gate_{channel::kUltrasonic, {120.0, 2.0, 5, true}};
+  SeqGapCounter imu_lost_{channel::kImu}, fix_lost_{channel::kUltrasonic};
 };
 
 }  // namespace

@@ -29,6 +29,7 @@ class WheelOdometryNode : public Node {
     }
     ctx.subscribe<wheel_ticks_t>(channel::kWheelTicks, [this, &ctx](const wheel_ticks_t& t) {
       if (!ticks_gate_.admit(t.utime, ctx.now(), ctx.status())) return;
+      ticks_lost_.see(t.seq, ctx.status());
       if (!odo_.has_initial_pose()) {
         ctx.status().count("waiting_for_initial_pose");
         return;
@@ -51,6 +52,7 @@ class WheelOdometryNode : public Node {
   std::string initial_source_;
   PoseStreamCheck gt_check_{channel::kGroundTruth};
   UtimeGate ticks_gate_{channel::kWheelTicks};
+  SeqGapCounter ticks_lost_{channel::kWheelTicks};
 };
 
 }  // namespace

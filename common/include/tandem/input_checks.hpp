@@ -72,6 +72,27 @@ class UtimeGate {
   int64_t reanchored_ = 0;
 };
 
+// Messages lost on the way (a full LCM queue, the kernel's socket buffer), from the source's
+// sequence counter: each gap is counted on STATUS as "<channel>: messages lost".
+class SeqGapCounter {
+ public:
+  explicit SeqGapCounter(std::string channel) : name_(std::move(channel) + ": messages lost") {}
+  void see(int32_t seq, StatusCounters& status) {
+    if (have_ && seq > last_ && static_cast<int64_t>(seq) - last_ - 1 < 1000000) {
+      const int64_t lost = static_cast<int64_t>(seq) - last_ - 1;
+      if (lost > 0) status.count(name_, lost);
+    }
+    // a source that restarts (counter back to 0) simply starts over
+    have_ = true;
+    last_ = seq;
+  }
+
+ private:
+  std::string name_;
+  bool have_ = false;
+  int32_t last_ = 0;
+};
+
 // A pose stream (GROUND_TRUTH, WHEEL_ODOMETRY): finite values, sane utime.
 class PoseStreamCheck {
  public:

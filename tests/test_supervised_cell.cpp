@@ -221,3 +221,28 @@ TEST_CASE("supervised cell: ekf and vision gone -> the arm holds and MOBILE_COMM
   REQUIRE(resume_at > 0);
   CHECK(speed_after > 0.05);
 }
+
+TEST_CASE("supervised cell: the recorder killed and restarted appends to the session's log: both parts intact") {
+  SupervisedCell cell("cell_logger_kill");
+  std::this_thread::sleep_for(std::chrono::seconds(5));
+  const int logger = cell.pid("logger");
+  REQUIRE(logger > 0);
+  const auto size_before = std::filesystem::file_size(cell.log());
+  REQUIRE(size_before > 100000);
+  const Utime killed = wall_utime();
+  kill(logger, SIGKILL);
+  std::this_thread::sleep_for(std::chrono::seconds(4));
+  CHECK(cell.pid("logger") != logger);
+  cell.down();
+  const auto truth = read_channel<pose_t>(cell.log(), channel::kGroundTruth);
+  int before = 0, after = 0;
+  for (const auto& g : truth) {
+    before += g.utime < killed - from_seconds(1);
+    after += g.utime > killed + from_seconds(2);
+  }
+  std::printf("recorder killed: %d GROUND_TRUTH before, %d after its restart in one log (%.1f MB, %.1f MB at the kill)\n",
+              before, after, std::filesystem::file_size(cell.log()) / 1e6, size_before / 1e6);
+  CHECK(std::filesystem::file_size(cell.log()) > size_before);
+  CHECK(before > 200);  // over a second at 200 Hz before the kill, none lost to an overwrite
+  CHECK(after > 200);
+}

@@ -34,3 +34,12 @@ TEST_CASE("config: a quoted number is a string, not a number") {
   Config c = Config::load_string("a: {x: \"0.5\"}");
   CHECK_THROWS_WITH(c.section("a").number("x", 0, 1), Contains("must be a number"));
 }
+
+TEST_CASE("config: a key that appears twice is refused with its path (yaml-cpp would take the first)") {
+  CHECK_THROWS_WITH(Config::load_string("ekf:\n  r_sigma: 50\n  q: 1\n  r_sigma: 0.007\n", "p.yaml"),
+                    Contains("p.yaml") && Contains("ekf.r_sigma") && Contains("appears twice"));
+  CHECK_THROWS_WITH(Config::load_string("camera:\n  occlusions:\n    - {start_s: 1, start_s: 2}\n", "p.yaml"),
+                    Contains("camera.occlusions[0].start_s"));
+  CHECK_THROWS_WITH(Config::load_string("a: {x: 1}\na: {x: 2}\n", "p.yaml"), Contains("key 'a': appears twice"));
+  CHECK_NOTHROW(Config::load_string("a: {x: 1}\nb: {x: 2}\n", "p.yaml"));
+}

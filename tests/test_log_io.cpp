@@ -51,3 +51,20 @@ TEST_CASE("log reader: after garbage inside an event it resynchronises where lcm
   const auto intact = all(test::out_path("intact.lcm"), false);
   CHECK(a.size() >= intact.size() - 2);
 }
+
+TEST_CASE("log reader: a recording cut mid-event (recorder killed) and then appended to: both parts are read") {
+  const std::string log = TANDEM_SOURCE_DIR "/logs/dynamic_live.lcm";
+  std::ifstream in(log, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string first = bytes.substr(0, 100000), second = bytes.substr(0, 150000);
+  const std::string part1 = test::out_path("part1.lcm"), part2 = test::out_path("part2.lcm");
+  std::ofstream(part1, std::ios::binary) << first;
+  std::ofstream(part2, std::ios::binary) << second;
+  const size_t n1 = all(part1, false).size(), n2 = all(part2, false).size();
+  // the first part ends inside an event whose header claims more bytes than were written
+  const std::string joined = test::out_path("appended.lcm");
+  std::ofstream(joined, std::ios::binary) << first << second;
+  const auto a = all(joined, false);
+  INFO("part 1 " << n1 << ", part 2 " << n2 << ", read " << a.size());
+  CHECK(a.size() == n1 + n2);
+}

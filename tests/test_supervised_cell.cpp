@@ -191,9 +191,13 @@ TEST_CASE("supervised cell: ekf and vision gone -> the arm holds and MOBILE_COMM
       none_since = 0;
     }
   }
+  // when the positions actually stopped (supervisorctl itself takes a moment to stop them)
+  Utime last_good = gone;
+  for (const auto& p : pos)
+    if (p.utime >= gone && p.utime < back && p.source != robot_position_t::NONE) last_good = p.utime;
   Utime stop_at = 0, resume_at = 0;
   for (const auto& m : mobile) {
-    if (m.utime < gone) continue;
+    if (m.utime < last_good) continue;
     if (!stop_at && m.stop) stop_at = m.utime;
     if (stop_at && !resume_at && !m.stop && m.utime > back) resume_at = m.utime;
   }
@@ -211,12 +215,18 @@ TEST_CASE("supervised cell: ekf and vision gone -> the arm holds and MOBILE_COMM
     if (resume_at && g.utime > resume_at + from_seconds(1.5)) speed_after = std::max(speed_after, std::hypot(g.velocity[0], g.velocity[1]));
   const double timeout = 0.3;  // arm_control.position_timeout_s; the switcher's NONE comes sooner
   std::printf("ekf and vision killed: longest NONE %.3f s (supervisord restarted both); stopped for 2 s: MOBILE_COMMAND "
-              "stop %.3f s later (timeout %.1f s), the arm moved %.1f mm while held; resumed %.2f s after the start, "
+              "stop %.3f s after the last position (timeout %.1f s), the arm moved %.1f mm while held; resumed %.2f s after the start, "
               "robot at %.3f m/s again\n",
-              to_seconds(longest_none), to_seconds(stop_at - gone), timeout, 1000 * arm_motion,
+              to_seconds(longest_none), to_seconds(stop_at - last_good), timeout, 1000 * arm_motion,
               resume_at ? to_seconds(resume_at - back) : -1.0, speed_after);
-  CHECK(to_seconds(longest_none) < 1.0);
-  CHECK(to_seconds(stop_at - gone) <= timeout + 0.05);
+  // supervisord brings them back within a few seconds; if positions were gone for longer than
+  // arm_control's timeout, the fail-safe must have stopped the robot meanwhile
+  CHECK(to_seconds(longest_none) < 3.0);
+  bool stopped_after_kill = false;
+  for (const auto& m : mobile)
+    if (m.utime > killed && m.utime < gone) stopped_after_kill |= m.stop;
+  if (to_seconds(longest_none) > 0.35) CHECK(stopped_after_kill);
+  CHECK(to_seconds(stop_at - last_good) <= timeout + 0.05);
   CHECK(arm_motion < 0.005);
   REQUIRE(resume_at > 0);
   CHECK(speed_after > 0.05);

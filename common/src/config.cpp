@@ -1,6 +1,7 @@
 #include "tandem/config.hpp"
 
 #include <cmath>
+#include <set>
 #include <sstream>
 
 namespace tandem {
@@ -8,8 +9,27 @@ namespace tandem {
 Config::Config(YAML::Node node, std::string path, std::shared_ptr<Shared> shared)
     : node_(std::move(node)), path_(std::move(path)), shared_(std::move(shared)) {}
 
+namespace {
+// yaml-cpp keeps both entries of a repeated key and answers with the first: `r_sigma: 50` then
+// `r_sigma: 0.007` would silently mean 50. Every map of the file is checked for repeats.
+void refuse_duplicate_keys(const YAML::Node& n, const std::string& path, const std::string& origin) {
+  if (n.IsMap()) {
+    std::set<std::string> seen;
+    for (const auto& kv : n) {
+      const std::string key = kv.first.IsScalar() ? kv.first.Scalar() : "?";
+      const std::string full = path.empty() ? key : path + "." + key;
+      if (!seen.insert(key).second) throw ConfigError(origin + ": key '" + full + "': appears twice");
+      refuse_duplicate_keys(kv.second, full, origin);
+    }
+  } else if (n.IsSequence()) {
+    for (size_t i = 0; i < n.size(); ++i) refuse_duplicate_keys(n[i], path + "[" + std::to_string(i) + "]", origin);
+  }
+}
+}  // namespace
+
 Config Config::make_root(const YAML::Node& root, const std::string& origin) {
   if (!root.IsMap()) throw ConfigError(origin + ": top level must be a map of sections");
+  refuse_duplicate_keys(root, "", origin);
   auto shared = std::make_shared<Shared>();
   shared->file = origin;
   return Config(root, "", shared);

@@ -2,6 +2,7 @@
 
 #include <lcm/lcm-cpp.hpp>
 
+#include <algorithm>
 #include <fstream>
 #include <iterator>
 #include <stdexcept>
@@ -49,8 +50,17 @@ void read_log(const std::string& path, const std::function<void(const LogEvent&)
     }
     const uint8_t* h = &buf[pos];
     const int32_t chlen = static_cast<int32_t>(be32(h + 20)), datalen = static_cast<int32_t>(be32(h + 24));
-    if (chlen <= 0 || chlen >= 1000 || datalen < 0) break;  // lcm::LogFile ends the log here too
-    if (pos + kHeader + chlen + datalen > buf.size()) break;  // truncated last event
+    // A damaged event (lengths out of range, running past the file, or not followed by the next
+    // event: e.g. a recorder killed mid-write, then appended to) is skipped by scanning on for
+    // the next magic word, where lcm::LogFile would end the log.
+    const size_t end = pos + kHeader + static_cast<size_t>(std::max(chlen, 0)) + static_cast<size_t>(std::max(datalen, 0));
+    bool plausible = chlen > 0 && chlen < 1000 && datalen >= 0 && end <= buf.size() &&
+                     (end + 4 > buf.size() || be32(&buf[end]) == kMagic);
+    for (int32_t i = 0; plausible && i < chlen; ++i) plausible = h[kHeader + i] >= 0x20 && h[kHeader + i] < 0x7f;
+    if (!plausible) {
+      ++pos;
+      continue;
+    }
     ev.eventnum = static_cast<int64_t>(be64(h + 4));
     ev.timestamp = static_cast<int64_t>(be64(h + 12));
     ev.channel.assign(reinterpret_cast<const char*>(h + kHeader), chlen);

@@ -123,41 +123,60 @@ class Receiver {
 };
 
 // 30 fps GRAY8 640x480 frames, as tandem_camera publishes them, from its own thread and socket.
-class CameraLoad {
+// Publishes `msg` on `channel` at `hz` from its own thread and LCM instance (bus load beside the
+// measured traffic), each copy stamped with the wall clock.
+template <class T>
+class PeriodicPublisher {
  public:
-  CameraLoad(const std::string& url, double hz) : lcm_(url) {
+  PeriodicPublisher(const std::string& url, const char* channel, double hz, T msg) : lcm_(url), msg_(std::move(msg)) {
     if (!lcm_.good()) throw std::runtime_error("cannot open LCM at " + url);
-    frame_.width = 640;
-    frame_.height = 480;
-    frame_.row_stride = 640;
-    frame_.pixelformat = tandem::image_t::GRAY8;
-    frame_.size = 640 * 480;
-    frame_.data.resize(frame_.size);
-    for (int i = 0; i < frame_.size; ++i) frame_.data[i] = static_cast<uint8_t>((i % 640 + i / 640) & 0xff);
-    thread_ = std::thread([this, hz] {
+    thread_ = std::thread([this, channel, hz] {
       const auto period = seconds(1.0 / hz);
       auto next = Clock::now();
       while (!stop_) {
         next += period;
         std::this_thread::sleep_until(next);
-        frame_.utime = wall_utime();
-        lcm_.publish(tandem::channel::kCameraImage, &frame_);
-        ++frames_;
+        msg_.utime = std::max(wall_utime(), msg_.utime + 1);
+        lcm_.publish(channel, &msg_);
+        ++published_;
       }
     });
   }
-  ~CameraLoad() {
+  ~PeriodicPublisher() {
     stop_ = true;
     thread_.join();
   }
-  size_t frames() const { return frames_; }
+  size_t published() const { return published_; }
 
  private:
   lcm::LCM lcm_;
-  tandem::image_t frame_;
+  T msg_;
   std::atomic<bool> stop_{false};
-  std::atomic<size_t> frames_{0};
+  std::atomic<size_t> published_{0};
   std::thread thread_;
+};
+
+// A 640x480 GRAY8 frame (~300 KB), as the camera service sends.
+inline tandem::image_t camera_frame() {
+  tandem::image_t f{};
+  f.width = 640;
+  f.height = 480;
+  f.row_stride = 640;
+  f.pixelformat = tandem::image_t::GRAY8;
+  f.size = 640 * 480;
+  f.data.resize(f.size);
+  for (int i = 0; i < f.size; ++i) f.data[i] = static_cast<uint8_t>((i % 640 + i / 640) & 0xff);
+  return f;
+}
+
+// 30 fps camera frames on the bus.
+class CameraLoad {
+ public:
+  CameraLoad(const std::string& url, double hz) : pub_(url, tandem::channel::kCameraImage, hz, camera_frame()) {}
+  size_t frames() const { return pub_.published(); }
+
+ private:
+  PeriodicPublisher<tandem::image_t> pub_;
 };
 
 inline double percentile(const std::vector<double>& sorted, double p) {  // nearest rank

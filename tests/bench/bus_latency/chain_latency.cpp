@@ -217,33 +217,6 @@ class ChainRoute {
 };
 
 // ARM_STATE at the arm's rate from its own thread and socket: arm_control commands only with it.
-class ArmStateLoad {
- public:
-  ArmStateLoad(const std::string& url, double hz, arm_state_t state) : lcm_(url), state_(std::move(state)) {
-    if (!lcm_.good()) throw std::runtime_error("cannot open LCM at " + url);
-    thread_ = std::thread([this, hz] {
-      const auto period = seconds(1.0 / hz);
-      auto next = Clock::now();
-      while (!stop_) {
-        next += period;
-        std::this_thread::sleep_until(next);
-        state_.utime = std::max(wall_utime(), state_.utime + 1);
-        lcm_.publish(channel::kArmState, &state_);
-      }
-    });
-  }
-  ~ArmStateLoad() {
-    stop_ = true;
-    thread_.join();
-  }
-
- private:
-  lcm::LCM lcm_;
-  arm_state_t state_;
-  std::atomic<bool> stop_{false};
-  std::thread thread_;
-};
-
 // The inputs of a robot standing still: the EKF's start-up calibration wants exactly that.
 imu_t still_imu(Utime utime, int32_t seq, std::mt19937& rng) {
   std::normal_distribution<double> accel(0.0, 0.01), gyro(0.0, 0.001);
@@ -357,7 +330,7 @@ struct ChainLane {
 std::vector<ChainRound> run_chain_round(const std::vector<const ChainMode*>& modes, int index, const Options& o, lcm::LCM& pub,
                                         const arm_state_t& arm_state, double arm_hz) {
   CameraLoad camera(o.url, o.camera_hz);
-  ArmStateLoad arm(o.url, arm_hz, arm_state);
+  PeriodicPublisher<arm_state_t> arm(o.url, channel::kArmState, arm_hz, arm_state);
   std::vector<std::unique_ptr<ChainLane>> lanes;
   for (const ChainMode* m : modes) lanes.push_back(std::make_unique<ChainLane>(*m, o));
   auto receiver = std::make_unique<Receiver>(o.url, [&lanes](lcm::LCM& lcm) {

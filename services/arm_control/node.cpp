@@ -117,11 +117,16 @@ class ArmControlNode : public Node {
       m.stop = o.mobile_stop;
       ctx.publish(channel::kMobileCommand, m);
     }
+    const bool changed = o.mode != last_mode_ || o.reason != last_reason_;
     if (report) last_report_ = t;
     last_mode_ = o.mode;
     last_reason_ = o.reason;
     last_stop_ = o.mobile_stop;
+    // STATUS goes out at 1 Hz: its counters need not be set on every 125 Hz cycle
+    if (report || changed) update_status(ctx, o);
+  }
 
+  void update_status(NodeContext& ctx, const ControlOutput& o) {
     const InteractionCounters& c = core_.counters();
     StatusCounters& st = ctx.status();
     st.set("grasps", c.grasps);

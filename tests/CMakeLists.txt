@@ -10,7 +10,8 @@ function(tandem_test_executable target)
 endfunction()
 function(tandem_catch_tests target prefix)
   tandem_test_executable(${target} ${ARGN})
-  catch_discover_tests(${target} TEST_PREFIX "${prefix}: ")
+  # --warn NoTests: a ctest entry whose name matches no test case fails instead of passing empty
+  catch_discover_tests(${target} TEST_PREFIX "${prefix}: " EXTRA_ARGS --warn NoTests)
 endfunction()
 
 # cores, one file per core

@@ -147,7 +147,7 @@ TEST_CASE("whole cell (stop feeding): the arm hovers over the robot, both stop f
   CHECK(std::hypot(c.truth.back().position[0] - 0.9, c.truth.back().position[1] + 1.35) < 0.05);
 }
 
-TEST_CASE("whole cell (non-stop feeding): the arm rides along through the dwell, within 1 cm; the robot never stops") {
+TEST_CASE("whole cell (non-stop feeding): the arm rides along through the dwell, within 1 cm, the robot never stops") {
   const std::string log = simulate("arm_cell_non_stop", {"arm_control.feeding=non_stop"}, 46, kCellNodes);
   const CellRun c(log);
   const auto feeds = c.intervals(interaction_t::FEED);

@@ -119,7 +119,7 @@ struct UrCell {
 };
 }  // namespace
 
-TEST_CASE("arm_control fail-safe: stale, NONE -> FAILSAFE (arm holds, robot stops) within the timeout; resumes when fresh") {
+TEST_CASE("arm_control fail-safe: stale, NONE -> FAILSAFE (arm holds, robot stops) within the timeout, resumes when fresh") {
   UrCell cell;
   cell.run_for(4);
   REQUIRE(cell.outs.back().mode != Mode::Failsafe);
@@ -185,7 +185,7 @@ TEST_CASE("joint-level arm: tracks a moving command within the joint speed and a
   CHECK(!a.command(7000000, Eigen::VectorXd::Constant(6, 100.0)));     // outside the limits: ignored
 }
 
-TEST_CASE("arm and arm_control nodes: undecodable, NaN, wrong num_joints and backwards utime are counted and dropped; the arm never moves on them") {
+TEST_CASE("arm and arm_control nodes: undecodable, NaN, wrong num_joints and backwards utime are counted and dropped, the arm never moves on them") {
   LoopHost host;
   Config profile = Config::load_file(test::sim_profile());
   for (const char* n : {"arm", "arm_control"}) {

@@ -182,7 +182,7 @@ TEST_CASE("a missing or malformed calibration file stops the vision service at s
   CHECK(message2.find("camera_matrix.data must have 9 values") != std::string::npos);
 }
 
-TEST_CASE("bus: a CAMERA_IMAGE with a negative length field is counted on STATUS; the vision service lives on") {
+TEST_CASE("bus: a CAMERA_IMAGE with a negative length field is counted on STATUS, the vision service lives on") {
   Process vision({bin("tandem_vision"), "--config", sim_profile(), "--lcm-url", kBusUrl});
   lcm::LCM lcm(kBusUrl);
   REQUIRE(lcm.good());
@@ -209,7 +209,7 @@ struct PositionListener {
 };
 }  // namespace
 
-TEST_CASE("bus: undecodable bytes, NaN and backwards utime on EKF_STATE and MARKER_DETECTION are counted; ROBOT_POSITION intact") {
+TEST_CASE("bus: undecodable bytes, NaN and backwards utime on EKF_STATE and MARKER_DETECTION are counted, ROBOT_POSITION intact") {
   Process sw({bin("tandem_switcher"), "--config", sim_profile(), "--lcm-url", kBusUrl});
   lcm::LCM lcm(kBusUrl);
   REQUIRE(lcm.good());

@@ -152,7 +152,7 @@ TEST_CASE("supervised cell: vision killed -> ROBOT_POSITION from the EKF within 
   CHECK(to_seconds(vision_again - first_after) < 1.5);  // N agreeing frames after it is back
 }
 
-TEST_CASE("supervised cell: ekf and vision gone -> the arm holds and MOBILE_COMMAND stop within the timeout; killed, supervisord brings them back and the cell goes on") {
+TEST_CASE("supervised cell: ekf and vision gone -> the arm holds and MOBILE_COMMAND stop within the timeout, killed, supervisord brings them back and the cell goes on") {
   SupervisedCell cell("cell_failsafe");
   REQUIRE(wait_for_vision(25));
   // 1. killed: supervisord restarts both at once (the EKF takes up its stored calibration)

@@ -268,7 +268,7 @@ TEST_CASE("switcher: frames stop (camera frozen, vision down): EKF within the st
   CHECK(sc.first_source(Source::Vision, 4.0) < 4.2);
 }
 
-TEST_CASE("switcher: an EKF that is not RUNNING is never used; NONE when vision is gone too") {
+TEST_CASE("switcher: an EKF that is not RUNNING is never used, NONE when vision is gone too") {
   Scenario sc;
   sc.ekf_running = false;
   sc.ekf_err = Eigen::Vector2d(50, 50);  // far off: any use of it would show
@@ -284,7 +284,7 @@ TEST_CASE("switcher: an EKF that is not RUNNING is never used; NONE when vision 
   CHECK(sc.outs.size() == static_cast<size_t>(sc.ekf_samples));  // still one answer per EKF_STATE
 }
 
-TEST_CASE("switcher: a wrong detection in VISION is rejected; vision that persistently disagrees wins after the override count") {
+TEST_CASE("switcher: a wrong detection in VISION is rejected, vision that persistently disagrees wins after the override count") {
   Scenario sc;
   sc.vision_error = [](double s) {
     if (std::fabs(s - 2.0) < 0.02) return Eigen::Vector2d(0.10, 0);  // one wrong frame
@@ -346,7 +346,7 @@ TEST_CASE("switcher: an EKF reacquisition (its position jumped) resets the froze
   CHECK(sc.sw.counters().offset_resets == 1);
 }
 
-TEST_CASE("switcher: with the EKF silent, detections answer alone; with both silent, a NONE heartbeat") {
+TEST_CASE("switcher: with the EKF silent, detections answer alone, with both silent, a NONE heartbeat") {
   PositionSwitch sw;
   for (int k = 0; k < 5; ++k) {
     VisionInput v{kT0 + k * kFramePeriod, true, {0.5 + 0.003 * k, -0.5, 0}};

@@ -66,7 +66,7 @@ TEST_CASE("image codec: truncated MJPEG and size fields that disagree are reject
   CHECK_THAT(err, Contains("disagrees"));
 }
 
-TEST_CASE("calibration files: ROS ost.yaml and OpenCV YAML read the same; bad files are named errors") {
+TEST_CASE("calibration files: ROS ost.yaml and OpenCV YAML read the same, bad files are named errors") {
   const CameraIntrinsics ros = load_calibration(kData + "ost.yaml");
   CHECK(ros.width == 1280);
   CHECK(ros.fx() == Approx(1006.126));

@@ -64,7 +64,7 @@ TEST_CASE("vision cell: dynamic path, fixed overhead camera: MARKER_DETECTION RM
   CHECK(v.rate_hz == Approx(30).margin(1));
 }
 
-TEST_CASE("vision cell: during a full occlusion detected=false from the first occluded frame; a covered corner never gives a wrong pose") {
+TEST_CASE("vision cell: during a full occlusion detected=false from the first occluded frame, a covered corner never gives a wrong pose") {
   const std::string log = simulate("vision_occluded",
                                    {"camera.occlusions=[{start_s: 8, duration_s: 3, kind: full}, "
                                     "{start_s: 15, duration_s: 3, kind: corner}]",

@@ -260,3 +260,142 @@ TEST_CASE("a stored calibration is taken up again: the first fix starts the filt
   CHECK_FALSE(read_calibration(tandem::test::out_path("bad_calibration.yaml"), &why));
   CHECK(why.find("wrong length") != std::string::npos);
 }
+
+TEST_CASE("a repeated position with a fresh stamp is a repeat too, also after other fixes") {
+  EkfParams params;
+  StaticRun run(params, {0.8, -0.8}, 0.006);
+  run.run_for(3.0);
+  const Fix a{run.t, {0.805, -0.8}}, b{run.t + 100000, {0.797, -0.803}};
+  CHECK(run.f.on_fix(a) == FixVerdict::Accepted);
+  CHECK(run.f.on_fix(b) == FixVerdict::Accepted);
+  // the system hands out a's reading again, stamped now
+  CHECK(run.f.on_fix(Fix{run.t + 200000, a.z}) == FixVerdict::RejectedStale);
+}
+
+TEST_CASE("R calibrated too small from a few start-up fixes adapts to the real noise") {
+  // 7 start-up fixes that happen to agree within 1 mm: R calibrates to its floor, the true noise
+  // is 7 mm. Without adaptation the gate then rejects good fixes.
+  for (bool adapt : {false, true}) {
+    EkfParams params;
+    params.adapt_r = adapt;
+    EkfFilter f(params);
+    Rng rng(3);
+    Utime t = kT0;
+    const Eigen::Vector2d p(0.8, -0.8);
+    int fixes = 0, accepted = 0;
+    for (int i = 0; i < 200 * 120; ++i) {
+      t += kImuPeriod;
+      f.on_imu(still_sample(t, rng));
+      if (i % 55 != 54) continue;
+      const double sigma = fixes < 7 ? 0.0005 : 0.007;
+      const auto v = f.on_fix(Fix{t, p + Eigen::Vector2d(rng.normal(sigma), rng.normal(sigma))});
+      if (++fixes > 40) accepted += v == FixVerdict::Accepted;
+    }
+    const double share = static_cast<double>(accepted) / (fixes - 40);
+    const double r = std::sqrt(f.measurement_noise()(0, 0));
+    std::printf("R adaptation %s: R sigma %.1f mm, %.1f %% of good fixes accepted\n", adapt ? "on " : "off", 1e3 * r,
+                100 * share);
+    if (adapt) {
+      CHECK(r == Approx(0.007).epsilon(0.3));
+      CHECK(share >= 0.98);
+    } else {
+      CHECK(r < 0.0031);  // stuck at its floor
+    }
+  }
+}
+
+TEST_CASE("the accelerometer bias and the IMU's yaw error are learned online while the robot turns") {
+  // calibrated at rest with the true bias; then the bias steps by 0.03 m/s^2 and the IMU's yaw
+  // reference is 0.03 rad off, while the robot drives a 0.3 m circle at 0.1 m/s
+  EkfParams params;
+  EkfFilter f(params);
+  Rng rng(5);
+  Utime t = kT0;
+  const Eigen::Vector3d bias0(0.05, -0.03, 0.08), bias1(0.08, -0.05, 0.08);
+  const Eigen::Vector2d c(0.8, -0.8);
+  const double r = 0.3, v = 0.1, w = v / r;
+  Eigen::Vector2d p = c + Eigen::Vector2d(r, 0);
+  double worst_late = 0;
+  for (int i = 0; i < 200 * 90; ++i) {
+    t += kImuPeriod;
+    const double s = to_seconds(t - kT0);
+    ImuSample m;
+    m.utime = t;
+    if (s < 3) {
+      m = still_sample(t, rng, bias0);
+    } else {
+      const double th = w * (s - 3), psi = th + M_PI / 2;
+      p = c + r * Eigen::Vector2d(std::cos(th), std::sin(th));
+      // centripetal acceleration v^2/r towards the centre: in the body frame (x forward) it is +y
+      m.accel_body = Eigen::Vector3d(0, v * v / r, 9.80665) + bias1 +
+                     Eigen::Vector3d(rng.normal(0.02), rng.normal(0.02), rng.normal(0.02));
+      m.gyro_body = Eigen::Vector3d(0, 0, w);
+      m.orientation = quat_from_yaw(psi - 0.03);
+    }
+    f.on_imu(m);
+    if (i % 55 == 54) f.on_fix(Fix{t, p + Eigen::Vector2d(rng.normal(0.006), rng.normal(0.006))});
+    if (s > 60) worst_late = std::max(worst_late, (f.state().head<2>() - p).norm());
+  }
+  std::printf("online IMU errors: bias %.4f %.4f (true %.4f %.4f), yaw correction %.4f rad (true 0.03); worst error "
+              "after 60 s %.1f mm\n",
+              f.bias().x(), f.bias().y(), bias1.x(), bias1.y(), f.yaw_correction(), 1e3 * worst_late);
+  CHECK(f.bias().x() == Approx(bias1.x()).margin(0.01));
+  CHECK(f.bias().y() == Approx(bias1.y()).margin(0.01));
+  CHECK(f.yaw_correction() == Approx(0.03).margin(0.015));
+  CHECK(worst_late < 0.02);
+}
+
+TEST_CASE("calibration ends when the robot starts moving, from the still samples before") {
+  EkfParams params;  // 400 samples = 2 s wanted; the robot waits only 0.6 s
+  EkfFilter f(params);
+  Rng rng(6);
+  Utime t = kT0;
+  const Eigen::Vector3d bias(0.05, -0.03, 0.08);
+  for (int i = 0; i < 200 * 2; ++i) {
+    t += kImuPeriod;
+    ImuSample m = still_sample(t, rng, bias);
+    if (i >= 120) m.accel_body.x() += 0.2;  // accelerating from 0.6 s on
+    f.on_imu(m);
+    if (i % 20 == 19) f.on_fix(Fix{t, Eigen::Vector2d(0.8, -0.8) + Eigen::Vector2d(rng.normal(0.004), rng.normal(0.004))});
+  }
+  CHECK(f.phase() != Phase::Calibrating);
+  CHECK_FALSE(f.counters().calibration_fallback);
+  CHECK(f.bias().x() == Approx(bias.x()).margin(0.01));
+}
+
+TEST_CASE("re-acquisition: a run of rejected fixes with one offset moves the filter, outliers never do") {
+  {
+    // 10 minutes of a still robot with 10 % outliers of 5-50 cm: never a re-acquisition
+    EkfParams params;
+    EkfFilter f(params);
+    Rng rng(8);
+    Utime t = kT0;
+    const Eigen::Vector2d p(0.8, -0.8);
+    int outliers = 0;
+    for (int i = 0; i < 200 * 600; ++i) {
+      t += kImuPeriod;
+      f.on_imu(still_sample(t, rng));
+      if (i % 55 != 54) continue;
+      Eigen::Vector2d z = p + Eigen::Vector2d(rng.normal(0.006), rng.normal(0.006));
+      if (i > 200 * 3 && rng.chance(0.1)) {
+        const double a = rng.uniform(-M_PI, M_PI), d = rng.uniform(0.05, 0.5);
+        z += d * Eigen::Vector2d(std::cos(a), std::sin(a));
+        ++outliers;
+      }
+      f.on_fix(Fix{t, z});
+    }
+    INFO(outliers << " outliers");
+    CHECK(outliers > 150);
+    CHECK(f.counters().reacquisitions == 0);
+  }
+  // the reacquirer: the same 0.3 m offset (with fix noise); an outlier in between does not
+  // break the run
+  GateParams g;
+  Reacquirer kidnap(g);
+  const Eigen::Vector2d offset(0.3, -0.1);
+  CHECK_FALSE(kidnap.add_rejected(0, offset + Eigen::Vector2d(0.004, -0.003)));
+  CHECK_FALSE(kidnap.add_rejected(270000, Eigen::Vector2d(-0.2, 0.25)));
+  CHECK_FALSE(kidnap.add_rejected(540000, offset + Eigen::Vector2d(-0.005, 0.002)));
+  CHECK(kidnap.add_rejected(810000, offset + Eigen::Vector2d(0.001, 0.006)));
+  CHECK((kidnap.offset() - offset).norm() < 0.01);
+}

@@ -101,21 +101,43 @@ ekf:
     fallback_accel_sigma: 0.05
     r_source: calibration           # calibration | config (eq. 8)
     min_fixes: 5
+    min_samples: 40                 # the robot starting early: calibrate from this many still samples
   gravity: 9.80665
   q_scale: 1.0
-  q_sigma_min: 0.05                 # m/s^2, floor of sigma_a
+  q_sigma_min: 0.01                 # m/s^2, floor of sigma_a (model errors are states now: bias, yaw)
   r_sigma: 0.007                    # m
-  r_sigma_min: 0.003                # m
+  r_sigma_min: 0.0015               # m
   initial_velocity_sigma: 0.05      # m/s
+  bias:                             # accelerometer bias (body x, y) as filter states
+    estimate: true
+    walk: 0.0005                    # m/s^2/sqrt(s), bias instability (random walk)
+    sigma_min: 0.003                # m/s^2, least uncertainty left by calibration
+    sigma_fallback: 0.1             # m/s^2, without a calibration
+  yaw_error:                        # error of the IMU's yaw reference, as a filter state
+    estimate: true
+    walk: 0.003                     # rad/sqrt(s)
+    sigma0: 0.02                    # rad, at start
+  r_adapt:                          # R from the innovations of accepted fixes (bounded)
+    enabled: true
+    window: 40                      # fixes
+    prior_fixes: 8                  # weight of the start-up R, in fixes
+    sigma_max: 0.03                 # m
+  inflation:                        # widen P when good fixes keep being rejected
+    window: 6                       # gated fixes
+    after_rejections: 3
+    max_sigma_m: 0.015              # never beyond this position sigma (decimetre outliers stay out)
+  stale_memory: 4                   # fixes: the same coordinates again are a repeat, whatever the stamp
   gate:
     kind: mahalanobis               # paper (eq. 16-17, mended) | mahalanobis
     rho: 1.5
     speed_floor_mps: 0.05
     min_threshold_m: 0.045
     chi2_threshold: 13.82           # chi^2, 2 dof, p = 0.999
-    reacquire_after: 3
-    consistency_m: 0.05
-    reacquire_max_speed_mps: 0.5
+    reacquire_after: 3              # rejected fixes in a row that agree on one offset: move to them
+    consistency_m: 0.03             # m, how far their innovations may differ
+    reacquire_max_drift_mps: 0.1    # m/s, plus this much change of the offset per second
+    reacquire_window_s: 2.0         # s, rejections older than this are not part of a run
+    reacquire_velocity_sigma_mps: 0.02  # m/s added to the velocity's uncertainty when it moves
   latency_compensation: true
   history_s: 1.0
   max_imu_gap_s: 0.1

@@ -37,10 +37,11 @@ Eigen::Vector2d robust_sigma(const std::vector<Fix>& fixes) {
 }
 
 EkfFilter::EkfFilter(const EkfParams& p) : p_(p), reacq_(p.gate) {
-  R_ = Eigen::Matrix2d::Identity() * p_.r_sigma * p_.r_sigma;
+  R_ = R0_ = Eigen::Matrix2d::Identity() * p_.r_sigma * p_.r_sigma;
+  bias_var0_ = p_.bias_sigma_fallback * p_.bias_sigma_fallback;
   P_.setZero();
   P_.topLeftCorner<2, 2>() = Eigen::Matrix2d::Identity() * 1.0;
-  P_.bottomRightCorner<2, 2>() = Eigen::Matrix2d::Identity() * p_.initial_velocity_sigma * p_.initial_velocity_sigma;
+  P_.block<2, 2>(2, 2) = Eigen::Matrix2d::Identity() * p_.initial_velocity_sigma * p_.initial_velocity_sigma;
 }
 
 Phase EkfFilter::phase() const {
@@ -56,97 +57,205 @@ Eigen::Quaterniond EkfFilter::orientation_of(const ImuSample& s, double dt) {
   return quat_from_yaw(yaw_ - p_.yaw_offset);
 }
 
-Eigen::Vector2d EkfFilter::control(const ImuSample& s, const Eigen::Quaterniond& q) const {
-  const Eigen::Vector3d a_U = q * (s.accel_body - bias_) - Eigen::Vector3d(0, 0, p_.gravity);
-  return a_U.head<2>();
-}
-
-void EkfFilter::predict(Vec4& x, Mat4& P, double dt, const Eigen::Vector2d& a) const {
-  // eq. 10 (constant acceleration over dt) and eq. 14 with Q = G diag(sigma_a^2) G'
+void EkfFilter::predict(VecN& x, MatN& P, double dt, const Eigen::Vector2d& c, const Eigen::Matrix2d& M) const {
+  // eq. 10 (constant acceleration over dt) with a = Rz(dpsi) (c - M b), and eq. 14 with
+  // Q = G diag(sigma_a^2) G' plus the random walks of bias and yaw error
   const double h = 0.5 * dt * dt;
+  const double cs = std::cos(x[6]), sn = std::sin(x[6]);
+  Eigen::Matrix2d Rz;
+  Rz << cs, -sn, sn, cs;
+  const Eigen::Vector2d a = Rz * (c - M * x.segment<2>(4));
   x[0] += x[2] * dt + h * a.x();
   x[1] += x[3] * dt + h * a.y();
   x[2] += a.x() * dt;
   x[3] += a.y() * dt;
-  Mat4 F = Mat4::Identity();
+  MatN F = MatN::Identity();
   F(0, 2) = dt;
   F(1, 3) = dt;
-  Eigen::Matrix<double, 4, 2> G;
-  G << h, 0, 0, h, dt, 0, 0, dt;
-  P = F * P * F.transpose() + G * Q_ * G.transpose();
+  if (p_.estimate_bias) {
+    const Eigen::Matrix2d RM = Rz * M;
+    F.block<2, 2>(0, 4) = -h * RM;
+    F.block<2, 2>(2, 4) = -dt * RM;
+  }
+  if (p_.estimate_yaw) {
+    const Eigen::Vector2d da(-a.y(), a.x());  // d a / d dpsi
+    F.block<2, 1>(0, 6) = h * da;
+    F.block<2, 1>(2, 6) = dt * da;
+  }
+  P = F * P * F.transpose();
+  P.block<2, 2>(0, 0) += h * h * Q_;
+  P.block<2, 2>(0, 2) += h * dt * Q_;
+  P.block<2, 2>(2, 0) += h * dt * Q_;
+  P.block<2, 2>(2, 2) += dt * dt * Q_;
+  if (p_.estimate_bias) P.block<2, 2>(4, 4).diagonal().array() += p_.bias_walk * p_.bias_walk * dt;
+  if (p_.estimate_yaw) P(6, 6) += p_.yaw_walk * p_.yaw_walk * dt;
 }
 
-void EkfFilter::correct(Vec4& x, Mat4& P, const Eigen::Vector2d& z) const {
-  // eq. 19-23 with H = [I 0]; Joseph form keeps P symmetric positive definite
+void EkfFilter::correct(VecN& x, MatN& P, const Eigen::Vector2d& z) const {
+  // eq. 19-23 with H = [I 0 0]; Joseph form keeps P symmetric positive definite
   const Eigen::Matrix2d S = P.topLeftCorner<2, 2>() + R_;
-  const Eigen::Matrix<double, 4, 2> K = P.leftCols<2>() * S.inverse();
+  const Eigen::Matrix<double, N, 2> K = P.leftCols<2>() * S.inverse();
   x += K * (z - x.head<2>());
-  Mat4 IKH = Mat4::Identity();
+  MatN IKH = MatN::Identity();
   IKH.leftCols<2>() -= K;
   P = IKH * P * IKH.transpose() + K * R_ * K.transpose();
 }
 
-bool EkfFilter::gate(const Vec4& x, const Mat4& P, const Fix& f) const {
-  if (p_.gate.kind == GateKind::Paper) return paper_gate_accepts(p_.gate, last_accepted_, f.utime, f.z, x.tail<2>());
-  const Eigen::Vector2d y = f.z - x.head<2>();
-  const Eigen::Matrix2d S = P.topLeftCorner<2, 2>() + R_;
-  return mahalanobis2(y, S) <= p_.gate.chi2_threshold;
+bool EkfFilter::gate(const VecN& x, const MatN& P, const Fix& f) {
+  Innovation in;
+  in.utime = f.utime;
+  in.y = f.z - x.head<2>();
+  in.S = P.topLeftCorner<2, 2>() + R_;
+  in.nis = mahalanobis2(in.y, in.S);
+  in.accepted = p_.gate.kind == GateKind::Paper
+                    ? paper_gate_accepts(p_.gate, last_accepted_, f.utime, f.z, x.segment<2>(2))
+                    : in.nis <= p_.gate.chi2_threshold;
+  innovation_ = in;
+  note_gate(in.accepted);
+  return in.accepted;
 }
 
-void EkfFilter::calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g, const Eigen::Quaterniond& q) {
-  if (n_ == 0) calib_start_ = s.utime;
-  ++n_;
-  sum_f_ += f_minus_g;
-  sum_f2_ += f_minus_g.cwiseProduct(f_minus_g);
-  sum_g_ += s.gyro_body;
-  if (n_ < p_.calibration_samples) {
-    if (to_seconds(s.utime - calib_start_) > p_.calibration_timeout_s) finish_calibration(true);
-    return;
+void EkfFilter::adapt_noise(const Innovation& in) {
+  if (!p_.adapt_r) return;
+  // E[y y'] = H P H' + R for a consistent filter: R from the innovations, diagonal, each term
+  // bounded by 9 S so that one bad fix moves it little
+  // Only while the filter is settled (its own variance below 4 R): after a blackout or a
+  // reset the innovations say little about R.
+  const Eigen::Matrix2d HPH = in.S - R_;
+  if (HPH(0, 0) > 4 * R_(0, 0) || HPH(1, 1) > 4 * R_(1, 1)) return;
+  Eigen::Vector2d e;
+  for (int i = 0; i < 2; ++i) e[i] = std::min(in.y[i] * in.y[i], 9 * in.S(i, i)) - HPH(i, i);
+  innovations_.push_back(e);
+  while (static_cast<int>(innovations_.size()) > p_.r_window) innovations_.pop_front();
+  Eigen::Vector2d sum = p_.r_prior_fixes * R0_.diagonal();
+  for (const auto& ee : innovations_) sum += ee;
+  const Eigen::Vector2d r = sum / (p_.r_prior_fixes + static_cast<double>(innovations_.size()));
+  const double lo = p_.r_sigma_min * p_.r_sigma_min, hi = p_.r_sigma_max * p_.r_sigma_max;
+  R_ = r.cwiseMax(lo).cwiseMin(hi).asDiagonal();
+}
+
+void EkfFilter::note_gate(bool accepted) {
+  gate_log_.push_back(accepted);
+  while (static_cast<int>(gate_log_.size()) > p_.inflate_window) gate_log_.pop_front();
+  if (accepted) return;
+  const int rejected = static_cast<int>(std::count(gate_log_.begin(), gate_log_.end(), false));
+  if (rejected < p_.inflate_after) return;
+  // good fixes keep being rejected: the filter is more sure of itself than it should be. Widen
+  // the position covariance (adding a PSD term keeps P positive definite), but never so far
+  // that the gate would take a decimetre outlier
+  const double sigma = std::sqrt(0.5 * P_.topLeftCorner<2, 2>().trace());
+  if (sigma > p_.inflate_max_sigma) return;
+  P_.topLeftCorner<2, 2>() += P_.topLeftCorner<2, 2>();
+  ++c_.inflations;
+  gate_log_.clear();
+}
+
+void EkfFilter::calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g) {
+  if (n_ == 0 && block_n_ == 0) calib_start_ = s.utime;
+  ++block_n_;
+  block_f_ += f_minus_g;
+  block_f2_ += f_minus_g.cwiseProduct(f_minus_g);
+  block_g_ += s.gyro_body;
+  constexpr int kBlock = 10;  // samples checked together for the start of motion
+  if (block_n_ >= kBlock) {
+    const Eigen::Vector3d bm = block_f_ / block_n_;
+    const Eigen::Vector3d bsd = (block_f2_ / block_n_ - bm.cwiseProduct(bm)).cwiseMax(0.0).cwiseSqrt();
+    bool accelerating = bsd.maxCoeff() > p_.stationary_accel_std_max;
+    if (n_ >= kBlock) {
+      const Eigen::Vector3d wm = sum_f_ / n_;
+      const double wsd = std::max((sum_f2_ / n_ - wm.cwiseProduct(wm)).cwiseMax(0.0).cwiseSqrt().maxCoeff(), 0.005);
+      accelerating = accelerating || (bm - wm).cwiseAbs().maxCoeff() > 0.03 + 4 * wsd / std::sqrt(double(kBlock));
+    }
+    const bool fixes_moving = calib_fixes_.size() >= 3 && robust_sigma(calib_fixes_).maxCoeff() > p_.stationary_fix_sigma_max;
+    if (accelerating && n_ >= p_.calibration_min_samples && !fixes_moving) {
+      // the robot has started to move: the stationary samples so far make the calibration
+      calib_fixes_.erase(std::remove_if(calib_fixes_.begin(), calib_fixes_.end(),
+                                        [&](const Fix& f) { return f.utime > window_end_; }),
+                         calib_fixes_.end());
+      calibrated_at_ = window_end_;
+      finish_calibration(false);
+      return;
+    }
+    if (accelerating || fixes_moving) {
+      // not a bias measurement (moving, or cruising: quiet accelerometer, moving fixes): again
+      ++c_.calibration_restarts;
+      n_ = block_n_ = 0;
+      sum_f_.setZero();
+      sum_f2_.setZero();
+      sum_g_.setZero();
+      block_f_.setZero();
+      block_f2_.setZero();
+      block_g_.setZero();
+      calib_fixes_.clear();
+      return;
+    }
+    n_ += block_n_;
+    sum_f_ += block_f_;
+    sum_f2_ += block_f2_;
+    sum_g_ += block_g_;
+    block_n_ = 0;
+    block_f_.setZero();
+    block_f2_.setZero();
+    block_g_.setZero();
+    window_end_ = s.utime;
+    if (n_ >= p_.calibration_samples) {
+      calibrated_at_ = s.utime;
+      finish_calibration(false);
+      return;
+    }
   }
-  const Eigen::Vector3d mean = sum_f_ / n_;
-  const Eigen::Vector3d var = (sum_f2_ / n_ - mean.cwiseProduct(mean)).cwiseMax(0.0);
-  const bool fixes_moving = calib_fixes_.size() >= 3 && robust_sigma(calib_fixes_).maxCoeff() > p_.stationary_fix_sigma_max;
-  if (var.cwiseSqrt().maxCoeff() > p_.stationary_accel_std_max || fixes_moving) {
-    // the robot moved during the window: not a bias measurement, start again
-    ++c_.calibration_restarts;
-    n_ = 0;
-    sum_f_.setZero();
-    sum_f2_.setZero();
-    sum_g_.setZero();
-    calib_fixes_.clear();
-    return;
-  }
-  bias_ = mean;
-  gyro_bias_ = sum_g_ / n_;
-  calibrated_at_ = s.utime;
-  sigma_a_ = var.head<2>().cwiseSqrt();
-  finish_calibration(false);
+  if (to_seconds(s.utime - calib_start_) > p_.calibration_timeout_s) finish_calibration(true);
 }
 
 void EkfFilter::finish_calibration(bool fallback) {
+  Eigen::Vector3d bias = p_.fallback_bias;
   if (fallback) {
-    bias_ = p_.fallback_bias;
     sigma_a_ = Eigen::Vector2d::Constant(p_.fallback_accel_sigma);
     c_.calibration_fallback = true;
+    bias_var0_ = p_.bias_sigma_fallback * p_.bias_sigma_fallback;
+  } else {
+    bias = sum_f_ / n_;
+    gyro_bias_ = sum_g_ / n_;
+    const Eigen::Vector3d var = (sum_f2_ / n_ - bias.cwiseProduct(bias)).cwiseMax(0.0);
+    sigma_a_ = var.head<2>().cwiseSqrt();
+    // the mean of n samples, plus what a slightly tilted or not quite still window leaves
+    const double sb = std::max(sigma_a_.maxCoeff() / std::sqrt(static_cast<double>(n_)), p_.bias_sigma_min);
+    bias_var0_ = sb * sb;
   }
+  x_[4] = bias.x();
+  x_[5] = bias.y();
+  bias_z_ = bias.z();
   set_process_noise();
   calibrated_ = true;
   if (!calib_fixes_.empty()) {
     // median and MAD, not mean and variance: an outlier among the few calibration fixes must not
     // inflate R (which would open the Mahalanobis gate) or move the start
-    const Eigen::Vector2d mean = robust_centre(calib_fixes_);
+    const Eigen::Vector2d centre = robust_centre(calib_fixes_);
     if (p_.r_from_calibration && !fallback && static_cast<int>(calib_fixes_.size()) >= p_.min_calibration_fixes) {
       const Eigen::Vector2d sigma = robust_sigma(calib_fixes_).cwiseMax(p_.r_sigma_min);
-      R_ = sigma.cwiseProduct(sigma).asDiagonal();
+      R_ = R0_ = sigma.cwiseProduct(sigma).asDiagonal();
     }
-    x_ << mean.x(), mean.y(), 0, 0;
-    P_.setZero();
-    P_.topLeftCorner<2, 2>() = R_;
-    P_.bottomRightCorner<2, 2>() = Eigen::Matrix2d::Identity() * p_.initial_velocity_sigma * p_.initial_velocity_sigma;
-    have_position_ = true;
-    last_accepted_ = LastAccepted{calib_fixes_.back().utime, calib_fixes_.back().z};
+    const Fix& newest = calib_fixes_.back();
+    // two fixes that disagree: one of them is an outlier and a median cannot tell which; the
+    // first fix from now on starts the filter (a wrong start is re-acquired from the next ones)
+    const bool undecided = calib_fixes_.size() == 2 && (calib_fixes_[0].z - calib_fixes_[1].z).norm() > 0.05;
+    if (!undecided) {
+      start_at(fallback ? newest.z : centre, Eigen::Vector2d::Zero(), R_);
+      last_accepted_ = LastAccepted{newest.utime, newest.z};
+    }
   }
   calib_fixes_.clear();
+}
+
+void EkfFilter::start_at(const Eigen::Vector2d& p, const Eigen::Vector2d& v, const Eigen::Matrix2d& P_pos) {
+  x_.head<2>() = p;
+  x_.segment<2>(2) = v;
+  P_.setZero();
+  P_.topLeftCorner<2, 2>() = P_pos;
+  P_.block<2, 2>(2, 2) = Eigen::Matrix2d::Identity() * p_.initial_velocity_sigma * p_.initial_velocity_sigma;
+  if (p_.estimate_bias) P_.block<2, 2>(4, 4) = Eigen::Matrix2d::Identity() * bias_var0_;
+  if (p_.estimate_yaw) P_(6, 6) = p_.yaw_sigma0 * p_.yaw_sigma0;
+  have_position_ = true;
 }
 
 void EkfFilter::set_process_noise() {
@@ -159,7 +268,7 @@ std::optional<Calibration> EkfFilter::calibration() const {
   if (!calibrated_ || c_.calibration_fallback) return std::nullopt;
   Calibration c;
   c.utime = calibrated_at_;
-  c.accel_bias = bias_;
+  c.accel_bias = bias();
   c.gyro_bias = gyro_bias_;
   c.accel_sigma = sigma_a_;
   c.fix_sigma = R_.diagonal().cwiseSqrt();
@@ -167,10 +276,14 @@ std::optional<Calibration> EkfFilter::calibration() const {
 }
 
 void EkfFilter::preset_calibration(const Calibration& c) {
-  bias_ = c.accel_bias;
+  x_[4] = c.accel_bias.x();
+  x_[5] = c.accel_bias.y();
+  bias_z_ = c.accel_bias.z();
   gyro_bias_ = c.gyro_bias;
   sigma_a_ = c.accel_sigma;
-  R_ = c.fix_sigma.cwiseProduct(c.fix_sigma).asDiagonal();
+  R_ = R0_ = c.fix_sigma.cwiseProduct(c.fix_sigma).asDiagonal();
+  // the bias may have wandered since it was stored
+  bias_var0_ = std::pow(std::max(3 * p_.bias_sigma_min, 0.01), 2);
   set_process_noise();
   calibrated_ = true;
   calibrated_at_ = c.utime;
@@ -186,20 +299,25 @@ bool EkfFilter::on_imu(const ImuSample& s) {
   have_time_ = true;
   if (!calibrated_) {
     const Eigen::Vector3d g_body = q.conjugate() * Eigen::Vector3d(0, 0, p_.gravity);
-    calibrate(s, s.accel_body - g_body, q);
+    calibrate(s, s.accel_body - g_body);
     return true;
   }
   if (!was_running) return true;  // calibrated, waiting for a first fix
-  Eigen::Vector2d a = control(s, q);
+  // a = (q (f - b))_xy - g_xy = c - M b_xy, with the z bias (from calibration) inside c
+  const Eigen::Matrix3d Rq = q.toRotationMatrix();
+  Eigen::Vector2d c = (Rq * (s.accel_body - Eigen::Vector3d(0, 0, bias_z_))).head<2>();
+  Eigen::Matrix2d M = Rq.topLeftCorner<2, 2>();
   if (dt > p_.max_imu_gap_s) {
-    ++c_.imu_gaps;
-    a.setZero();
+    ++c_.imu_gaps;  // bridged without acceleration
+    c.setZero();
+    M.setZero();
   }
-  predict(x_, P_, dt, a);
+  predict(x_, P_, dt, c, M);
   if (!p_.latency_compensation) return true;
-  history_.push_back(Entry{s.utime, a, x_, P_});
+  history_.push_back(Entry{s.utime, c, M, x_, P_});
   const Utime horizon = s.utime - from_seconds(p_.history_s);
-  while (!history_.empty() && history_.front().utime < horizon) history_.pop_front();
+  // keep the newest entry at or before the horizon: a fix measured there can still be applied
+  while (history_.size() > 1 && history_[1].utime <= horizon) history_.pop_front();
   while (!applied_.empty() && applied_.front().utime < horizon) applied_.pop_front();
   return true;
 }
@@ -211,16 +329,21 @@ void EkfFilter::accept(const Fix& f) {
 }
 
 FixVerdict EkfFilter::rejected(const Fix& f) {
-  if (reacq_.add_rejected(f.utime, f.z)) {
-    // a consistent run of "outliers" is the truth (kidnap, long blackout): reset to it
-    const Eigen::Vector2d v = reacq_.run_velocity();
-    const Eigen::Vector2d p = f.z + v * std::max(0.0, to_seconds(t_ - f.utime));
-    x_ << p.x(), p.y(), v.x(), v.y();
-    P_.setZero();
+  if (innovation_ && reacq_.add_rejected(f.utime, innovation_->y)) {
+    // a run of fixes that agree on one offset from the estimate: the estimate is wrong (kidnap,
+    // drift during a long blackout). Move the position by the run's offset. Velocity, bias and
+    // yaw error keep their values: a kidnap moves the robot, not its IMU, and the next fixes
+    // mend a velocity that drifted (an offset change estimated from three noisy fixes, one of
+    // them perhaps an outlier that happened to agree, would be worse).
+    x_.head<2>() += reacq_.offset();
+    P_.topRows<2>().setZero();
+    P_.leftCols<2>().setZero();
     P_.topLeftCorner<2, 2>() = 2 * R_;
-    P_.bottomRightCorner<2, 2>() = Eigen::Matrix2d::Identity() * p_.initial_velocity_sigma * p_.initial_velocity_sigma;
+    // some room for the velocity: a filter that needed re-acquiring may have had it wrong too
+    P_.block<2, 2>(2, 2) += Eigen::Matrix2d::Identity() * p_.reacquire_velocity_sigma * p_.reacquire_velocity_sigma;
     history_.clear();
     applied_.clear();
+    gate_log_.clear();
     ++c_.reacquisitions;
     reacq_.clear();
     last_accepted_ = LastAccepted{f.utime, f.z};
@@ -233,6 +356,7 @@ FixVerdict EkfFilter::rejected(const Fix& f) {
 FixVerdict EkfFilter::apply_now(const Fix& f) {
   if (!gate(x_, P_, f)) return rejected(f);
   correct(x_, P_, f.z);
+  adapt_noise(*innovation_);
   if (!history_.empty()) {
     history_.back().x = x_;
     history_.back().P = P_;
@@ -247,13 +371,14 @@ FixVerdict EkfFilter::apply_late(const Fix& f) {
   auto it = std::upper_bound(history_.begin(), history_.end(), f.utime,
                              [](Utime t, const Entry& e) { return t < e.utime; });
   const size_t k = static_cast<size_t>(std::distance(history_.begin(), it)) - 1;
-  Vec4 x = history_[k].x;
-  Mat4 P = history_[k].P;
+  VecN x = history_[k].x;
+  MatN P = history_[k].P;
   Utime t = history_[k].utime;
-  const Eigen::Vector2d a_next = k + 1 < history_.size() ? history_[k + 1].a : history_[k].a;
-  predict(x, P, to_seconds(f.utime - t), a_next);
+  const Entry& next = k + 1 < history_.size() ? history_[k + 1] : history_[k];
+  predict(x, P, to_seconds(f.utime - t), next.c, next.M);
   if (!gate(x, P, f)) return rejected(f);
   correct(x, P, f.z);
+  adapt_noise(*innovation_);
   t = f.utime;
   // fixes accepted earlier whose time lies after this one are applied again in order
   std::vector<Fix> later;
@@ -263,12 +388,12 @@ FixVerdict EkfFilter::apply_late(const Fix& f) {
   for (size_t j = k + 1; j < history_.size(); ++j) {
     Entry& e = history_[j];
     while (li < later.size() && later[li].utime <= e.utime) {
-      predict(x, P, to_seconds(later[li].utime - t), e.a);
+      predict(x, P, to_seconds(later[li].utime - t), e.c, e.M);
       t = later[li].utime;
       correct(x, P, later[li].z);
       ++li;
     }
-    predict(x, P, to_seconds(e.utime - t), e.a);
+    predict(x, P, to_seconds(e.utime - t), e.c, e.M);
     t = e.utime;
     e.x = x;
     e.P = P;
@@ -282,23 +407,28 @@ FixVerdict EkfFilter::apply_late(const Fix& f) {
   return FixVerdict::Accepted;
 }
 
+bool EkfFilter::is_repeat(const Fix& f) const {
+  // eq. 16-17's "difference equals 0": the same stamp again, or coordinates already seen (a
+  // system that hands out its last reading again may stamp it fresh)
+  if (last_received_ && f.utime == last_received_->utime) return true;
+  return std::find(recent_z_.begin(), recent_z_.end(), f.z) != recent_z_.end();
+}
+
 FixVerdict EkfFilter::on_fix(const Fix& f) {
-  // a repeated reading (eq. 16-17's "difference equals 0"): same stamp or same coordinates
-  if (last_received_ && (f.utime == last_received_->utime || f.z == last_received_->z)) {
+  innovation_.reset();
+  if (is_repeat(f)) {
     ++c_.rejected_stale;
     return FixVerdict::RejectedStale;
   }
   last_received_ = f;
+  recent_z_.push_back(f.z);
+  while (static_cast<int>(recent_z_.size()) > p_.stale_memory) recent_z_.pop_front();
   if (!calibrated_) {
     calib_fixes_.push_back(f);
     return FixVerdict::Calibrating;
   }
   if (!have_position_) {
-    x_ << f.z.x(), f.z.y(), 0, 0;
-    P_.setZero();
-    P_.topLeftCorner<2, 2>() = R_;
-    P_.bottomRightCorner<2, 2>() = Eigen::Matrix2d::Identity() * p_.initial_velocity_sigma * p_.initial_velocity_sigma;
-    have_position_ = true;
+    start_at(f.z, Eigen::Vector2d::Zero(), R_);
     accept(f);
     return FixVerdict::Initialised;
   }

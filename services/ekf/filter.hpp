@@ -1,11 +1,17 @@
 #pragma once
-// The backup-stage EKF of the paper (Sect. 4.1): state [x, y, vx, vy] in U; prediction with
-// the IMU acceleration rotated from body to U as control input (eq. 10); correction with
-// ultrasonic positions (eq. 12); covariance eq. 14-23 (Joseph form for the update). Start-up
-// calibration of the accelerometer bias and Q (eq. 7, 9) from stationary samples and of R
-// (eq. 8) from stationary fixes. Outlier gating (paper rule or Mahalanobis), stale-fix
-// rejection, re-acquisition, and latency compensation by re-propagating a short history.
-// Pure and deterministic: every input carries its utime.
+// The backup-stage EKF of the paper (Sect. 4.1), extended by the IMU's errors: state
+// [x, y, vx, vy, bx, by, dpsi] — position and velocity in U, the horizontal accelerometer bias
+// in the body frame and the error of the IMU's yaw reference (both random walks, so a bias that
+// wanders, a short start-up calibration and a drifting fused yaw are learned online while the
+// robot moves and turns). Prediction with the IMU acceleration (bias removed,
+// rotated body -> U) as control input (eq. 10); correction with ultrasonic positions (eq. 12);
+// covariance eq. 14-23 (Joseph form for the update). Start-up calibration of the bias and Q
+// (eq. 7, 9) from stationary samples, ended early when the robot starts moving; R (eq. 8) from
+// the stationary fixes and then adapted online from the innovations (bounded). Outlier gating
+// (paper rule or Mahalanobis), stale-fix rejection (also a repeated position with a fresh
+// stamp), re-acquisition, covariance inflation when good fixes keep being rejected, and latency
+// compensation by re-propagating a short history. Pure and deterministic: every input carries
+// its utime.
 #include "outlier_gate.hpp"
 
 #include <tandem/time.hpp>
@@ -13,7 +19,6 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
-#include <array>
 #include <deque>
 #include <optional>
 #include <vector>
@@ -23,6 +28,9 @@ namespace tandem::ekf {
 struct EkfParams {
   // start-up calibration (eq. 7, 9)
   int calibration_samples = 400;          // stationary IMU samples for bias and sigma_a
+  // when the robot starts moving earlier, the stationary samples so far are used if at least
+  // this many (else the window starts again)
+  int calibration_min_samples = 40;
   double stationary_accel_std_max = 0.1;  // m/s^2: a noisier window means "moving", start again
   // m: fixes of the window whose robust spread (1.4826 MAD per axis) exceeds this mean "moving"
   // too: a robot cruising at constant speed has a quiet accelerometer
@@ -40,6 +48,30 @@ struct EkfParams {
   double r_sigma_min = 0.003;  // m, floor for the calibrated value
   int min_calibration_fixes = 5;
   double initial_velocity_sigma = 0.05;  // m/s
+  // online accelerometer bias (body x, y): random walk density, and its uncertainty at start
+  bool estimate_bias = true;
+  double bias_walk = 0.001;          // m/s^2 / sqrt(s)
+  double bias_sigma_min = 0.003;     // m/s^2, floor of the uncertainty left by calibration
+  double bias_sigma_fallback = 0.1;  // m/s^2, without a calibration
+  // online yaw error of the IMU's orientation (rotates the measured acceleration)
+  bool estimate_yaw = true;
+  double yaw_walk = 0.003;    // rad / sqrt(s)
+  double yaw_sigma0 = 0.02;   // rad, at start
+  // R adapted from the innovations of accepted fixes: a bounded mean of y y' - H P H' over the
+  // last `r_window` fixes, with the start-up R counted as `r_prior_fixes` fixes; one fix can
+  // add at most 9 S (an outlier that slipped through cannot open the gate)
+  bool adapt_r = true;
+  int r_window = 40;
+  int r_prior_fixes = 8;
+  double r_sigma_max = 0.03;  // m
+  // covariance inflation: when `inflate_after` of the last `inflate_window` gated fixes were
+  // rejected, the position covariance grows so that a drifted filter takes good fixes again
+  int inflate_window = 6;
+  int inflate_after = 3;
+  double inflate_max_sigma = 0.015;  // m: no inflation beyond this position sigma
+  double reacquire_velocity_sigma = 0.02;  // m/s added to the velocity's uncertainty on re-acquiring
+  // a fix with the coordinates of one of the last `stale_memory` fixes is a repeat, whatever its stamp
+  int stale_memory = 4;
   GateParams gate;
   bool latency_compensation = true;
   double history_s = 1.0;        // s of IMU history kept for late fixes
@@ -65,8 +97,18 @@ enum class Phase { Calibrating, Running, DeadReckoning };
 
 struct Counters {
   int32_t accepted = 0, rejected_outlier = 0, rejected_stale = 0, rejected_late = 0, reacquisitions = 0;
-  int64_t imu_gaps = 0, calibration_restarts = 0, calibrations_restored = 0;
+  int64_t imu_gaps = 0, calibration_restarts = 0, calibrations_restored = 0, inflations = 0;
   bool calibration_fallback = false;
+};
+
+// The innovation of the last fix that reached the gate (NIS = y' S^-1 y; a consistent filter
+// averages 2 over good fixes).
+struct Innovation {
+  Utime utime = 0;
+  Eigen::Vector2d y = Eigen::Vector2d::Zero();  // m, fix minus predicted position
+  Eigen::Matrix2d S = Eigen::Matrix2d::Identity();  // m^2
+  double nis = 0;
+  bool accepted = false;
 };
 
 // Median and 1.4826 * MAD per axis of a set of fixes (robust to a few outliers).
@@ -83,8 +125,11 @@ struct Calibration {
 
 class EkfFilter {
  public:
+  static constexpr int N = 7;  // x, y, vx, vy, bx, by, dpsi
   using Vec4 = Eigen::Matrix<double, 4, 1>;
   using Mat4 = Eigen::Matrix<double, 4, 4>;
+  using VecN = Eigen::Matrix<double, N, 1>;
+  using MatN = Eigen::Matrix<double, N, N>;
 
   explicit EkfFilter(const EkfParams& p);
 
@@ -94,64 +139,87 @@ class EkfFilter {
 
   Phase phase() const;
   Utime time() const { return t_; }
-  const Vec4& state() const { return x_; }
-  const Mat4& covariance() const { return P_; }
+  // position and velocity (m, m/s in U) and their covariance: what EKF_STATE carries
+  Vec4 state() const { return x_.head<4>(); }
+  Mat4 covariance() const { return P_.topLeftCorner<4, 4>(); }
+  const VecN& full_state() const { return x_; }
+  const MatN& full_covariance() const { return P_; }
   const Counters& counters() const { return c_; }
-  const Eigen::Vector3d& bias() const { return bias_; }
+  // accelerometer bias, body frame (m/s^2): x, y as estimated now, z from calibration
+  Eigen::Vector3d bias() const { return Eigen::Vector3d(x_[4], x_[5], bias_z_); }
+  // rad, estimated error of the IMU's yaw: U's yaw of the body = IMU yaw + this
+  double yaw_correction() const { return x_[6]; }
   Eigen::Vector2d accel_sigma() const { return sigma_a_; }
   Eigen::Matrix2d measurement_noise() const { return R_; }
+  // Set by each on_fix that reached the gate, empty after one that did not.
+  const std::optional<Innovation>& last_innovation() const { return innovation_; }
   Utime last_fix_utime() const { return last_accepted_ ? last_accepted_->utime : 0; }
   // Calibration result once calibrated (to persist it), and starting from a stored one: no
   // stationary window needed, the first fix sets the position.
   std::optional<Calibration> calibration() const;
   void preset_calibration(const Calibration& c);
-  // Sets the state directly (tests: a known initial error).
-  void set_state(const Vec4& x) { x_ = x; }
+  // Sets position and velocity directly (tests: a known initial error).
+  void set_state(const Vec4& x) { x_.head<4>() = x; }
   // Widens the position covariance to sigma (m) — an uncertain start.
   void inflate_position(double sigma) {
+    P_.topRows<2>().setZero();
+    P_.leftCols<2>().setZero();
     P_.topLeftCorner<2, 2>() = Eigen::Matrix2d::Identity() * sigma * sigma;
-    P_.topRightCorner<2, 2>().setZero();
-    P_.bottomLeftCorner<2, 2>().setZero();
   }
 
  private:
   struct Entry {
     Utime utime;
-    Eigen::Vector2d a;  // control input over (previous entry, this entry], m/s^2 in U
-    Vec4 x;
-    Mat4 P;
+    // control over (previous entry, this entry]: a = Rz(dpsi) (c - M b_xy) (m/s^2 in U), M the
+    // body -> U rotation's horizontal block; kept apart so a re-run uses the bias and yaw error
+    // as corrected since
+    Eigen::Vector2d c;
+    Eigen::Matrix2d M;
+    VecN x;
+    MatN P;
   };
-  void calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g, const Eigen::Quaterniond& q);
+  void calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g);
   void finish_calibration(bool fallback);
   void set_process_noise();
+  void start_at(const Eigen::Vector2d& p, const Eigen::Vector2d& v, const Eigen::Matrix2d& P_pos);
   Eigen::Quaterniond orientation_of(const ImuSample& s, double dt);
-  Eigen::Vector2d control(const ImuSample& s, const Eigen::Quaterniond& q) const;
-  void predict(Vec4& x, Mat4& P, double dt, const Eigen::Vector2d& a) const;
-  void correct(Vec4& x, Mat4& P, const Eigen::Vector2d& z) const;
-  bool gate(const Vec4& x, const Mat4& P, const Fix& f) const;
+  void predict(VecN& x, MatN& P, double dt, const Eigen::Vector2d& c, const Eigen::Matrix2d& M) const;
+  void correct(VecN& x, MatN& P, const Eigen::Vector2d& z) const;
+  bool gate(const VecN& x, const MatN& P, const Fix& f);
+  void adapt_noise(const Innovation& in);
+  void note_gate(bool accepted);
   FixVerdict apply_now(const Fix& f);
   FixVerdict apply_late(const Fix& f);
   FixVerdict rejected(const Fix& f);
   void accept(const Fix& f);
+  bool is_repeat(const Fix& f) const;
 
   EkfParams p_;
   Reacquirer reacq_;
   bool calibrated_ = false, have_position_ = false, have_time_ = false;
   Utime t_ = 0, calib_start_ = 0, calibrated_at_ = 0;
-  Vec4 x_ = Vec4::Zero();
-  Mat4 P_ = Mat4::Identity();
-  Eigen::Vector3d bias_ = Eigen::Vector3d::Zero(), gyro_bias_ = Eigen::Vector3d::Zero();
+  VecN x_ = VecN::Zero();
+  MatN P_ = MatN::Identity();
+  double bias_z_ = 0;      // m/s^2, body z, from calibration (not observable from planar fixes)
+  double bias_var0_ = 0;   // (m/s^2)^2, bias uncertainty when the position starts
+  Eigen::Vector3d gyro_bias_ = Eigen::Vector3d::Zero();
   Eigen::Vector2d sigma_a_{0.05, 0.05};
-  Eigen::Matrix2d Q_ = Eigen::Matrix2d::Identity(), R_ = Eigen::Matrix2d::Identity();
+  Eigen::Matrix2d Q_ = Eigen::Matrix2d::Identity(), R_ = Eigen::Matrix2d::Identity(), R0_ = Eigen::Matrix2d::Identity();
   double yaw_ = 0;  // integrated from the gyro when the IMU has no orientation
-  // calibration accumulators
-  int n_ = 0;
+  // calibration: the accepted stationary window and the block being checked
+  int n_ = 0, block_n_ = 0;
   Eigen::Vector3d sum_f_ = Eigen::Vector3d::Zero(), sum_f2_ = Eigen::Vector3d::Zero(), sum_g_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d block_f_ = Eigen::Vector3d::Zero(), block_f2_ = Eigen::Vector3d::Zero(), block_g_ = Eigen::Vector3d::Zero();
+  Utime window_end_ = 0;
   std::vector<Fix> calib_fixes_;
   std::deque<Entry> history_;
   std::deque<Fix> applied_;  // accepted fixes inside the history window
+  std::deque<Eigen::Vector2d> innovations_;  // per axis, y^2 - (H P H') of accepted fixes (bounded)
+  std::deque<bool> gate_log_;  // recent gate decisions (true = accepted)
   std::optional<LastAccepted> last_accepted_;
   std::optional<Fix> last_received_;
+  std::deque<Eigen::Vector2d> recent_z_;  // coordinates of the last fixes received
+  std::optional<Innovation> innovation_;
   Counters c_;
 };
 

@@ -8,7 +8,9 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <cmath>
 #include <cstdio>
+#include <deque>
 #include <fstream>
 
 namespace tandem::ekf {
@@ -43,6 +45,9 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
   p.fallback_accel_sigma = cal.number("fallback_accel_sigma", 0.0001, 10);
   p.r_from_calibration = cal.choice("r_source", {"calibration", "config"}) == "calibration";
   p.min_calibration_fixes = static_cast<int>(cal.integer("min_fixes", 2, 100000));
+  p.calibration_min_samples = static_cast<int>(cal.integer("min_samples", 10, 1000000));
+  if (p.calibration_min_samples > p.calibration_samples)
+    cal.fail("min_samples", "must not exceed samples (" + std::to_string(p.calibration_samples) + ")");
   CalibrationStore s;
   s.path = cal.string("state_file");
   s.max_age_s = cal.number("state_max_age_s", 0, 1e9);
@@ -54,6 +59,31 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
   p.r_sigma = c.number("r_sigma", 0.0001, 10);
   p.r_sigma_min = c.number("r_sigma_min", 0.0001, 10);
   p.initial_velocity_sigma = c.number("initial_velocity_sigma", 0.0001, 10);
+  Config b = c.section("bias");
+  p.estimate_bias = b.boolean("estimate");
+  p.bias_walk = b.number("walk", 0, 1);
+  p.bias_sigma_min = b.number("sigma_min", 0, 1);
+  p.bias_sigma_fallback = b.number("sigma_fallback", 0.0001, 10);
+  b.finish();
+  Config y = c.section("yaw_error");
+  p.estimate_yaw = y.boolean("estimate");
+  p.yaw_walk = y.number("walk", 0, 1);
+  p.yaw_sigma0 = y.number("sigma0", 0, 3.2);
+  y.finish();
+  Config ra = c.section("r_adapt");
+  p.adapt_r = ra.boolean("enabled");
+  p.r_window = static_cast<int>(ra.integer("window", 2, 10000));
+  p.r_prior_fixes = static_cast<int>(ra.integer("prior_fixes", 0, 10000));
+  p.r_sigma_max = ra.number("sigma_max", 0.0001, 10);
+  ra.finish();
+  if (p.r_sigma_max < p.r_sigma_min) ra.fail("sigma_max", "must not be below r_sigma_min");
+  Config inf = c.section("inflation");
+  p.inflate_window = static_cast<int>(inf.integer("window", 1, 1000));
+  p.inflate_after = static_cast<int>(inf.integer("after_rejections", 1, 1000));
+  p.inflate_max_sigma = inf.number("max_sigma_m", 0, 10);
+  inf.finish();
+  if (p.inflate_after > p.inflate_window) inf.fail("after_rejections", "must not exceed window");
+  p.stale_memory = static_cast<int>(c.integer("stale_memory", 1, 1000));
   Config g = c.section("gate");
   p.gate.kind = g.choice("kind", {"paper", "mahalanobis"}) == "paper" ? GateKind::Paper : GateKind::Mahalanobis;
   p.gate.rho = g.number("rho", 0.01, 100);
@@ -62,7 +92,9 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
   p.gate.chi2_threshold = g.number("chi2_threshold", 0.1, 1000);
   p.gate.reacquire_after = static_cast<int>(g.integer("reacquire_after", 2, 100));
   p.gate.consistency_m = g.number("consistency_m", 0.001, 10);
-  p.gate.reacquire_max_speed_mps = g.number("reacquire_max_speed_mps", 0, 10);
+  p.gate.reacquire_max_drift_mps = g.number("reacquire_max_drift_mps", 0, 10);
+  p.gate.reacquire_window_s = g.number("reacquire_window_s", 0.1, 60);
+  p.reacquire_velocity_sigma = g.number("reacquire_velocity_sigma_mps", 0, 10);
   g.finish();
   p.latency_compensation = c.boolean("latency_compensation");
   p.history_s = c.number("history_s", 0.01, 10);
@@ -130,6 +162,37 @@ int8_t status_of(Phase p) {
   return ekf_state_t::CALIBRATING;
 }
 
+// The last kWindow gated fixes: mean NIS and the gate's acceptance rate, for STATUS.
+class GateMonitor {
+ public:
+  static constexpr int kWindow = 50;
+  void add(double nis, bool accepted) {
+    window_.push_back({std::min(nis, 1000.0), accepted});  // one wild outlier must not swamp the mean
+    if (static_cast<int>(window_.size()) > kWindow) window_.pop_front();
+  }
+  int count() const { return static_cast<int>(window_.size()); }
+  double nis_mean() const {
+    double s = 0;
+    int n = 0;
+    for (const auto& [nis, ok] : window_)
+      if (ok) {  // accepted fixes: the rejected ones are outliers, whose NIS says nothing about P
+        s += nis;
+        ++n;
+      }
+    return n ? s / n : 0.0;
+  }
+  double accepted_share() const {
+    int n = 0;
+    for (const auto& e : window_) n += e.second;
+    return window_.empty() ? 1.0 : static_cast<double>(n) / static_cast<double>(window_.size());
+  }
+  int64_t nis_mean_x1000() const { return std::lround(1000 * nis_mean()); }
+  int64_t accepted_permille() const { return std::lround(1000 * accepted_share()); }
+
+ private:
+  std::deque<std::pair<double, bool>> window_;
+};
+
 class EkfNode : public Node {
  public:
   explicit EkfNode(const Config& c) : filter_(parse_ekf_params(c, &store_)) {}
@@ -162,6 +225,7 @@ class EkfNode : public Node {
       fix_lost_.see(m.seq, ctx.status());
       if (m.flags & position_fix_t::FLAG_NOT_AVAILABLE) return ctx.status().count("fix_not_available");
       filter_.on_fix(Fix{m.utime, Eigen::Vector2d(m.position[0], m.position[1])});
+      if (const auto& in = filter_.last_innovation()) consistency_.add(in->nis, in->accepted);
     });
   }
 
@@ -189,12 +253,29 @@ class EkfNode : public Node {
     st.set("fixes_rejected_late", c.rejected_late);
     st.set("reacquisitions", c.reacquisitions);
     st.set("imu_gaps", c.imu_gaps);
+    st.set("covariance_inflations", c.inflations);
+    // consistency in operation: mean NIS of the last gated fixes (2 for a filter whose
+    // covariance describes its error) and the share the gate accepted
+    st.set("nis_mean_x1000", consistency_.nis_mean_x1000());
+    st.set("gate_accepted_permille", consistency_.accepted_permille());
+    const Eigen::Vector3d b = filter_.bias();
+    st.set("bias_x_um_s2", std::lround(b.x() * 1e6));
+    st.set("bias_y_um_s2", std::lround(b.y() * 1e6));
+    st.set("yaw_correction_mrad", std::lround(filter_.yaw_correction() * 1e3));
     switch (filter_.phase()) {
       case Phase::Calibrating: st.set_state(status_t::DEGRADED, "calibrating"); break;
       case Phase::DeadReckoning: st.set_state(status_t::DEGRADED, "no accepted fix: dead reckoning"); break;
-      case Phase::Running:
-        st.set_state(status_t::OK, c.calibration_fallback ? "running (calibration fell back to config)" : "running");
+      case Phase::Running: {
+        std::string msg = c.calibration_fallback ? "running (calibration fell back to config)" : "running";
+        if (consistency_.count() >= GateMonitor::kWindow / 2) {
+          char b2[96];
+          std::snprintf(b2, sizeof b2, ", NIS %.2f, %.0f %% of fixes accepted", consistency_.nis_mean(),
+                        100 * consistency_.accepted_share());
+          msg += b2;
+        }
+        st.set_state(status_t::OK, msg);
         break;
+      }
     }
   }
 
@@ -218,6 +299,7 @@ class EkfNode : public Node {
   UtimeGate imu_gate_{channel::kImu, {2.0, 2.0, 10, false}};
   UtimeGate fix_gate_{channel::kUltrasonic, {120.0, 2.0, 5, true}};
   SeqGapCounter imu_lost_{channel::kImu}, fix_lost_{channel::kUltrasonic};
+  GateMonitor consistency_;
 };
 
 }  // namespace

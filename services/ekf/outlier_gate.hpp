@@ -7,6 +7,7 @@
 
 #include <deque>
 #include <optional>
+#include <vector>
 
 namespace tandem::ekf {
 
@@ -22,11 +23,16 @@ struct GateParams {
   double min_threshold_m = 0.045;
   // Mahalanobis innovation gate: reject when y' S^-1 y exceeds this chi^2 (2 dof) value.
   double chi2_threshold = 13.82;  // p = 0.999
-  // Re-acquisition: after this many consecutive rejected fixes that agree with each other
-  // (each within `consistency_m` plus max_speed * dt of the one before), reset to them.
+  // Re-acquisition: when this many of the last 2 * reacquire_after rejected fixes (within
+  // `reacquire_window_s`) have
+  // innovations that agree with the newest one (within `consistency_m` plus
+  // `reacquire_max_drift_mps` * dt), the filter is offset, not the fixes (a kidnap, a drift
+  // during a long blackout): it moves to them. Outliers have innovations of random size and
+  // direction: they neither form such a run nor break one.
   int reacquire_after = 3;
-  double consistency_m = 0.05;
-  double reacquire_max_speed_mps = 0.5;
+  double consistency_m = 0.03;
+  double reacquire_max_drift_mps = 0.1;
+  double reacquire_window_s = 2.0;  // s: rejections older than this are not part of a run
 };
 
 struct LastAccepted {
@@ -44,15 +50,24 @@ double mahalanobis2(const Eigen::Vector2d& y, const Eigen::Matrix2d& S);
 class Reacquirer {
  public:
   explicit Reacquirer(const GateParams& p) : p_(p) {}
-  // Adds a rejected fix; true when the run is long and consistent enough to reset to it.
-  bool add_rejected(Utime t, const Eigen::Vector2d& z);
-  void clear() { run_.clear(); }
-  // Velocity over the run (m/s), for the reset.
-  Eigen::Vector2d run_velocity() const;
+  // Adds a rejected fix (stamp, innovation y = fix - predicted position, m); true when the run
+  // is long and consistent enough to move to it.
+  bool add_rejected(Utime t, const Eigen::Vector2d& y);
+  void clear() {
+    run_.clear();
+    consistent_.clear();
+  }
+  // The run's offset (m): the per-axis median of the agreeing innovations.
+  Eigen::Vector2d offset() const;
 
  private:
+  struct Rejected {
+    Utime t;
+    Eigen::Vector2d y;
+  };
   GateParams p_;
-  std::deque<LastAccepted> run_;
+  std::deque<Rejected> run_;
+  std::vector<Rejected> consistent_;  // of run_, those that agree with the newest (oldest first)
 };
 
 }  // namespace tandem::ekf

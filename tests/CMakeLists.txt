@@ -25,6 +25,16 @@ tandem_catch_tests(tandem_sim_tests sim test_acceptance_sim.cpp test_vision_accu
 # replay determinism and regression on the committed live recording
 tandem_catch_tests(tandem_replay_tests replay test_replay.cpp)
 
+# the EKF over a drawn family of scenarios it was not tuned on (tests/ekf_family)
+add_library(tandem_ekf_family_lib STATIC ekf_family/scenario.cpp ekf_family/reference_kf.cpp ekf_family/family.cpp)
+target_include_directories(tandem_ekf_family_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/ekf_family)
+target_link_libraries(tandem_ekf_family_lib PUBLIC tandem_ekf_lib tandem_ultrasonic_lib)
+add_executable(tandem_ekf_family ekf_family/family_main.cpp)
+target_link_libraries(tandem_ekf_family PRIVATE tandem_ekf_family_lib)
+target_compile_definitions(tandem_ekf_family PRIVATE TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+tandem_catch_tests(tandem_family_tests family test_ekf_family.cpp)
+target_link_libraries(tandem_family_tests PRIVATE tandem_ekf_family_lib)
+
 # bus tests start real executables: one ctest inside a private network namespace
 tandem_test_executable(tandem_bus_tests test_bus.cpp)
 add_dependencies(tandem_bus_tests tandem_ekf tandem_imu tandem_ultrasonic tandem_sim_world tandem_wheel_odometry
@@ -44,7 +54,7 @@ set_tests_properties(supervisor_kills_in_the_whole_cell PROPERTIES TIMEOUT 180 R
 if(TANDEM_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_executable(tandem_bench bench/bench_main.cpp bench/bench_vision.cpp bench/bench_switcher.cpp)
-  target_link_libraries(tandem_bench PRIVATE tandem_offline benchmark::benchmark)
+  target_link_libraries(tandem_bench PRIVATE tandem_offline tandem_ekf_family_lib benchmark::benchmark)
   target_compile_definitions(tandem_bench PRIVATE TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 endif()
 

@@ -1,0 +1,58 @@
+#pragma once
+// Runs the EKF core and the reference Kalman filter over a drawn scenario in delivery order and
+// measures what the acceptance asks: RMSE on the nominal part beside raw inlier ultrasonic,
+// outlier rejection, good-fix acceptance, recovery after kidnaps, and consistency (NEES against
+// the truth, NIS of the fixes) with their 95 % chi^2 bounds.
+#include "reference_kf.hpp"
+#include "scenario.hpp"
+
+#include <string>
+#include <vector>
+
+namespace tandem::ekf_family {
+
+struct Bounds {
+  double lo = 0, hi = 0;
+  bool holds(double v) const { return v >= lo && v <= hi; }
+};
+// 95 % two-sided bounds of the mean of n independent chi^2(dof) values.
+Bounds chi2_mean_bounds(int dof, int n);
+
+struct ScenarioResult {
+  ScenarioSpec spec;
+  double ekf_rmse = 0, ref_rmse = 0, raw_rmse = 0;  // m, nominal part
+  double coverage = 0;          // share of nominal IMU instants with an EKF position
+  int big_outliers = 0, big_outliers_rejected = 0;  // outliers >= 0.1 m reaching the running filter
+  int good_fixes = 0, good_accepted = 0;            // inliers in the nominal part
+  double kidnap_error_after_2s = 0;                 // m, worst error from 2 s after a kidnap on (0: none)
+  double nees = 0, nis = 0;                         // averages
+  int nees_n = 0, nis_n = 0;
+  Bounds nees_bounds, nis_bounds;
+  double good_acceptance() const { return good_fixes ? static_cast<double>(good_accepted) / good_fixes : 1.0; }
+  bool consistent() const { return nees_bounds.holds(nees) && nis_bounds.holds(nis); }
+};
+
+// Ends of the nominal part: after the stationary start, outside blackouts (+3 s) and kidnaps (+5 s).
+bool nominal(const ScenarioSpec& s, double t);
+
+ScenarioResult run_scenario(const Scenario& sc, const ekf::EkfParams& ekf_params,
+                            const ReferenceParams& ref_params = {});
+
+struct FamilySummary {
+  int scenarios = 0;
+  double ratio_raw_median = 0, ratio_raw_worst_decile = 0;  // EKF RMSE / raw ultrasonic RMSE
+  double ratio_ref_median = 0, ratio_ref_worst_decile = 0;  // EKF RMSE / reference KF RMSE
+  double ekf_rmse_median = 0, raw_rmse_median = 0, ref_rmse_median = 0;  // m
+  double acceptance_median = 0, acceptance_worst_decile = 0;
+  int big_outliers = 0, big_outliers_rejected = 0;
+  int kidnaps = 0;
+  double kidnap_error_worst = 0;  // m
+  double consistent_share = 0, nees_in_bounds = 0, nis_in_bounds = 0;
+  double coverage_min = 1;
+  std::string table() const;
+};
+FamilySummary summarise(const std::vector<ScenarioResult>& r);
+// One line per scenario (CSV) with a header line.
+std::string csv(const std::vector<ScenarioResult>& r);
+
+}  // namespace tandem::ekf_family

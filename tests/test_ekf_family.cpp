@@ -1,0 +1,111 @@
+// The backup EKF over a family of drawn scenarios it was not tuned on (tests/ekf_family): paths,
+// IMU and ultrasonic errors, outliers, repeats, latency, blackouts, kidnaps. Beside raw inlier
+// ultrasonic and a plain reference Kalman filter on the same inputs. The sim profile's ekf
+// section configures the filter, as in `tandem replay --nodes ekf`.
+#include "family.hpp"
+
+#include "ekf/node.hpp"
+#include "test_support.hpp"
+
+#include <tandem/config.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <cstdio>
+
+using namespace tandem;
+using namespace tandem::ekf_family;
+
+namespace {
+
+ekf::EkfParams profile_params(const std::vector<std::string>& sets = {}) {
+  return ekf::parse_ekf_params(
+      Config::load_file(std::string(TANDEM_SOURCE_DIR) + "/deploy/profiles/sim.yaml", sets).section("ekf"));
+}
+
+std::vector<ScenarioResult> run_family(const ekf::EkfParams& p, uint64_t first, int count) {
+  std::vector<ScenarioResult> out;
+  for (int i = 0; i < count; ++i) out.push_back(run_scenario(generate(draw_spec(first + static_cast<uint64_t>(i))), p));
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("scenario family: the generator's IMU integrates to its own path and its draws cover the ranges") {
+  int kinds[3] = {0, 0, 0}, kidnaps = 0, blackouts = 0, short_starts = 0, coloured = 0;
+  for (uint64_t seed = 1; seed <= 200; ++seed) {
+    const ScenarioSpec s = draw_spec(seed);
+    ++kinds[static_cast<int>(s.path)];
+    kidnaps += !s.kidnaps.empty();
+    blackouts += !s.blackouts.empty();
+    short_starts += s.stationary_s < 2.5;
+    coloured += s.bias_sigma > 0;
+    CHECK(s.speed_mps >= 0.05);
+    CHECK(s.speed_mps <= 0.2);
+    CHECK(s.outlier_rate <= 0.1);
+    CHECK(s.latency_s <= 0.3);
+  }
+  for (int k : kinds) CHECK(k > 40);
+  CHECK(kidnaps > 40);
+  CHECK(blackouts > 80);
+  CHECK(short_starts > 60);
+  CHECK(coloured > 50);
+  // a noise-free IMU dead-reckons the truth from a moving start within 5 mm over 10 s
+  for (uint64_t seed : {1, 2, 3, 4, 5, 6}) {
+    ScenarioSpec s = draw_spec(seed);
+    s.accel_noise = s.accel_bias_walk = s.tilt_rad = s.yaw_noise = s.yaw_drift = 0;
+    s.kidnaps.clear();
+    const Scenario sc = generate(s);
+    size_t i0 = 0;
+    while (to_seconds(sc.imu[i0].utime - sc.start) < s.stationary_s + 1) ++i0;
+    Eigen::Vector2d p = sc.truth[i0].p, v = sc.truth[i0].v;
+    double worst = 0;
+    for (size_t i = i0 + 1; i < sc.imu.size() && to_seconds(sc.imu[i].utime - sc.imu[i0].utime) < 10; ++i) {
+      const double dt = to_seconds(sc.imu[i].utime - sc.imu[i - 1].utime);
+      const Eigen::Vector3d a =
+          *sc.imu[i].orientation * (sc.imu[i].accel_body - s.accel_bias) - Eigen::Vector3d(0, 0, 9.80665);
+      p += v * dt + 0.5 * dt * dt * a.head<2>();
+      v += dt * a.head<2>();
+      worst = std::max(worst, (p - sc.truth[i].p).norm());
+    }
+    INFO(s.describe());
+    CHECK(worst < 0.005);
+  }
+}
+
+TEST_CASE("scenario family: 200 drawn scenarios, EKF beside raw ultrasonic and the reference Kalman filter") {
+  const auto results = run_family(profile_params(), 1, 200);
+  const FamilySummary s = summarise(results);
+  std::printf("EKF over the scenario family (seeds 1-200):\n%s", s.table().c_str());
+  int kidnaps_within_2cm = 0, kidnaps = 0;
+  for (const auto& r : results)
+    if (!r.spec.kidnaps.empty()) {
+      ++kidnaps;
+      kidnaps_within_2cm += r.kidnap_error_after_2s < 0.02;
+    }
+  std::printf("kidnaps back within 2 cm from 2 s on: %d of %d\n", kidnaps_within_2cm, kidnaps);
+  CHECK(s.coverage_min == 1.0);
+  CHECK(s.ratio_raw_median <= 0.75);
+  CHECK(s.ratio_raw_worst_decile <= 0.95);
+  CHECK(s.ratio_ref_median <= 0.95);
+  CHECK(s.big_outliers > 1000);
+  CHECK(s.big_outliers_rejected == s.big_outliers);
+  CHECK(s.acceptance_median >= 0.98);
+  CHECK(s.acceptance_worst_decile >= 0.95);
+  CHECK(s.kidnap_error_worst < 0.03);
+  CHECK(s.nees_in_bounds >= 0.5);
+  CHECK(s.nis_in_bounds >= 0.6);
+}
+
+TEST_CASE("scenario family: the paper gate and no latency compensation on the same 60 scenarios") {
+  const auto base = summarise(run_family(profile_params(), 1, 60));
+  const auto paper = summarise(run_family(profile_params({"ekf.gate.kind=paper"}), 1, 60));
+  const auto no_lat = summarise(run_family(profile_params({"ekf.latency_compensation=false"}), 1, 60));
+  std::printf("family, 60 scenarios, median EKF/raw: Mahalanobis gate %.3f, paper gate %.3f, latency compensation "
+              "off %.3f; outliers >= 0.1 m rejected %d/%d, %d/%d, %d/%d\n",
+              base.ratio_raw_median, paper.ratio_raw_median, no_lat.ratio_raw_median, base.big_outliers_rejected,
+              base.big_outliers, paper.big_outliers_rejected, paper.big_outliers, no_lat.big_outliers_rejected,
+              no_lat.big_outliers);
+  CHECK(base.ratio_raw_median < no_lat.ratio_raw_median);
+  CHECK(base.ratio_raw_median <= paper.ratio_raw_median + 0.02);
+}

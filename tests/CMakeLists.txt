@@ -58,6 +58,10 @@ if(TANDEM_BUILD_BENCHMARKS)
   target_compile_definitions(tandem_bench PRIVATE TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 endif()
 
+# every subcommand of tools/tandem as a person runs it: help, usage errors, data safety
+add_test(NAME cli_every_subcommand COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(cli_every_subcommand PROPERTIES TIMEOUT 120)
+
 add_test(NAME supervisor_restarts_crashed_service
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh ${CMAKE_CURRENT_SOURCE_DIR}/test_supervisor.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(supervisor_restarts_crashed_service PROPERTIES TIMEOUT 90 RUN_SERIAL TRUE)

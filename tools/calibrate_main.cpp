@@ -4,6 +4,8 @@
 
 #include <tandem/cell_geometry.hpp>
 
+#include <tandem/cli.hpp>
+
 #include <CLI/CLI.hpp>
 
 #include <iostream>
@@ -23,7 +25,7 @@ int main(int argc, char** argv) {
   app.add_option("--camera", camera, "live camera (V4L2 device or video file)");
   app.add_option("--frames", frames, "views to take from a live camera")->capture_default_str();
   app.add_option("--out", out, "output calibration YAML")->required();
-  CLI11_PARSE(app, argc, argv);
+  tandem::cli::parse(app, argc, argv);
   target.charuco = kind == "charuco";
   target.dictionary = tandem::dictionary_by_name(dict);
   if (target.dictionary < 0) {

@@ -5,6 +5,8 @@
 #include <tandem/config.hpp>
 #include <tandem/service_main.hpp>
 
+#include <tandem/cli.hpp>
+
 #include <CLI/CLI.hpp>
 
 #include <iostream>
@@ -14,7 +16,7 @@ int main(int argc, char** argv) {
   std::string config, nodes = tandem::kCellNodes;
   app.add_option("--config", config, "profile YAML")->required();
   app.add_option("--nodes", nodes, "comma-separated nodes")->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  tandem::cli::parse(app, argc, argv);
   try {
     tandem::Config profile = tandem::Config::load_file(config);
     tandem::bus_url(profile);

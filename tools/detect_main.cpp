@@ -7,6 +7,8 @@
 #include <tandem/cell_geometry.hpp>
 #include <tandem/frames.hpp>
 
+#include <tandem/cli.hpp>
+
 #include <CLI/CLI.hpp>
 #include <opencv2/aruco.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -39,10 +41,10 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"subpix", "edges"}));
   app.add_option("--dict", dict_name, "ArUco dictionary")->capture_default_str();
   app.add_option("--id", id, "only this marker id");
-  app.add_option("--size", size, "marker side (m), for the pose")->check(CLI::PositiveNumber);
+  app.add_option("--size", size, "marker side (m), for the pose")->check(tandem::cli::positive_number());
   app.add_option("--calib", calib, "camera calibration (OpenCV YAML or ROS ost.yaml), for the pose");
   app.add_option("IMAGE", images, "image files")->required();
-  CLI11_PARSE(app, argc, argv);
+  tandem::cli::parse(app, argc, argv);
 
   const int dict_id = tandem::dictionary_by_name(dict_name);
   if (dict_id < 0) {

@@ -2,6 +2,8 @@
 // ROBOT_POSITION switches between its sources.
 #include "evaluation.hpp"
 
+#include <tandem/cli.hpp>
+
 #include <CLI/CLI.hpp>
 
 #include <iostream>
@@ -20,11 +22,24 @@ int main(int argc, char** argv) {
                  "also write one CSV per channel into this folder (with ROBOT_POSITION: its source column, and "
                  "NAIVE_SWITCH.csv)")
       ->check(CLI::ExistingDirectory);
-  CLI11_PARSE(app, argc, argv);
+  tandem::cli::parse(app, argc, argv);
+  if (from >= 0 && to >= 0 && from >= to) {
+    std::cerr << "tandem_eval: --from " << from << " is not before --to " << to << " (tandem_eval --help)\n";
+    return tandem::cli::kUsageExit;
+  }
   if (from >= 0) w.from_s = from;
   if (to >= 0) w.to_s = to;
   try {
     tandem::EvalReport r = tandem::evaluate_log(log, w);
+    int64_t estimates = 0;
+    for (const auto& c : r.channels) estimates += c.count;
+    if (r.channels.empty() || (r.has_ground_truth && (r.ground_truth_count == 0 || estimates == 0))) {
+      // an empty result must not read as a perfect score
+      std::cerr << "tandem_eval: nothing to evaluate in " << log
+                << (from >= 0 || to >= 0 ? " within the window" : "") << " (" << r.ground_truth_count
+                << " GROUND_TRUTH samples, " << estimates << " estimates)\n";
+      return 1;
+    }
     std::cout << (json ? tandem::to_json(r) : tandem::to_table(r));
   } catch (const std::exception& e) {
     std::cerr << "eval failed: " << e.what() << "\n";

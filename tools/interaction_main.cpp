@@ -2,6 +2,8 @@
 // and a plot: `tandem interaction OUT_DIR`.
 #include "interaction_figure.hpp"
 
+#include <tandem/cli.hpp>
+
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
@@ -12,7 +14,7 @@ int main(int argc, char** argv) {
   CLI::App app{"The interaction mode past the planar two-link arm (the paper's Figs. 2-3): CSVs in OUT_DIR"};
   std::string out;
   app.add_option("out_dir", out, "output folder (made if missing)")->required();
-  CLI11_PARSE(app, argc, argv);
+  tandem::cli::parse(app, argc, argv);
   try {
     std::filesystem::create_directories(out);
     for (const char* d : {"vertical", "horizontal"}) {

@@ -4,6 +4,11 @@
 # position and, in a strip under the errors, its active source (VISION / EKF / NONE).
 set -euo pipefail
 BIN="$1" LOG="$2" PNG="$3"
+out_dir="$(dirname -- "$PNG")"
+[ -d "$out_dir" ] || { echo "tandem plot: no folder '$out_dir' for $PNG" >&2; exit 1; }
+if [ -e "$PNG" ] && [ "$(realpath -- "$PNG")" = "$(realpath -- "$LOG")" ]; then
+  echo "tandem plot: $PNG is the log itself; not overwritten" >&2; exit 1
+fi
 tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
 "$BIN/tandem_eval" --csv "$tmp" "$LOG" >/dev/null
@@ -69,7 +74,7 @@ if [ "$have_mode" = 1 ] && [ "$have_rp" = 0 ]; then err_bottom=0.22 err_xaxis='u
 gnuplot <<GP
 set terminal pngcairo size 1500,720 font "DejaVu Sans,11"
 set encoding utf8
-set output "$PNG"
+set output "$tmp/plot.png"
 set datafile separator ","
 set key autotitle columnhead
 on_axis(e) = e < $elo ? $elo : e
@@ -117,3 +122,5 @@ if ($have_mode) {
 }
 unset multiplot
 GP
+# the picture appears whole or not at all
+mv -f "$tmp/plot.png" "$PNG"

@@ -3,9 +3,12 @@
 
 #include <tandem/config.hpp>
 
+#include <tandem/cli.hpp>
+
 #include <CLI/CLI.hpp>
 
 #include <chrono>
+#include <filesystem>
 #include <iostream>
 
 int main(int argc, char** argv) {
@@ -18,11 +21,20 @@ int main(int argc, char** argv) {
   app.add_option("--nodes", o.nodes, "comma-separated nodes to run")->capture_default_str();
   bool quiet = false;
   app.add_flag("-q,--quiet", quiet, "print nothing on success");
-  CLI11_PARSE(app, argc, argv);
+  tandem::cli::parse(app, argc, argv);
+  std::error_code ec;
+  if (std::filesystem::exists(o.out) && std::filesystem::equivalent(o.in, o.out, ec)) {
+    std::cerr << "tandem_replay: --out " << o.out << " is the input log: not overwritten\n";
+    return 1;
+  }
   try {
     const auto t0 = std::chrono::steady_clock::now();
     tandem::ReplaySummary s = tandem::replay_log(o);
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (s.events_in == 0) {
+      std::cerr << "tandem_replay: " << o.in << " holds no events: nothing replayed\n";
+      return 1;
+    }
     if (!quiet)
       std::cout << "replayed " << s.events_in << " events (" << s.log_seconds << " s of log) through " << o.nodes
                 << ": " << s.events_passed << " passed, " << s.events_replaced << " replaced, " << s.events_out

@@ -4,6 +4,8 @@
 #include <tandem/status_t.hpp>
 #include <tandem/time.hpp>
 
+#include <tandem/cli.hpp>
+
 #include <CLI/CLI.hpp>
 #include <lcm/lcm-cpp.hpp>
 
@@ -38,7 +40,7 @@ int main(int argc, char** argv) {
   app.add_option("--lcm-url", url, "LCM URL")->capture_default_str();
   app.add_option("--listen", seconds, "seconds to listen")->capture_default_str();
   app.add_flag("--counters", counters, "print the service counters too");
-  CLI11_PARSE(app, argc, argv);
+  tandem::cli::parse(app, argc, argv);
   lcm::LCM lcm(url);
   if (!lcm.good()) {
     std::cerr << "cannot open LCM URL " << url << "\n";

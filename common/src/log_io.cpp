@@ -43,6 +43,7 @@ void read_log(const std::string& path, const std::function<void(const LogEvent&)
   in.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
   LogEvent ev;
   size_t pos = 0;
+  int64_t events = 0;
   while (pos + kHeader <= buf.size()) {
     if (be32(&buf[pos]) != kMagic) {
       ++pos;  // resynchronise
@@ -66,8 +67,12 @@ void read_log(const std::string& path, const std::function<void(const LogEvent&)
     ev.channel.assign(reinterpret_cast<const char*>(h + kHeader), chlen);
     ev.data.assign(h + kHeader + chlen, h + kHeader + chlen + datalen);
     pos += kHeader + chlen + datalen;
+    ++events;
     fn(ev);
   }
+  // bytes but not one event: not a log (a wrong file given), which must not read as an empty run
+  if (events == 0 && !buf.empty()) throw std::runtime_error("'" + path + "' is not an lcm-logger log (no event in " +
+                                                              std::to_string(buf.size()) + " bytes)");
 }
 
 void read_log_with_lcm(const std::string& path, const std::function<void(const LogEvent&)>& fn) {

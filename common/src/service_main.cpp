@@ -2,6 +2,8 @@
 
 #include <tandem/live_host.hpp>
 
+#include <tandem/cli.hpp>
+
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
@@ -16,12 +18,18 @@ std::atomic<bool> g_stop{false};
 void on_signal(int) { g_stop.store(true); }
 }  // namespace
 
+namespace {
+bool is_lcm_url(const std::string& url) {
+  for (const char* scheme : {"udpm://", "memq://", "file://", "udp://"})
+    if (url.rfind(scheme, 0) == 0) return true;
+  return false;
+}
+}  // namespace
+
 std::string bus_url(const Config& profile) {
   Config bus = profile.section("bus");
   std::string url = bus.string("lcm_url");
-  if (url.rfind("udpm://", 0) != 0 && url.rfind("memq://", 0) != 0 && url.rfind("file://", 0) != 0 &&
-      url.rfind("udp://", 0) != 0)
-    bus.fail("lcm_url", "must be an LCM URL (udpm://…)");
+  if (!is_lcm_url(url)) bus.fail("lcm_url", "must be an LCM URL (udpm://…)");
   bus.finish();
   return url;
 }
@@ -34,7 +42,11 @@ int service_main(int argc, char** argv, const NodeSpec& spec) {
   std::vector<std::string> overrides;
   app.add_option("--lcm-url", url_override, "override the profile's bus.lcm_url");
   app.add_option("--set", overrides, "override a config key: section.key=value (repeatable)");
-  CLI11_PARSE(app, argc, argv);
+  tandem::cli::parse(app, argc, argv);
+  if (!url_override.empty() && !is_lcm_url(url_override)) {
+    std::cerr << spec.name << ": --lcm-url '" << url_override << "' is not an LCM URL (udpm://…)\n";
+    return cli::kUsageExit;  // a usage error: supervisord does not restart on 2
+  }
 
   std::unique_ptr<Node> node;
   std::string url;

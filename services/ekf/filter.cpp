@@ -122,7 +122,7 @@ void EkfFilter::adapt_noise(const Innovation& in) {
   // Only while the filter is settled (its own variance below 4 R): after a blackout or a
   // reset the innovations say little about R.
   const Eigen::Matrix2d HPH = in.S - R_;
-  if (HPH(0, 0) > 4 * R_(0, 0) || HPH(1, 1) > 4 * R_(1, 1)) return;
+  if (HPH(0, 0) > p_.r_settled_ratio * R_(0, 0) || HPH(1, 1) > p_.r_settled_ratio * R_(1, 1)) return;
   Eigen::Vector2d e;
   for (int i = 0; i < 2; ++i) e[i] = std::min(in.y[i] * in.y[i], 9 * in.S(i, i)) - HPH(i, i);
   innovations_.push_back(e);

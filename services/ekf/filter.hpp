@@ -64,6 +64,7 @@ struct EkfParams {
   int r_window = 40;
   int r_prior_fixes = 8;
   double r_sigma_max = 0.03;  // m
+  double r_settled_ratio = 4;  // adapt only while H P H' <= this * R (after a blackout it says little)
   // covariance inflation: when `inflate_after` of the last `inflate_window` gated fixes were
   // rejected, the position covariance grows so that a drifted filter takes good fixes again
   int inflate_window = 6;

@@ -12,6 +12,8 @@
 #include <tandem/pose_t.hpp>
 #include <tandem/position_fix_t.hpp>
 
+#include <tandem/cli.hpp>
+
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
@@ -85,7 +87,7 @@ int main(int argc, char** argv) {
   bool verbose = false, white_only = false, ideal_imu = false;
   app.add_option("--first-seed", first, "seed of the first scenario")->capture_default_str();
   app.add_option("--count", count, "number of scenarios (seeds first-seed, first-seed+1, ...)")
-      ->check(CLI::PositiveNumber)
+      ->check(tandem::cli::positive_number())
       ->capture_default_str();
   app.add_option("--config", config, "profile whose ekf section configures the filter")
       ->check(CLI::ExistingFile)
@@ -99,7 +101,7 @@ int main(int argc, char** argv) {
                "drop the ultrasonic errors no filter can see (per-beacon bias, scale drift, coloured bias): what is "
                "left is white range noise, outliers, repeats and latency");
   app.add_flag("--ideal-imu", ideal_imu, "an IMU without noise, bias drift, tilt or yaw error (a diagnostic)");
-  CLI11_PARSE(app, argc, argv);
+  tandem::cli::parse(app, argc, argv);
 
   try {
     if (!log_path.empty()) {

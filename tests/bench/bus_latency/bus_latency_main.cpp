@@ -16,6 +16,8 @@
 
 #include <lcm/lcm-cpp.hpp>
 
+#include <tandem/cli.hpp>
+
 #include <CLI/CLI.hpp>
 
 #include <sched.h>
@@ -281,7 +283,7 @@ int main(int argc, char** argv) {
   app.add_flag("--stand-in", o.stand_in,
                "the relay plays the switcher (EKF_STATE -> ROBOT_POSITION; --chain: three relays play the services): "
                "checks the harness");
-  CLI11_PARSE(app, argc, argv);
+  tandem::cli::parse(app, argc, argv);
 
   if (o.pin_harness >= 0) {  // before any thread: they inherit it
     cpu_set_t set;

@@ -1,0 +1,97 @@
+#!/usr/bin/env bash
+# test_cli.sh BUILD_DIR — every tandem subcommand the way a person runs it: --help prints help
+# and starts nothing, a missing argument, a bad flag or a bad value is one line on stderr with
+# exit code 2, never a raw shell or library message; outputs never overwrite inputs; an empty or
+# failed result is never a zero-error success.
+set -uo pipefail
+export TANDEM_BUILD="$1"
+ROOT="$(cd "$(dirname "$0")/.." && pwd)"
+T="$ROOT/tools/tandem"
+work="$(mktemp -d)"
+trap 'rm -rf "$work"' EXIT
+failures=0
+fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+
+# run ARGS...: sets rc, out, err
+run() {
+  out="$(cd "$work" && "$T" "$@" 2>"$work/stderr" </dev/null)"; rc=$?
+  err="$(cat "$work/stderr")"
+}
+raw_message() {  # a shell error, an uncaught exception or CLI11's own wording
+  grep -Eq 'line [0-9]+:|terminate called|Run with --help|At Most|not in range|parameter null or not set' <<<"$1$2"
+}
+expect_help() {
+  run "$@"
+  [ "$rc" -eq 0 ] || fail "tandem $* -> exit $rc (want 0): $err"
+  [ -n "$out" ] || fail "tandem $* printed no help"
+  raw_message "$out" "$err" && fail "tandem $* printed a raw message: $out $err"
+  return 0
+}
+expect_usage_error() {  # one line on stderr, exit 2
+  run "$@"
+  [ "$rc" -eq 2 ] || fail "tandem $* -> exit $rc (want 2): $err"
+  [ "$(wc -l <<<"$err")" -eq 1 ] && [ -n "$err" ] || fail "tandem $* -> not one line on stderr: $err"
+  grep -q '^tandem' <<<"$err" || fail "tandem $* -> message does not name the tool: $err"
+  raw_message "$out" "$err" && fail "tandem $* printed a raw message: $err"
+  return 0
+}
+expect_failure() {  # a clear error, exit 1
+  run "$@"
+  [ "$rc" -eq 1 ] || fail "tandem $* -> exit $rc (want 1): $out $err"
+  [ -n "$err" ] || fail "tandem $* -> failed silently"
+  raw_message "$out" "$err" && fail "tandem $* printed a raw message: $err"
+  return 0
+}
+
+# --help everywhere, and it starts nothing (demo, up, test would run for minutes)
+for c in demo test setup build up down status record spy replay eval sim plot detect calibrate interaction \
+  bench-ekf bench-bus; do
+  expect_help "$c" --help
+done
+expect_help help
+expect_help --version
+grep -q '^tandem [0-9]' <<<"$out" || fail "--version: $out"
+
+# missing arguments, bad flags, bad values
+for c in record replay eval plot detect calibrate interaction; do expect_usage_error "$c"; done
+for c in record replay eval sim plot detect calibrate interaction bench-ekf; do expect_usage_error "$c" --frobnicate; done
+expect_usage_error sim --duration abc --out "$work/x.lcm"
+expect_usage_error sim --duration -1 --out "$work/x.lcm"
+expect_usage_error detect --size -1 "$ROOT/README.md"
+expect_usage_error bench-ekf --count 0
+expect_usage_error eval "$ROOT/logs/dynamic_live.lcm" --from 30 --to 10
+run frobnicate
+[ "$rc" -eq 2 ] && grep -q "unknown command 'frobnicate'" <<<"$err" || fail "unknown command: exit $rc, $err"
+
+# outputs never overwrite inputs; empty or failed results are errors
+cp "$ROOT/logs/dynamic_live.lcm" "$work/in.lcm"
+expect_failure replay --in "$work/in.lcm" --out "$work/in.lcm"
+cmp -s "$work/in.lcm" "$ROOT/logs/dynamic_live.lcm" || fail "replay --out = --in changed the input"
+expect_failure replay --in "$ROOT/README.md" --out "$work/r.lcm"
+expect_failure eval "$ROOT/README.md"
+expect_failure eval "$work/in.lcm" --from 100
+expect_failure plot "$work/in.lcm" "$work/no/such/folder/x.png"
+[ -z "$out" ] || fail "plot into a missing folder wrote to the terminal"
+expect_failure plot "$ROOT/README.md" "$work/readme.png"
+[ ! -e "$work/readme.png" ] || fail "plot of a non-log left a picture"
+touch "$work/taken.lcm"
+run record "$work/taken.lcm" 1
+[ "$rc" -eq 2 ] && [ ! -s "$work/taken.lcm" ] || fail "record over an existing file: exit $rc"
+# sim takes another profile (the launcher's default --config is not added twice)
+cp "$ROOT/deploy/profiles/sim.yaml" "$work/other.yaml"
+run sim --config "$work/other.yaml" --out "$work/s.lcm" --duration 0.5 --nodes sim_world,imu
+[ "$rc" -eq 0 ] && [ -s "$work/s.lcm" ] || fail "sim --config F: exit $rc: $err"
+run sim --config="$work/other.yaml" --out "$work/s2.lcm" --duration 0.5 --nodes sim_world,imu
+[ "$rc" -eq 0 ] && [ -s "$work/s2.lcm" ] || fail "sim --config=F: exit $rc: $err"
+
+# the services: --help, a missing --config, a bad --lcm-url: exit 0, 2, 2 (no restart loop)
+for s in sim_world imu ultrasonic wheel_odometry ekf camera vision switcher arm arm_control; do
+  b="$TANDEM_BUILD/bin/tandem_$s"
+  "$b" --help >/dev/null 2>&1 || fail "tandem_$s --help: exit $?"
+  "$b" >/dev/null 2>&1; rc=$?; [ "$rc" -eq 2 ] || fail "tandem_$s without --config: exit $rc"
+  "$b" --config "$ROOT/deploy/profiles/sim.yaml" --lcm-url bogus >/dev/null 2>&1; rc=$?
+  [ "$rc" -eq 2 ] || fail "tandem_$s --lcm-url bogus: exit $rc"
+done
+
+if [ "$failures" -gt 0 ]; then echo "$failures CLI check(s) failed"; exit 1; fi
+echo "CLI: every subcommand's help, usage errors, bad values and data-safety checks hold"

@@ -31,6 +31,9 @@ int main(int argc, char** argv) {
   if (to >= 0) w.to_s = to;
   try {
     tandem::EvalReport r = tandem::evaluate_log(log, w);
+    if (r.read.damaged())
+      std::cerr << "tandem_eval: warning: " << log << " is damaged: " << r.read.bytes_skipped << " bytes skipped in "
+                << r.read.damaged_regions << " places, " << r.read.repaired_headers << " event headers repaired\n";
     int64_t estimates = 0;
     for (const auto& c : r.channels) estimates += c.count;
     if (r.channels.empty() || (r.has_ground_truth && (r.ground_truth_count == 0 || estimates == 0))) {

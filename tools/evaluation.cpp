@@ -204,6 +204,7 @@ EvalReport evaluate_log(const std::string& path, const EvalWindow& window) {
   };
   std::vector<ArmRow> arm_rows;    // end-effector (ARM_STATE), for the plot
   std::vector<ModeRow> mode_rows;  // INTERACTION, for the plot
+  LogReadStats log_stats;
   read_log(path, [&](const LogEvent& e) {
     if (!window.csv_dir.empty() && e.channel == channel::kArmState) {
       arm_state_t m{};
@@ -265,12 +266,13 @@ EvalReport evaluate_log(const std::string& path, const EvalWindow& window) {
       newest_detection = {true, m.detected != 0, m.utime, m.position[0], m.position[1]};
       if (m.detected) add(e.channel, m.utime, m.position[0], m.position[1]);
     }
-  });
+  }, &log_stats);
   std::sort(truth.begin(), truth.end(), [](const Truth& a, const Truth& b) { return a.t < b.t; });
   for (auto& kv : ekf_last) series[channel::kEkfState].extra[kv.first] = kv.second;
   if (series.count(channel::kEkfState)) series[channel::kEkfState].extra["imu_messages"] = imu_messages;
 
   EvalReport r;
+  r.read = log_stats;
   r.has_ground_truth = !truth.empty();
   Utime t0 = INT64_MAX, t_end = INT64_MIN;
   if (r.has_ground_truth) {

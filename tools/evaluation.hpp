@@ -6,6 +6,8 @@
 #include <array>
 #include <cmath>
 #include <map>
+#include <tandem/log_io.hpp>
+
 #include <optional>
 #include <string>
 #include <vector>
@@ -75,6 +77,7 @@ struct EvalReport {
   int64_t ground_truth_count = 0;
   std::vector<ChannelMetrics> channels;
   std::optional<SwitchingMetrics> switching;
+  LogReadStats read;  // damage the log reader skipped
   const ChannelMetrics* find(const std::string& channel) const;
 };
 

@@ -8,6 +8,7 @@
 #include <tandem/loop_host.hpp>
 #include <tandem/status_t.hpp>
 
+#include <cstdlib>
 #include <set>
 #include <stdexcept>
 
@@ -42,7 +43,14 @@ ReplaySummary replay_log(const ReplayOptions& o) {
   });
   std::set<std::string> replaced;
   Utime first = 0, last = 0;
-  read_log(o.in, [&](const LogEvent& e) {
+  // The replay clock follows the events' times but never jumps: an event more than kMaxJump from
+  // the clock (a damaged stamp, or a gap between appended recordings) is delivered at the clock;
+  // three in a row that agree on a new time are a real gap, closed up by an offset. So no damaged
+  // byte can make the timers run for years.
+  constexpr Utime kMaxJump = 10 * kMicrosPerSecond;
+  Utime offset = 0, run_last = 0;
+  int run = 0;
+  auto on_event = [&](const LogEvent& e) {
     ++sum.events_in;
     // time of the event: the message's own utime when it has a plausible one
     Utime t = e.timestamp;
@@ -54,7 +62,21 @@ ReplaySummary replay_log(const ReplayOptions& o) {
       host.start(t);
       first = t;
       replaced = host.advertised();
+    } else if (t - offset > host.now() + kMaxJump || t - offset < host.now() - kMaxJump) {
+      run = run > 0 && std::llabs(t - run_last) <= kMaxJump ? run + 1 : 1;
+      run_last = t;
+      if (run >= 3) {
+        offset = t - host.now();  // a gap: go on from here
+        ++sum.clock_reanchors;
+        run = 0;
+      } else {
+        ++sum.time_outliers;
+        t = host.now() + offset;
+      }
+    } else {
+      run = 0;
     }
+    t -= offset;
     last = std::max(last, t);
     if (replaced.count(e.channel)) {
       ++sum.events_replaced;  // the hosted node produces this channel anew
@@ -71,7 +93,8 @@ ReplaySummary replay_log(const ReplayOptions& o) {
     }
     ++sum.events_passed;
     host.push(e.channel, e.data, t);
-  });
+  };
+  read_log(o.in, on_event, &sum.read);
   host.drain();
   sum.log_seconds = to_seconds(last - first);
   return sum;

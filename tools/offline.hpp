@@ -5,6 +5,8 @@
 
 #include <tandem/time.hpp>
 
+#include <tandem/log_io.hpp>
+
 #include <string>
 #include <vector>
 
@@ -20,6 +22,9 @@ struct ReplayOptions {
 struct ReplaySummary {
   int64_t events_in = 0, events_passed = 0, events_replaced = 0, events_out = 0;
   double log_seconds = 0;
+  LogReadStats read;             // damage the reader skipped
+  int64_t time_outliers = 0;     // events whose time was far from the log's (delivered at the current time)
+  int64_t clock_reanchors = 0;   // gaps in the log closed up (a run of events agreeing on a new time)
 };
 
 // Throws ConfigError (bad config) or std::runtime_error (unreadable log, unknown node).

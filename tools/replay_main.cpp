@@ -35,6 +35,12 @@ int main(int argc, char** argv) {
       std::cerr << "tandem_replay: " << o.in << " holds no events: nothing replayed\n";
       return 1;
     }
+    // damage is not silent: on stderr also with -q (exit 0: every event that could be read was)
+    if (s.read.damaged() || s.time_outliers > 0 || s.clock_reanchors > 0)
+      std::cerr << "tandem_replay: warning: " << o.in << " is damaged: " << s.read.bytes_skipped << " bytes skipped in "
+                << s.read.damaged_regions << " places, " << s.read.repaired_headers << " event headers repaired, "
+                << s.time_outliers << " events with a time far from the log's, " << s.clock_reanchors
+                << " gaps closed up\n";
     if (!quiet)
       std::cout << "replayed " << s.events_in << " events (" << s.log_seconds << " s of log) through " << o.nodes
                 << ": " << s.events_passed << " passed, " << s.events_replaced << " replaced, " << s.events_out

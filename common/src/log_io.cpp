@@ -34,7 +34,7 @@ constexpr size_t kHeader = 4 + 8 + 8 + 4 + 4;
 // lseek syscall per event, which caps replay near 1000x real time; this reads the file once
 // and parses it in memory; after damage it scans on for the next magic word (LCM 1.3.1 gives up)
 // (tests/test_log_io.cpp checks both give the same events).
-void read_log(const std::string& path, const std::function<void(const LogEvent&)>& fn) {
+void read_log(const std::string& path, const std::function<void(const LogEvent&)>& fn, LogReadStats* stats) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error("cannot read log '" + path + "'");
   in.seekg(0, std::ios::end);
@@ -43,10 +43,26 @@ void read_log(const std::string& path, const std::function<void(const LogEvent&)
   in.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
   LogEvent ev;
   size_t pos = 0;
-  int64_t events = 0;
+  LogReadStats st;
+  bool in_damage = false;
+  auto skip = [&] {  // resynchronise: one byte on
+    ++st.bytes_skipped;
+    if (!in_damage) ++st.damaged_regions;
+    in_damage = true;
+    ++pos;
+  };
+  // the magic word with at most one damaged byte (where an event is expected: right after a
+  // good one, or as the word that must follow one)
+  auto near_magic = [&](size_t at) {
+    int same = 0;
+    for (int i = 0; i < 4; ++i) same += buf[at + i] == static_cast<uint8_t>(kMagic >> (24 - 8 * i));
+    return same >= 3;
+  };
+  bool expected = true;  // pos is where the previous good event ended (or the file's start)
   while (pos + kHeader <= buf.size()) {
-    if (be32(&buf[pos]) != kMagic) {
-      ++pos;  // resynchronise
+    if (be32(&buf[pos]) != kMagic && !(expected && near_magic(pos))) {
+      expected = false;
+      skip();
       continue;
     }
     const uint8_t* h = &buf[pos];
@@ -56,22 +72,31 @@ void read_log(const std::string& path, const std::function<void(const LogEvent&)
     // the next magic word, where lcm::LogFile would end the log.
     const size_t end = pos + kHeader + static_cast<size_t>(std::max(chlen, 0)) + static_cast<size_t>(std::max(datalen, 0));
     bool plausible = chlen > 0 && chlen < 1000 && datalen >= 0 && end <= buf.size() &&
-                     (end + 4 > buf.size() || be32(&buf[end]) == kMagic);
+                     (end + 4 > buf.size() || near_magic(end));
     for (int32_t i = 0; plausible && i < chlen; ++i) plausible = h[kHeader + i] >= 0x20 && h[kHeader + i] < 0x7f;
     if (!plausible) {
-      ++pos;
+      expected = false;
+      skip();
       continue;
     }
+    in_damage = false;
+    expected = true;
+    if (be32(h) != kMagic) ++st.repaired_headers;
     ev.eventnum = static_cast<int64_t>(be64(h + 4));
     ev.timestamp = static_cast<int64_t>(be64(h + 12));
     ev.channel.assign(reinterpret_cast<const char*>(h + kHeader), chlen);
     ev.data.assign(h + kHeader + chlen, h + kHeader + chlen + datalen);
     pos += kHeader + chlen + datalen;
-    ++events;
+    ++st.events;
     fn(ev);
   }
+  if (pos < buf.size()) {  // a tail too short for a header: a recorder stopped mid-write
+    st.bytes_skipped += static_cast<int64_t>(buf.size() - pos);
+    if (!in_damage) ++st.damaged_regions;
+  }
+  if (stats) *stats = st;
   // bytes but not one event: not a log (a wrong file given), which must not read as an empty run
-  if (events == 0 && !buf.empty()) throw std::runtime_error("'" + path + "' is not an lcm-logger log (no event in " +
+  if (st.events == 0 && !buf.empty()) throw std::runtime_error("'" + path + "' is not an lcm-logger log (no event in " +
                                                               std::to_string(buf.size()) + " bytes)");
 }
 

@@ -26,8 +26,18 @@ struct LogEvent {
 // Returns false if the message is too short to hold one.
 bool message_utime(const std::vector<uint8_t>& data, Utime* out);
 
-// Calls fn for each event in file order. Throws std::runtime_error if unreadable.
-void read_log(const std::string& path, const std::function<void(const LogEvent&)>& fn);
+// What reading a log found: events delivered and the damage skipped on the way.
+struct LogReadStats {
+  int64_t events = 0;
+  int64_t bytes_skipped = 0;    // bytes that were not part of a plausible event
+  int64_t damaged_regions = 0;  // runs of such bytes (each a damaged event, or garbage)
+  int64_t repaired_headers = 0; // events read although their magic word had one damaged byte
+  bool damaged() const { return bytes_skipped > 0 || repaired_headers > 0; }
+};
+
+// Calls fn for each event in file order, resynchronising past damaged events (see log_io.cpp).
+// Throws std::runtime_error if unreadable, or if the file has bytes but not one event.
+void read_log(const std::string& path, const std::function<void(const LogEvent&)>& fn, LogReadStats* stats = nullptr);
 // The same through lcm::LogFile (the reference reader; slower, see log_io.cpp).
 void read_log_with_lcm(const std::string& path, const std::function<void(const LogEvent&)>& fn);
 

@@ -75,13 +75,16 @@ TEST_CASE("bus: undecodable bytes, NaN and backwards utime on IMU and ULTRASONIC
   };
   send_good_imu(450);  // calibration (400) and a little more
   position_fix_t fix{};
-  fix.utime = t;
-  fix.receive_utime = t;
-  fix.position[0] = 0.8;
-  fix.position[1] = -0.8;
-  lcm.publish(channel::kUltrasonic, &fix);
-  send_good_imu(50);
-  REQUIRE(pump_until(lcm, 3, [&] { return l.ekf_states >= 500; }));
+  // the first fix starts the filter, RUNNING once two more agree with it
+  for (double dx : {0.0, 0.001, -0.001}) {
+    fix.utime = t;
+    fix.receive_utime = t;
+    fix.position[0] = 0.8 + dx;
+    fix.position[1] = -0.8;
+    lcm.publish(channel::kUltrasonic, &fix);
+    send_good_imu(50);
+  }
+  REQUIRE(pump_until(lcm, 3, [&] { return l.ekf_states >= 600; }));
   REQUIRE(l.last_ekf.status == ekf_state_t::RUNNING);
   const ekf_state_t before = l.last_ekf;
 

@@ -1,9 +1,17 @@
 // Strict config: unknown, missing, mistyped and out-of-range keys are errors naming the key.
+#include "node_registry.hpp"
+#include "offline.hpp"
+#include "test_support.hpp"
+
 #include <tandem/config.hpp>
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+#include <fstream>
+
 using namespace tandem;
+using namespace tandem::test;
 using Catch::Matchers::Contains;
 
 TEST_CASE("config: a complete section reads and finishes") {
@@ -42,4 +50,52 @@ TEST_CASE("config: a key that appears twice is refused with its path (yaml-cpp w
                     Contains("camera.occlusions[0].start_s"));
   CHECK_THROWS_WITH(Config::load_string("a: {x: 1}\na: {x: 2}\n", "p.yaml"), Contains("key 'a': appears twice"));
   CHECK_NOTHROW(Config::load_string("a: {x: 1}\nb: {x: 2}\n", "p.yaml"));
+}
+
+TEST_CASE("config: quoted integers and flags are strings too, like quoted numbers") {
+  Config c = Config::load_string("a: {n: \"400\", b: \"true\", v: [1, \"2\"], m: 400}");
+  Config s = c.section("a");
+  CHECK_THROWS_WITH(s.integer("n", 0, 1000), Contains("a.n") && Contains("must be an integer"));
+  CHECK_THROWS_WITH(s.boolean("b"), Contains("a.b"));
+  CHECK_THROWS_WITH(s.numbers("v", 2, 0, 10), Contains("a.v") && Contains("element 1"));
+  CHECK(s.integer("m", 0, 1000) == 400);
+}
+
+TEST_CASE("config: an unknown top-level section is refused, and every service has its section in the list") {
+  Config c = Config::load_string("bus: {lcm_url: \"udpm://239.255.76.67:7667?ttl=0\"}\nekff: {r_sigma: 1}\n", "p.yaml");
+  CHECK_THROWS_WITH(c.refuse_unknown(profile_sections()),
+                    Contains("p.yaml") && Contains("ekff") && Contains("unknown section"));
+  for (const auto& spec : all_node_specs()) {
+    INFO(spec.name);
+    CHECK(std::find(profile_sections().begin(), profile_sections().end(), spec.name) != profile_sections().end());
+  }
+  // and the services refuse it on start-up (through the same loader as replay and sim)
+  ReplayOptions o;
+  o.in = source_dir() + "/logs/dynamic_live.lcm";
+  o.out = test::out_path("unknown_section.lcm");
+  o.config = test::out_path("typo_section.yaml");
+  {
+    std::ifstream in(sim_profile());
+    std::ofstream out(o.config);
+    out << in.rdbuf() << "\nekff:\n  r_sigma: 1\n";
+  }
+  CHECK_THROWS_WITH(replay_log(o), Contains("ekff") && Contains("unknown section"));
+}
+
+TEST_CASE("config: cross-key and geometry checks name the key and the reason") {
+  auto make = [](const std::string& node, const std::vector<std::string>& sets) {
+    Config profile = Config::load_file(sim_profile(), sets);
+    Config section = profile.section(node);
+    node_spec(node).make(section, profile);
+  };
+  CHECK_NOTHROW(make("ekf", {}));
+  CHECK_NOTHROW(make("ultrasonic", {}));
+  CHECK_THROWS_WITH(make("ekf", {"ekf.r_sigma_min=0.01"}), Contains("ekf.r_sigma_min") && Contains("must not exceed r_sigma"));
+  CHECK_THROWS_WITH(make("ekf", {"ekf.max_imu_gap_s=0.001"}), Contains("ekf.max_imu_gap_s") && Contains("out of range"));
+  CHECK_THROWS_WITH(make("ultrasonic", {"ultrasonic.beacons=[0.8, -0.8, 0.35, 0.8, -0.8, 0.35, 0.8, -0.8, 0.35, 0.8, -0.8, 0.35]"}),
+                    Contains("ultrasonic.beacons") && Contains("degenerate geometry"));
+  CHECK_THROWS_WITH(make("ultrasonic", {"ultrasonic.beacons=[0, 0, 0.35, 0.5, 0, 0.35, 1.0, 0, 0.35, 1.6, 0, 0.35]"}),
+                    Contains("ultrasonic.beacons") && Contains("degenerate geometry"));
+  CHECK_THROWS_WITH(make("ultrasonic", {"ultrasonic.latency_min_s=0.3", "ultrasonic.latency_max_s=0.1"}),
+                    Contains("ultrasonic.latency_max_s"));
 }

@@ -84,7 +84,7 @@ TEST_CASE("scenario family: 200 drawn scenarios, EKF beside raw ultrasonic and t
       kidnaps_within_2cm += r.kidnap_error_after_2s < 0.02;
     }
   std::printf("kidnaps back within 2 cm from 2 s on: %d of %d\n", kidnaps_within_2cm, kidnaps);
-  CHECK(s.coverage_min == 1.0);
+  CHECK(s.coverage_min >= 0.97);  // a start from one fix waits for two that agree
   CHECK(s.ratio_raw_median <= 0.75);
   CHECK(s.ratio_raw_worst_decile <= 0.95);
   CHECK(s.ratio_ref_median <= 0.95);

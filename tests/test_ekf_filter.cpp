@@ -252,8 +252,13 @@ TEST_CASE("a stored calibration is taken up again: the first fix starts the filt
   restarted.on_imu(still_sample(t, rng));
   CHECK(restarted.on_fix(Fix{t, {0.8, -0.8}}) == FixVerdict::Initialised);
   restarted.on_imu(still_sample(t + 5000, rng));
+  CHECK(restarted.phase() == Phase::Calibrating);  // one fix: not yet confirmed
+  for (int k = 1; k <= 2; ++k) {
+    restarted.on_imu(still_sample(t + 5000 + k * 270000, rng));
+    CHECK(restarted.on_fix(Fix{t + 5000 + k * 270000, {0.8 + 0.002 * k, -0.8}}) == FixVerdict::Accepted);
+  }
   CHECK(restarted.phase() == Phase::Running);
-  CHECK(restarted.bias().x() == Approx(cal->accel_bias.x()));
+  CHECK(restarted.bias().x() == Approx(cal->accel_bias.x()).margin(0.001));  // the fixes since refine it
 
   CHECK_FALSE(read_calibration(tandem::test::out_path("missing_calibration.yaml"), &why));
   std::ofstream(tandem::test::out_path("bad_calibration.yaml")) << "utime: 1\naccel_bias: [1, 2]\n";
@@ -398,4 +403,33 @@ TEST_CASE("re-acquisition: a run of rejected fixes with one offset moves the fil
   CHECK_FALSE(kidnap.add_rejected(540000, offset + Eigen::Vector2d(-0.005, 0.002)));
   CHECK(kidnap.add_rejected(810000, offset + Eigen::Vector2d(0.001, 0.006)));
   CHECK((kidnap.offset() - offset).norm() < 0.01);
+}
+
+TEST_CASE("a restart while the robot drives: RUNNING only once fixes agree, and then within 2 cm") {
+  // the stored calibration is taken up while the robot passes at 0.1 m/s: the first fix starts
+  // the filter at rest, which it is not
+  EkfParams params;
+  StaticRun first(params, {0.8, -0.8}, 0.006);
+  first.run_for(3.0);
+  EkfFilter f(params);
+  f.preset_calibration(*first.f.calibration());
+  Rng rng(4);
+  Utime t = first.t;
+  Eigen::Vector2d p(0.5, -0.8);
+  int running = 0;
+  double worst_running = 0;
+  for (int i = 0; i < 200 * 6; ++i) {
+    t += kImuPeriod;
+    p.x() += 0.1 * 0.005;
+    f.on_imu(still_sample(t, rng));
+    if (i % 55 == 0) f.on_fix(Fix{t, p + Eigen::Vector2d(rng.normal(0.006), rng.normal(0.006))});
+    if (f.phase() == Phase::Running) {
+      ++running;
+      worst_running = std::max(worst_running, (f.state().head<2>() - p).norm());
+    }
+  }
+  std::printf("restart while driving: RUNNING for %.2f of 6 s, worst error while RUNNING %.1f mm\n", running * 0.005,
+              1e3 * worst_running);
+  CHECK(running > 200 * 4);
+  CHECK(worst_running < 0.02);
 }

@@ -19,6 +19,7 @@ int main(int argc, char** argv) {
   tandem::cli::parse(app, argc, argv);
   try {
     tandem::Config profile = tandem::Config::load_file(config);
+    profile.refuse_unknown(tandem::profile_sections());
     tandem::bus_url(profile);
     for (const auto& spec : tandem::node_specs(nodes)) {
       tandem::Config section = profile.section(spec.name);

@@ -18,6 +18,7 @@ namespace {
 std::vector<std::string> add_nodes(LoopHost& host, const std::string& config, const std::vector<std::string>& overrides,
                                    const std::string& nodes) {
   Config profile = Config::load_file(config, overrides);
+  profile.refuse_unknown(profile_sections());
   std::vector<std::string> names;
   for (const NodeSpec& spec : node_specs(nodes)) {
     Config section = profile.section(spec.name);

@@ -1,3 +1,4 @@
+#include <algorithm>
 #include "tandem/config.hpp"
 
 #include <cmath>
@@ -131,10 +132,15 @@ static std::string range_text(double lo, double hi) {
   return s.str();
 }
 
+namespace {
+// A quoted scalar ("400") is a string in YAML: never taken as a number or a flag.
+bool quoted(const YAML::Node& n) { return n.Tag() == "!"; }
+}  // namespace
+
 double Config::number(const std::string& key, double lo, double hi) const {
   YAML::Node n = require(key);
   double v = 0;
-  if (!n.IsScalar() || !YAML::convert<double>::decode(n, v) || n.Tag() == "!") {
+  if (!n.IsScalar() || !YAML::convert<double>::decode(n, v) || quoted(n)) {
     fail(key, "must be a number, got '" + (n.IsScalar() ? n.Scalar() : std::string("non-scalar")) + "'");
   }
   if (!std::isfinite(v) || v < lo || v > hi) {
@@ -148,7 +154,7 @@ double Config::number(const std::string& key, double lo, double hi) const {
 int64_t Config::integer(const std::string& key, int64_t lo, int64_t hi) const {
   YAML::Node n = require(key);
   int64_t v = 0;
-  if (!n.IsScalar() || !YAML::convert<int64_t>::decode(n, v)) {
+  if (!n.IsScalar() || !YAML::convert<int64_t>::decode(n, v) || quoted(n)) {
     fail(key, "must be an integer, got '" + (n.IsScalar() ? n.Scalar() : std::string("non-scalar")) + "'");
   }
   if (v < lo || v > hi) {
@@ -160,7 +166,7 @@ int64_t Config::integer(const std::string& key, int64_t lo, int64_t hi) const {
 bool Config::boolean(const std::string& key) const {
   YAML::Node n = require(key);
   bool v = false;
-  if (!n.IsScalar() || !YAML::convert<bool>::decode(n, v)) fail(key, "must be true or false");
+  if (!n.IsScalar() || !YAML::convert<bool>::decode(n, v) || quoted(n)) fail(key, "must be true or false");
   return v;
 }
 
@@ -186,7 +192,8 @@ std::vector<double> Config::numbers(const std::string& key, size_t count, double
   std::vector<double> out;
   for (size_t i = 0; i < n.size(); ++i) {
     double v = 0;
-    if (!n[i].IsScalar() || !YAML::convert<double>::decode(n[i], v)) fail(key, "element " + std::to_string(i) + " must be a number");
+    if (!n[i].IsScalar() || !YAML::convert<double>::decode(n[i], v) || quoted(n[i]))
+      fail(key, "element " + std::to_string(i) + " must be a number");
     if (!std::isfinite(v) || v < lo || v > hi) {
       std::ostringstream s;
       s << "element " << i << " value " << v << " out of range " << range_text(lo, hi);
@@ -212,5 +219,23 @@ void Config::check_used(const YAML::Node& node, const std::string& path) const {
 }
 
 void Config::finish() const { check_used(node_, path_); }
+
+void Config::refuse_unknown(const std::vector<std::string>& known) const {
+  if (!node_.IsMap()) return;
+  for (const auto& kv : node_) {
+    const std::string k = kv.first.as<std::string>();
+    if (std::find(known.begin(), known.end(), k) != known.end()) continue;
+    std::string list;
+    for (const auto& s : known) list += (list.empty() ? "" : ", ") + s;
+    fail(k, "unknown section (known: " + list + ")");
+  }
+}
+
+const std::vector<std::string>& profile_sections() {
+  static const std::vector<std::string> s{"bus",   "cell",     "arm_model", "sim_world", "imu",
+                                          "ultrasonic", "wheel_odometry", "ekf", "camera", "vision",
+                                          "switcher", "arm", "arm_control"};
+  return s;
+}
 
 }  // namespace tandem

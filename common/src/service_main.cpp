@@ -52,6 +52,7 @@ int service_main(int argc, char** argv, const NodeSpec& spec) {
   std::string url;
   try {
     Config profile = Config::load_file(config_path, overrides);
+    profile.refuse_unknown(profile_sections());
     url = bus_url(profile);
     Config section = profile.section(spec.name);
     node = spec.make(section, profile);

@@ -45,7 +45,7 @@ EkfFilter::EkfFilter(const EkfParams& p) : p_(p), reacq_(p.gate) {
 }
 
 Phase EkfFilter::phase() const {
-  if (!calibrated_ || !have_position_) return Phase::Calibrating;
+  if (!calibrated_ || !have_position_ || confirmed_ < p_.confirm_fixes) return Phase::Calibrating;
   if (!last_accepted_ || to_seconds(t_ - last_accepted_->utime) > p_.fix_timeout_s) return Phase::DeadReckoning;
   return Phase::Running;
 }
@@ -240,14 +240,21 @@ void EkfFilter::finish_calibration(bool fallback) {
     // first fix from now on starts the filter (a wrong start is re-acquired from the next ones)
     const bool undecided = calib_fixes_.size() == 2 && (calib_fixes_[0].z - calib_fixes_[1].z).norm() > 0.05;
     if (!undecided) {
-      start_at(fallback ? newest.z : centre, Eigen::Vector2d::Zero(), R_);
+      // the median of three or more still fixes is agreed; one fix (or a fallback) is not yet
+      start_at(fallback ? newest.z : centre, Eigen::Vector2d::Zero(), R_, !fallback && calib_fixes_.size() >= 3);
       last_accepted_ = LastAccepted{newest.utime, newest.z};
     }
   }
   calib_fixes_.clear();
 }
 
-void EkfFilter::start_at(const Eigen::Vector2d& p, const Eigen::Vector2d& v, const Eigen::Matrix2d& P_pos) {
+void EkfFilter::confirm(const Innovation& in) {
+  if (confirmed_ >= p_.confirm_fixes) return;
+  confirmed_ = in.y.norm() <= p_.confirm_m ? confirmed_ + 1 : 0;
+}
+
+void EkfFilter::start_at(const Eigen::Vector2d& p, const Eigen::Vector2d& v, const Eigen::Matrix2d& P_pos, bool agreed) {
+  confirmed_ = agreed ? p_.confirm_fixes : 0;
   x_.head<2>() = p;
   x_.segment<2>(2) = v;
   P_.setZero();
@@ -357,6 +364,7 @@ FixVerdict EkfFilter::apply_now(const Fix& f) {
   if (!gate(x_, P_, f)) return rejected(f);
   correct(x_, P_, f.z);
   adapt_noise(*innovation_);
+  confirm(*innovation_);
   if (!history_.empty()) {
     history_.back().x = x_;
     history_.back().P = P_;
@@ -379,6 +387,7 @@ FixVerdict EkfFilter::apply_late(const Fix& f) {
   if (!gate(x, P, f)) return rejected(f);
   correct(x, P, f.z);
   adapt_noise(*innovation_);
+  confirm(*innovation_);
   t = f.utime;
   // fixes accepted earlier whose time lies after this one are applied again in order
   std::vector<Fix> later;
@@ -428,7 +437,7 @@ FixVerdict EkfFilter::on_fix(const Fix& f) {
     return FixVerdict::Calibrating;
   }
   if (!have_position_) {
-    start_at(f.z, Eigen::Vector2d::Zero(), R_);
+    start_at(f.z, Eigen::Vector2d::Zero(), R_, false);
     accept(f);
     return FixVerdict::Initialised;
   }

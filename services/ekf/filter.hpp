@@ -71,6 +71,10 @@ struct EkfParams {
   int inflate_after = 3;
   double inflate_max_sigma = 0.015;  // m: no inflation beyond this position sigma
   double reacquire_velocity_sigma = 0.02;  // m/s added to the velocity's uncertainty on re-acquiring
+  // a start from a single fix (a restart with a stored calibration, two start-up fixes that
+  // disagreed) is not RUNNING until this many fixes in a row agree with it within confirm_m
+  int confirm_fixes = 2;
+  double confirm_m = 0.02;
   // a fix with the coordinates of one of the last `stale_memory` fixes is a repeat, whatever its stamp
   int stale_memory = 4;
   GateParams gate;
@@ -182,7 +186,8 @@ class EkfFilter {
   void calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g);
   void finish_calibration(bool fallback);
   void set_process_noise();
-  void start_at(const Eigen::Vector2d& p, const Eigen::Vector2d& v, const Eigen::Matrix2d& P_pos);
+  void start_at(const Eigen::Vector2d& p, const Eigen::Vector2d& v, const Eigen::Matrix2d& P_pos, bool agreed);
+  void confirm(const Innovation& in);
   Eigen::Quaterniond orientation_of(const ImuSample& s, double dt);
   void predict(VecN& x, MatN& P, double dt, const Eigen::Vector2d& c, const Eigen::Matrix2d& M) const;
   void correct(VecN& x, MatN& P, const Eigen::Vector2d& z) const;
@@ -198,6 +203,7 @@ class EkfFilter {
   EkfParams p_;
   Reacquirer reacq_;
   bool calibrated_ = false, have_position_ = false, have_time_ = false;
+  int confirmed_ = 0;  // fixes in a row that agreed with a start from one fix
   Utime t_ = 0, calib_start_ = 0, calibrated_at_ = 0;
   VecN x_ = VecN::Zero();
   MatN P_ = MatN::Identity();

@@ -58,6 +58,7 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
   p.q_sigma_min = c.number("q_sigma_min", 0, 100);
   p.r_sigma = c.number("r_sigma", 0.0001, 10);
   p.r_sigma_min = c.number("r_sigma_min", 0.0001, 10);
+  if (p.r_sigma_min > p.r_sigma) c.fail("r_sigma_min", "must not exceed r_sigma (" + std::to_string(p.r_sigma) + ")");
   p.initial_velocity_sigma = c.number("initial_velocity_sigma", 0.0001, 10);
   Config b = c.section("bias");
   p.estimate_bias = b.boolean("estimate");
@@ -84,6 +85,8 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
   inf.finish();
   if (p.inflate_after > p.inflate_window) inf.fail("after_rejections", "must not exceed window");
   p.stale_memory = static_cast<int>(c.integer("stale_memory", 1, 1000));
+  p.confirm_fixes = static_cast<int>(c.integer("confirm_fixes", 0, 100));
+  p.confirm_m = c.number("confirm_m", 0.001, 1);
   Config g = c.section("gate");
   p.gate.kind = g.choice("kind", {"paper", "mahalanobis"}) == "paper" ? GateKind::Paper : GateKind::Mahalanobis;
   p.gate.rho = g.number("rho", 0.01, 100);
@@ -98,7 +101,7 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
   g.finish();
   p.latency_compensation = c.boolean("latency_compensation");
   p.history_s = c.number("history_s", 0.01, 10);
-  p.max_imu_gap_s = c.number("max_imu_gap_s", 0.001, 10);
+  p.max_imu_gap_s = c.number("max_imu_gap_s", 0.02, 10);  // below a few IMU periods every sample is a "gap"
   p.fix_timeout_s = c.number("fix_timeout_s", 0.01, 3600);
   p.yaw_offset = c.number("yaw_offset", -M_PI, M_PI);
   return p;
@@ -236,6 +239,10 @@ class EkfNode : public Node {
     out.status = status_of(filter_.phase());
     Eigen::Map<Eigen::Matrix<double, 4, 1>>(out.state) = filter_.state();
     Eigen::Map<Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(out.covariance) = filter_.covariance();
+    if (filter_.phase() == Phase::Calibrating) {
+      // not usable yet, and the covariance says so too (σ 100 m, 100 m/s) for a reader that only looks at it
+      Eigen::Map<Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(out.covariance) = Eigen::Matrix4d::Identity() * 1e4;
+    }
     out.last_fix_utime = filter_.last_fix_utime();
     const Counters& c = filter_.counters();
     out.fixes_accepted = c.accepted;

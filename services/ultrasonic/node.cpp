@@ -5,7 +5,48 @@
 #include <tandem/channels.hpp>
 #include <tandem/input_checks.hpp>
 
+#include <Eigen/Dense>
+
+#include <cstdio>
+
 namespace tandem::ultrasonic {
+
+std::string degenerate_geometry(const std::array<Eigen::Vector3d, 4>& beacons, double z) {
+  // horizontal dilution of precision over the area the beacons span: a fix from ranges to beacons
+  // that coincide or stand in a line is unusable (the EKF would only follow its noise)
+  Eigen::Vector2d lo = beacons[0].head<2>(), hi = lo;
+  for (const auto& b : beacons) {
+    lo = lo.cwiseMin(b.head<2>());
+    hi = hi.cwiseMax(b.head<2>());
+  }
+  if ((hi - lo).minCoeff() < 0.2) return "degenerate geometry: the beacons span less than 0.2 m in x or y";
+  double worst = 0;
+  Eigen::Vector2d at = lo;
+  for (int i = 1; i < 5; ++i)
+    for (int j = 1; j < 5; ++j) {
+      const Eigen::Vector2d p = lo + Eigen::Vector2d((hi - lo).x() * i / 5.0, (hi - lo).y() * j / 5.0);
+      Eigen::Matrix2d JtJ = Eigen::Matrix2d::Zero();
+      for (const auto& b : beacons) {
+        const Eigen::Vector3d d(p.x() - b.x(), p.y() - b.y(), z - b.z());
+        const Eigen::Vector2d u = d.head<2>() / std::max(d.norm(), 1e-6);
+        JtJ += u * u.transpose();
+      }
+      const double det = JtJ.determinant();
+      const double hdop = det > 1e-9 ? std::sqrt(JtJ.inverse().trace()) : 1e9;
+      if (hdop > worst) {
+        worst = hdop;
+        at = p;
+      }
+    }
+  if (worst > 5) {
+    char b[200];
+    std::snprintf(b, sizeof b, "degenerate geometry: HDOP %.3g at (%.2f, %.2f): the beacons must surround the table",
+                  worst, at.x(), at.y());
+    return b;
+  }
+  return "";
+}
+
 namespace {
 
 BeaconModelParams parse(const Config& c) {
@@ -15,6 +56,7 @@ BeaconModelParams parse(const Config& c) {
   for (int i = 0; i < 4; ++i) p.beacons[i] = Eigen::Vector3d(b[3 * i], b[3 * i + 1], b[3 * i + 2]);
   auto off = c.numbers("mobile_offset", 3, -2, 2);
   p.mobile_offset = Eigen::Vector3d(off[0], off[1], off[2]);
+  if (const std::string why = degenerate_geometry(p.beacons, p.mobile_offset.z()); !why.empty()) c.fail("beacons", why);
   p.rate_hz = c.number("rate_hz", 0.1, 100);
   p.period_jitter_s = c.number("period_jitter_s", 0, 0.1);
   p.range_noise_sigma = c.number("range_noise_sigma", 0, 1);

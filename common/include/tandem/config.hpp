@@ -40,6 +40,8 @@ class Config {
 
   // Throws if this map holds a key no accessor read (recursively through read sections).
   void finish() const;
+  // Throws naming the first key of this map that is not in `known` (a profile's top level).
+  void refuse_unknown(const std::vector<std::string>& known) const;
   // Marks `key` as read without interpreting it (for keys another component reads).
   void skip(const std::string& key) const;
 
@@ -62,5 +64,9 @@ class Config {
   std::string path_;
   std::shared_ptr<Shared> shared_;
 };
+
+// The top-level sections a tandem profile may have: the bus, the cell's shared geometry and the
+// arm's model, and one per service. A section not in it is a typo.
+const std::vector<std::string>& profile_sections();
 
 }  // namespace tandem

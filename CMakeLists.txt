@@ -14,6 +14,18 @@ add_compile_options(-Wall -Wextra -Wpedantic -Wno-unused-parameter)
 # aliasing GCC -O2 drops the decoded values. Every target that touches lcm types needs this.
 add_compile_options(-fno-strict-aliasing)
 
+# -DTANDEM_SANITIZE=address,undefined: the whole build (and so the whole ctest suite) under the
+# sanitizers; -DTANDEM_WERROR=ON: warnings are errors (CI)
+set(TANDEM_SANITIZE "" CACHE STRING "sanitizers for every target, e.g. address,undefined")
+if(TANDEM_SANITIZE)
+  add_compile_options(-fsanitize=${TANDEM_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${TANDEM_SANITIZE})
+endif()
+option(TANDEM_WERROR "Treat warnings as errors" OFF)
+if(TANDEM_WERROR)
+  add_compile_options(-Werror)
+endif()
+
 option(TANDEM_BUILD_TESTS "Build the Catch2 tests" ON)
 option(TANDEM_BUILD_BENCHMARKS "Build the benchmarks" ON)
 option(TANDEM_BUILD_JAVA "Build the lcm-spy types jar" ON)

@@ -58,6 +58,11 @@ if(TANDEM_BUILD_BENCHMARKS)
   target_compile_definitions(tandem_bench PRIVATE TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 endif()
 
+# libFuzzer targets (clang-14): guarded decode of every lcmtype, the log reader, the config
+# loader; a short smoke run here, longer ones with tests/fuzz/run_fuzzers.sh BUILD SECONDS
+add_test(NAME fuzz_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_fuzzers.sh ${CMAKE_BINARY_DIR} 5)
+set_tests_properties(fuzz_smoke PROPERTIES TIMEOUT 240)
+
 # every subcommand of tools/tandem as a person runs it: help, usage errors, data safety
 add_test(NAME cli_every_subcommand COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(cli_every_subcommand PROPERTIES TIMEOUT 120)

@@ -9,6 +9,8 @@
 
 #include "node_registry.hpp"
 
+#include <tandem/interaction_t.hpp>
+
 #include <catch2/catch.hpp>
 
 #include <chrono>
@@ -146,4 +148,27 @@ TEST_CASE("bounded decode in the nodes: vision, camera and arm_control count the
     REQUIRE(host.status_of(n));
     CHECK(host.status_of(n)->dropped_bad_input() == 1);
   }
+}
+
+TEST_CASE("bounded decode: a string length of INT_MIN (INTERACTION reason, STATUS counter name) is refused, found by fuzzing") {
+  interaction_t in{};
+  in.utime = 1;
+  in.reason = "approach";
+  std::vector<uint8_t> b = encode(in);
+  const size_t at = 8 + 8 + 1 + 8;  // fingerprint, utime, mode, relative_distance: the reason's length
+  put_i32(b, at, 0x80000000u);
+  interaction_t out{};
+  CHECK_FALSE(decode_bounded(out, b.data(), b.size()));
+
+  status_t st{};
+  st.service = "ekf";
+  st.message = "ok";
+  st.num_counters = 1;
+  st.counter_names = {"fixes"};
+  st.counter_values = {3};
+  std::vector<uint8_t> s = encode(st);
+  const size_t name = s.size() - 8 - (4 + 6);  // before the value: the name's length field
+  put_i32(s, name, 0x80000000u);
+  status_t back{};
+  CHECK_FALSE(decode_bounded(back, s.data(), s.size()));
 }

@@ -41,6 +41,11 @@ void read_log(const std::string& path, const std::function<void(const LogEvent&)
   std::vector<uint8_t> buf(static_cast<size_t>(in.tellg()));
   in.seekg(0);
   in.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
+  read_log_bytes(buf, fn, stats, path);
+}
+
+void read_log_bytes(const std::vector<uint8_t>& buf, const std::function<void(const LogEvent&)>& fn,
+                    LogReadStats* stats, const std::string& path) {
   LogEvent ev;
   size_t pos = 0;
   LogReadStats st;

@@ -4,10 +4,13 @@
 // array decoders compute `int total = elements * size`, which overflows for huge lengths and skips
 // their bounds check: a 76-byte ARM_STATE with num_joints = 2^28 read past its buffer (SIGSEGV),
 // a STATUS with 2^26 counters allocated 2 GB. The length fields of every type that has them are
-// checked against the bytes that are really there (and a per-type limit) before decode runs.
+// checked against the bytes that are really there (and a per-type limit) before decode runs;
+// every string length too (lcm-gen computes length - 1 in int32: INT_MIN is undefined behaviour,
+// found by tests/fuzz/fuzz_decode.cpp).
 #include <tandem/arm_command_t.hpp>
 #include <tandem/arm_state_t.hpp>
 #include <tandem/image_t.hpp>
+#include <tandem/interaction_t.hpp>
 #include <tandem/status_t.hpp>
 
 #include <cstddef>
@@ -62,6 +65,12 @@ inline bool lengths_plausible<image_t>(const uint8_t* d, size_t n) {
   return detail::read_i32(d, n, 32, &size) && size <= kMaxImageBytes && detail::fits(36, size, 1, 0, n);
 }
 template <>
+inline bool lengths_plausible<interaction_t>(const uint8_t* d, size_t n) {
+  size_t at = 16 + 1 + 8;  // after fingerprint, utime, mode, relative_distance
+  // lcm-gen reads the string length as int32 and computes length - 1: INT_MIN overflows
+  return detail::skip_string(d, n, &at) && detail::fits(at, 1, 4, 0, n);  // then grasps
+}
+template <>
 inline bool lengths_plausible<status_t>(const uint8_t* d, size_t n) {
   size_t at = 16;  // after fingerprint and utime
   if (!detail::skip_string(d, n, &at)) return false;  // service
@@ -70,7 +79,11 @@ inline bool lengths_plausible<status_t>(const uint8_t* d, size_t n) {
   at += 3 * 8;                                         // in, out, dropped
   int32_t k = 0;
   // each counter needs at least a 5-byte string and an int64
-  return detail::read_i32(d, n, at, &k) && k <= kMaxStatusCounters && detail::fits(at + 4, k, 5 + 8, 0, n);
+  if (!detail::read_i32(d, n, at, &k) || k > kMaxStatusCounters || !detail::fits(at + 4, k, 5 + 8, 0, n)) return false;
+  at += 4;
+  for (int32_t i = 0; i < k; ++i)
+    if (!detail::skip_string(d, n, &at)) return false;  // counter_names
+  return detail::fits(at, k, 8, 0, n);                  // counter_values
 }
 
 // Decodes `size` bytes into m: false (m unspecified) for bytes that are not exactly one T, whose

@@ -38,6 +38,9 @@ struct LogReadStats {
 // Calls fn for each event in file order, resynchronising past damaged events (see log_io.cpp).
 // Throws std::runtime_error if unreadable, or if the file has bytes but not one event.
 void read_log(const std::string& path, const std::function<void(const LogEvent&)>& fn, LogReadStats* stats = nullptr);
+// The same over bytes already in memory (`origin` names them in errors).
+void read_log_bytes(const std::vector<uint8_t>& buf, const std::function<void(const LogEvent&)>& fn,
+                    LogReadStats* stats = nullptr, const std::string& origin = "<bytes>");
 // The same through lcm::LogFile (the reference reader; slower, see log_io.cpp).
 void read_log_with_lcm(const std::string& path, const std::function<void(const LogEvent&)>& fn);
 

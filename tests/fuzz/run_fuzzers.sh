@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# run_fuzzers.sh BUILD_DIR SECONDS — builds the libFuzzer targets with clang (address and
+# undefined sanitizers) into BUILD_DIR/fuzz and runs each for SECONDS, seeded from the committed
+# log and profile. Exit non-zero on a finding. Prints the executions per target.
+set -euo pipefail
+BUILD="$(cd "$1" && pwd)" SECS="$2"
+ROOT="$(cd "$(dirname "$0")/../.." && pwd)"
+CXX="$(command -v clang++-14 || command -v clang++ || true)"
+[ -n "$CXX" ] || { echo "run_fuzzers: clang++ not found (Debian: clang-14)"; exit 1; }
+OUT="$BUILD/fuzz"
+mkdir -p "$OUT"
+flags=(-std=c++17 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -fno-strict-aliasing
+  -I"$ROOT/common/include" -I"$BUILD/lcmtypes/cpp" -I/usr/include/eigen3 $(pkg-config --cflags lcm))
+build() {  # name sources... (links lcm and yaml-cpp)
+  local name="$1"; shift
+  if [ ! -x "$OUT/$name" ] || [ -n "$(find "$@" "$ROOT/common/include" -newer "$OUT/$name" -print -quit)" ]; then
+    "$CXX" "${flags[@]}" "$@" -o "$OUT/$name" $(pkg-config --libs lcm) -lyaml-cpp
+  fi
+}
+build fuzz_decode "$ROOT/tests/fuzz/fuzz_decode.cpp"
+build fuzz_log_reader "$ROOT/tests/fuzz/fuzz_log_reader.cpp" "$ROOT/common/src/log_io.cpp"
+build fuzz_config "$ROOT/tests/fuzz/fuzz_config.cpp" "$ROOT/common/src/config.cpp"
+
+# seeds: a few events of the live log (each message as a decode input), the log's head, the profile
+seeds="$OUT/seeds"
+rm -rf "$seeds" && mkdir -p "$seeds/decode" "$seeds/log" "$seeds/config"
+head -c 20000 "$ROOT/logs/dynamic_live.lcm" >"$seeds/log/head.lcm"
+cp "$ROOT/deploy/profiles/sim.yaml" "$seeds/config/"
+python3 - "$ROOT/logs/dynamic_live.lcm" "$seeds/decode" <<'PY'
+import struct, sys
+data = open(sys.argv[1], 'rb').read()
+kinds = {'ARM_COMMAND': 0, 'ARM_STATE': 1, 'EKF_STATE': 2, 'CAMERA_IMAGE': 3, 'IMU': 4, 'INTERACTION': 5,
+         'MARKER_DETECTION': 6, 'MOBILE_COMMAND': 7, 'GROUND_TRUTH': 8, 'ULTRASONIC': 9, 'ROBOT_POSITION': 10,
+         'STATUS': 11, 'WHEEL_TICKS': 12, 'WHEEL_ODOMETRY': 8}
+pos, seen = 0, {}
+while pos + 28 <= len(data) and len(seen) < 40:
+    magic, num, ts, chlen, dlen = struct.unpack('>IqqII', data[pos:pos + 28])
+    ch = data[pos + 28:pos + 28 + chlen].decode()
+    body = data[pos + 28 + chlen:pos + 28 + chlen + dlen]
+    if ch in kinds and seen.get(ch, 0) < 3:
+        seen[ch] = seen.get(ch, 0) + 1
+        open(f'{sys.argv[2]}/{ch}_{seen[ch]}', 'wb').write(bytes([kinds[ch]]) + body)
+    pos += 28 + chlen + dlen
+PY
+
+total=0
+for t in decode log_reader config; do
+  dir="$seeds/${t%_reader}"
+  log="$OUT/fuzz_$t.log"
+  if ! "$OUT/fuzz_$t" -max_total_time="$SECS" -rss_limit_mb=512 -malloc_limit_mb=256 -print_final_stats=1 \
+    -artifact_prefix="$OUT/crash_${t}_" "$dir" >"$log" 2>&1; then
+    echo "run_fuzzers: fuzz_$t found a problem:"; tail -30 "$log"; exit 1
+  fi
+  n="$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)"
+  echo "fuzz_$t: $n executions in ${SECS} s, no finding"
+  total=$((total + n))
+done
+echo "fuzz: $total executions in total"

@@ -82,3 +82,33 @@ TEST_CASE("loop host: a message whose array length is negative is counted as und
   CHECK(s->images == 0);
   CHECK(host.status_of("sink")->dropped_bad_input() == 1);
 }
+
+TEST_CASE("STATUS watchdog: a node whose output stops, or whose inputs are all rejected, says so") {
+  StatusCounters s("n");
+  Utime t = 1'000'000;
+  s.set_state(status_t::OK, "running");
+  for (int i = 0; i < 5; ++i) {  // outputs flowing
+    s.count_out();
+    t += 1'000'000;
+    CHECK(s.report(t).state == status_t::OK);
+  }
+  for (int i = 0; i < 2; ++i) CHECK(s.report(t += 1'000'000).state == status_t::OK);  // 2 s quiet: still OK
+  status_t m = s.report(t += 1'000'000);  // 3 s without output
+  CHECK(m.state == status_t::DEGRADED);
+  CHECK(m.message.find("no output for 3.0 s") != std::string::npos);
+  CHECK(m.message.find("running") != std::string::npos);  // what the node last said is kept
+  s.count_out();
+  CHECK(s.report(t += 1'000'000).state == status_t::OK);
+  // every input rejected
+  for (int i = 0; i < 4; ++i) {
+    s.count_in();
+    s.drop_bad_input("IMU: time far ahead");
+    s.count_out();
+    m = s.report(t += 1'000'000);
+  }
+  CHECK(m.state == status_t::DEGRADED);
+  CHECK(m.message.find("all inputs rejected") != std::string::npos);
+  CHECK(m.message.find("IMU: time far ahead") != std::string::npos);
+  s.count_in();  // one accepted again
+  CHECK(s.report(t += 1'000'000).state == status_t::OK);
+}

@@ -73,7 +73,7 @@ int LiveHost::run(const std::atomic<bool>& stop) {
   for (size_t i = 0; i < nodes_.size(); ++i) {
     Context* ctx = contexts_[i].get();
     nodes_[i]->start(*ctx);
-    ctx->every(kMicrosPerSecond, [ctx](Utime t) { ctx->publish(channel::kStatus, ctx->status().to_message(t)); });
+    ctx->every(kMicrosPerSecond, [ctx](Utime t) { ctx->publish(channel::kStatus, ctx->status().report(t)); });
   }
   while (!stop.load()) {
     Utime now = wall_utime();

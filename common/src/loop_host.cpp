@@ -55,7 +55,7 @@ void LoopHost::start(Utime t0) {
     Context* ctx = contexts_[i].get();
     nodes_[i]->start(*ctx);
     ctx->every(kMicrosPerSecond, [this, ctx](Utime t) {
-      status_t m = ctx->status().to_message(t);
+      status_t m = ctx->status().report(t);
       std::vector<uint8_t> bytes(static_cast<size_t>(m.getEncodedSize()));
       m.encode(bytes.data(), 0, static_cast<int>(bytes.size()));
       publish_from(channel::kStatus, std::move(bytes));

@@ -1,5 +1,7 @@
 #include "tandem/status.hpp"
 
+#include <cstdio>
+
 namespace tandem {
 
 void StatusCounters::drop_bad_input(const std::string& what) {
@@ -32,6 +34,36 @@ status_t StatusCounters::to_message(int64_t utime) const {
   for (const auto& kv : counters_) {
     m.counter_names.push_back(kv.first);
     m.counter_values.push_back(kv.second);
+  }
+  return m;
+}
+
+status_t StatusCounters::report(int64_t utime) {
+  if (!watching_) {
+    watching_ = true;
+    out_moved_ = input_ok_ = utime;
+    seen_out_ = out_;
+    seen_in_ = in_;
+    seen_dropped_ = dropped_;
+  }
+  if (out_ != seen_out_) out_moved_ = utime;
+  const int64_t arrived = in_ - seen_in_, rejected = dropped_ - seen_dropped_;
+  // fine when nothing was rejected (also when nothing arrived), or some arrived and were kept
+  if (rejected == 0 || arrived > rejected) input_ok_ = utime;
+  seen_out_ = out_;
+  seen_in_ = in_;
+  seen_dropped_ = dropped_;
+  status_t m = to_message(utime);
+  if (m.state == status_t::ERROR) return m;
+  char b[96];
+  if (utime - input_ok_ >= watchdog_us) {
+    std::snprintf(b, sizeof b, "all inputs rejected for %.1f s", 1e-6 * static_cast<double>(utime - input_ok_));
+    m.state = status_t::DEGRADED;
+    m.message = b + (last_bad_.empty() ? std::string() : " (last: " + last_bad_ + ")");
+  } else if (out_ > 0 && utime - out_moved_ >= watchdog_us) {
+    std::snprintf(b, sizeof b, "no output for %.1f s", 1e-6 * static_cast<double>(utime - out_moved_));
+    m.state = status_t::DEGRADED;
+    m.message = b + std::string(" (was: ") + m.message + ")";
   }
   return m;
 }

@@ -5,6 +5,7 @@
 // simulated time (virtual clock), unchanged.
 #include <tandem/bounded_decode.hpp>
 #include <tandem/config.hpp>
+#include <tandem/channels.hpp>
 #include <tandem/status.hpp>
 #include <tandem/time.hpp>
 
@@ -37,7 +38,7 @@ class NodeContext {
     std::vector<uint8_t> bytes(static_cast<size_t>(msg.getEncodedSize()));
     msg.encode(bytes.data(), 0, static_cast<int>(bytes.size()));
     publish_raw(channel, std::move(bytes));
-    status_.count_out();
+    if (channel != channel::kStatus) status_.count_out();  // the heartbeat itself is no output
   }
 
   // Decoded delivery. Bytes that do not decode as T are counted as bad input and dropped; no

@@ -29,6 +29,11 @@ class StatusCounters {
   const std::string& service() const { return service_; }
 
   status_t to_message(int64_t utime) const;
+  // The heartbeat: to_message, with the watchdog applied first — a node whose outputs stopped,
+  // or all of whose inputs are rejected, for `watchdog_us`, is DEGRADED with that reason, whatever
+  // it last said of itself (it may no longer be called to say otherwise).
+  status_t report(int64_t utime);
+  int64_t watchdog_us = 3'000'000;
 
  private:
   std::string service_;
@@ -37,6 +42,9 @@ class StatusCounters {
   std::string message_ = "ok";
   std::string last_bad_;
   std::map<std::string, int64_t> counters_;
+  // watchdog: the counters at the last heartbeat, and when outputs / accepted inputs last moved
+  bool watching_ = false;
+  int64_t seen_out_ = 0, seen_in_ = 0, seen_dropped_ = 0, out_moved_ = 0, input_ok_ = 0;
 };
 
 }  // namespace tandem

@@ -65,6 +65,9 @@ TEST_CASE("config: an unknown top-level section is refused, and every service ha
   Config c = Config::load_string("bus: {lcm_url: \"udpm://239.255.76.67:7667?ttl=0\"}\nekff: {r_sigma: 1}\n", "p.yaml");
   CHECK_THROWS_WITH(c.refuse_unknown(profile_sections()),
                     Contains("p.yaml") && Contains("ekff") && Contains("unknown section"));
+  // a list as a key (found by fuzzing: it threw yaml-cpp's own exception, past every handler)
+  Config odd = Config::load_string("? [a, b]\n: 1\n", "p.yaml");
+  CHECK_THROWS_AS(odd.refuse_unknown(profile_sections()), ConfigError);
   for (const auto& spec : all_node_specs()) {
     INFO(spec.name);
     CHECK(std::find(profile_sections().begin(), profile_sections().end(), spec.name) != profile_sections().end());

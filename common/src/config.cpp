@@ -223,7 +223,9 @@ void Config::finish() const { check_used(node_, path_); }
 void Config::refuse_unknown(const std::vector<std::string>& known) const {
   if (!node_.IsMap()) return;
   for (const auto& kv : node_) {
-    const std::string k = kv.first.as<std::string>();
+    // a key that is a list or a map (`? [a]: 1`) names no section (found by tests/fuzz/fuzz_config.cpp)
+    if (!kv.first.IsScalar()) fail("?", "a section name must be a plain word, not a list or a map");
+    const std::string k = kv.first.Scalar();
     if (std::find(known.begin(), known.end(), k) != known.end()) continue;
     std::string list;
     for (const auto& s : known) list += (list.empty() ? "" : ", ") + s;

@@ -47,7 +47,8 @@ total=0
 for t in decode log_reader config; do
   dir="$seeds/${t%_reader}"
   log="$OUT/fuzz_$t.log"
-  if ! "$OUT/fuzz_$t" -max_total_time="$SECS" -rss_limit_mb=512 -malloc_limit_mb=256 -print_final_stats=1 \
+  # a fixed seed: the smoke run in ctest is the same every time (FUZZ_SEED=0 explores at random)
+  if ! "$OUT/fuzz_$t" -seed="${FUZZ_SEED:-1}" -max_total_time="$SECS" -rss_limit_mb=512 -malloc_limit_mb=256 -print_final_stats=1 \
     -artifact_prefix="$OUT/crash_${t}_" "$dir" >"$log" 2>&1; then
     echo "run_fuzzers: fuzz_$t found a problem:"; tail -30 "$log"; exit 1
   fi

@@ -74,3 +74,6 @@ set_tests_properties(supervisor_restarts_crashed_service PROPERTIES TIMEOUT 90 R
 # arm kinematics (common/arm_kinematics): unit tests and the IK benchmark
 include(${CMAKE_CURRENT_SOURCE_DIR}/kinematics_tests.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists_bus_latency.cmake)
+
+# every C++ file as .clang-format says
+add_test(NAME clang_format_clean COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/format_check.sh)

@@ -27,11 +27,13 @@ class Process {
   explicit Process(std::vector<std::string> argv, const std::string& stderr_file = "") {
     posix_spawn_file_actions_t fa;
     posix_spawn_file_actions_init(&fa);
-    if (!stderr_file.empty()) posix_spawn_file_actions_addopen(&fa, 2, stderr_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (!stderr_file.empty())
+      posix_spawn_file_actions_addopen(&fa, 2, stderr_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     std::vector<char*> args;
     for (auto& a : argv) args.push_back(a.data());
     args.push_back(nullptr);
-    if (posix_spawn(&pid_, args[0], &fa, nullptr, args.data(), environ) != 0) throw std::runtime_error("spawn " + argv[0]);
+    if (posix_spawn(&pid_, args[0], &fa, nullptr, args.data(), environ) != 0)
+      throw std::runtime_error("spawn " + argv[0]);
     posix_spawn_file_actions_destroy(&fa);
   }
   ~Process() { stop(); }

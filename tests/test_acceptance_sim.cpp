@@ -52,8 +52,10 @@ TEST_CASE("dynamic path: latency compensation lowers the max error around the U-
 }
 
 TEST_CASE("static P1-P4 (Table 1): EKF STD <= raw ultrasonic STD at every point") {
-  const std::vector<std::pair<const char*, const char*>> points = {
-      {"P1", "[0.009, -0.75, 0.0]"}, {"P2", "[0.775, -1.49, 0.0]"}, {"P3", "[1.55, -0.75, 0.0]"}, {"P4", "[0.92, -0.065, 0.0]"}};
+  const std::vector<std::pair<const char*, const char*>> points = {{"P1", "[0.009, -0.75, 0.0]"},
+                                                                   {"P2", "[0.775, -1.49, 0.0]"},
+                                                                   {"P3", "[1.55, -0.75, 0.0]"},
+                                                                   {"P4", "[0.92, -0.065, 0.0]"}};
   for (const auto& [name, pose] : points) {
     const std::string log = simulate(std::string("static_") + name,
                                      {"sim_world.script=static", std::string("sim_world.start_pose=") + pose}, 40);
@@ -62,8 +64,9 @@ TEST_CASE("static P1-P4 (Table 1): EKF STD <= raw ultrasonic STD at every point"
     const EvalReport r = evaluate_log(log, w);
     const auto& ekf = metrics(r, channel::kEkfState);
     const auto& us = metrics(r, channel::kUltrasonic);
-    std::printf("static %s: EKF p50 %.4f p95 %.4f STD %.4f | ultrasonic p50 %.4f p95 %.4f STD %.4f | rate %.1f vs %.2f Hz\n",
-                name, ekf.p50, ekf.p95, ekf.std, us.p50, us.p95, us.std, ekf.rate_hz, us.rate_hz);
+    std::printf(
+        "static %s: EKF p50 %.4f p95 %.4f STD %.4f | ultrasonic p50 %.4f p95 %.4f STD %.4f | rate %.1f vs %.2f Hz\n",
+        name, ekf.p50, ekf.p95, ekf.std, us.p50, us.p95, us.std, ekf.rate_hz, us.rate_hz);
     INFO(name);
     CHECK(ekf.std <= us.std);
   }
@@ -122,12 +125,12 @@ GateOutcome gate_outcome(const std::string& log) {
 
 TEST_CASE("outliers: every jump >= 0.1 m rejected and >= 98 % of good fixes accepted, both gates") {
   for (const char* gate : {"paper", "mahalanobis"}) {
-    const std::string log = simulate(std::string("outliers_") + gate,
-                                     {std::string("ekf.gate.kind=") + gate, "ultrasonic.outlier_probability=0.1",
-                                      "ultrasonic.outlier_min_m=0.2", "ultrasonic.outlier_max_m=0.6",
-                                      "ultrasonic.stale_probability=0", "sim_world.script=figure_eight",
-                                      "sim_world.start_pose=[0.8, -0.8, 0.0]", "sim_world.loop=true"},
-                                     120);
+    const std::string log =
+        simulate(std::string("outliers_") + gate,
+                 {std::string("ekf.gate.kind=") + gate, "ultrasonic.outlier_probability=0.1",
+                  "ultrasonic.outlier_min_m=0.2", "ultrasonic.outlier_max_m=0.6", "ultrasonic.stale_probability=0",
+                  "sim_world.script=figure_eight", "sim_world.start_pose=[0.8, -0.8, 0.0]", "sim_world.loop=true"},
+                 120);
     const GateOutcome o = gate_outcome(log);
     std::printf("gate %s: %d/%d jumps >= 0.1 m rejected, %d/%d good fixes accepted\n", gate, o.jumps_rejected, o.jumps,
                 o.good_accepted, o.good);

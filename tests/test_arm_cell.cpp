@@ -40,10 +40,14 @@ struct CellRun {
         typename std::decay_t<decltype(v)>::value_type m;
         if (m.decode(e.data.data(), 0, n) == n) v.push_back(m);
       };
-      if (e.channel == channel::kGroundTruth) take(truth);
-      else if (e.channel == channel::kArmState) take(arm);
-      else if (e.channel == channel::kInteraction) take(inter);
-      else if (e.channel == channel::kMobileCommand) take(mobile);
+      if (e.channel == channel::kGroundTruth)
+        take(truth);
+      else if (e.channel == channel::kArmState)
+        take(arm);
+      else if (e.channel == channel::kInteraction)
+        take(inter);
+      else if (e.channel == channel::kMobileCommand)
+        take(mobile);
     });
     REQUIRE(!truth.empty());
     t0 = truth.front().utime;
@@ -109,9 +113,10 @@ TEST_CASE("whole cell (stop feeding): the arm hovers over the robot, both stop f
     }
     if (reached) reach_worst = std::max(reach_worst, to_seconds(reached - a));
   }
-  std::printf("whole cell: APPROACH horizontal error after 2 s of tracking max %.1f mm over %d samples (reached within "
-              "%.2f s of entering APPROACH); joint speed max %.0f %% of its limit\n",
-              1000 * track_worst, tracked, reach_worst, 100 * worst);
+  std::printf(
+      "whole cell: APPROACH horizontal error after 2 s of tracking max %.1f mm over %d samples (reached within "
+      "%.2f s of entering APPROACH); joint speed max %.0f %% of its limit\n",
+      1000 * track_worst, tracked, reach_worst, 100 * worst);
   CHECK(tracked > 500);
   CHECK(track_worst <= 0.02);
 
@@ -126,7 +131,8 @@ TEST_CASE("whole cell (stop feeding): the arm hovers over the robot, both stop f
       const double dt = to_seconds(s.utime - c.arm[k - 1].utime);
       const double ee_speed = std::hypot(std::hypot(s.ee_position[0] - c.arm[k - 1].ee_position[0],
                                                     s.ee_position[1] - c.arm[k - 1].ee_position[1]),
-                                         s.ee_position[2] - c.arm[k - 1].ee_position[2]) / dt;
+                                         s.ee_position[2] - c.arm[k - 1].ee_position[2]) /
+                              dt;
       const pose_t& g = c.gt(s.utime);
       const double robot_speed = std::hypot(g.velocity[0], g.velocity[1]);
       still_after = std::max(still_after, std::max(ee_speed, robot_speed));
@@ -138,8 +144,8 @@ TEST_CASE("whole cell (stop feeding): the arm hovers over the robot, both stop f
     if (!at_end) CHECK(std::hypot(later.velocity[0], later.velocity[1]) > 0.05);
     CHECK(to_seconds(b - a) >= 2.0 - 0.01);  // the dwell
   }
-  std::printf("whole cell: %zu stops for the grasp; fastest of arm and robot from 1 s into a stop: %.2f mm/s\n", stops.size(),
-              1000 * still_after);
+  std::printf("whole cell: %zu stops for the grasp; fastest of arm and robot from 1 s into a stop: %.2f mm/s\n",
+              stops.size(), 1000 * still_after);
   CHECK(still_after < 0.001);
   const interaction_t& last = c.inter.back();
   CHECK(last.grasps >= 2);
@@ -169,9 +175,10 @@ TEST_CASE("whole cell (non-stop feeding): the arm rides along through the dwell,
   bool stop_commanded = false;
   for (const auto& m : c.mobile)
     if (c.s(m.utime) > 5.0) stop_commanded |= m.stop;
-  std::printf("non-stop feeding: %zu feeds, horizontal error through the dwell max %.1f mm over %d samples; robot speed "
-              "never below %.3f m/s\n",
-              feeds.size(), 1000 * worst, n, lowest_speed);
+  std::printf(
+      "non-stop feeding: %zu feeds, horizontal error through the dwell max %.1f mm over %d samples; robot speed "
+      "never below %.3f m/s\n",
+      feeds.size(), 1000 * worst, n, lowest_speed);
   CHECK(n > 300);
   CHECK(worst <= 0.01);
   CHECK(!stop_commanded);

@@ -36,25 +36,29 @@ std::vector<Transition> transitions(const InteractionRun& r) {
   std::vector<Transition> out;
   for (size_t k = 1; k < r.samples.size(); ++k)
     if (r.samples[k].mode != r.samples[k - 1].mode)
-      out.push_back({r.samples[k].t_s, r.samples[k - 1].mode, r.samples[k].mode, r.samples[k].d_rel, r.samples[k].point.norm()});
+      out.push_back(
+          {r.samples[k].t_s, r.samples[k - 1].mode, r.samples[k].mode, r.samples[k].d_rel, r.samples[k].point.norm()});
   return out;
 }
 
 }  // namespace
 
-TEST_CASE("interaction (Figs. 2-3): a point passing the two-link arm vertically and horizontally: OUT_OF_SCOPE -> APPROACH -> STOP at the configured distances") {
+TEST_CASE(
+    "interaction (Figs. 2-3): a point passing the two-link arm vertically and horizontally: OUT_OF_SCOPE -> APPROACH "
+    "-> STOP at the configured distances") {
   for (const char* dir : {"vertical", "horizontal"}) {
     const InteractionRun run = run_interaction_figure(dir);
     const auto& p = run.params;
     const auto tr = transitions(run);
     INFO(dir);
     for (const auto& x : tr)
-      std::printf("%-10s %6.2f s %-12s -> %-12s d_rel %.3f m, point %.3f m from the base\n", dir, x.t_s, to_string(x.from),
-                  to_string(x.to), x.d_rel, x.radius);
+      std::printf("%-10s %6.2f s %-12s -> %-12s d_rel %.3f m, point %.3f m from the base\n", dir, x.t_s,
+                  to_string(x.from), to_string(x.to), x.d_rel, x.radius);
     REQUIRE(tr.size() >= 4);
     // the point starts out of reach; the arm holds still until it comes within the scope (with the band)
     CHECK(run.samples.front().mode != Mode::Approach);
-    const auto in_scope = std::find_if(tr.begin(), tr.end(), [](const Transition& x) { return x.to == Mode::Approach; });
+    const auto in_scope =
+        std::find_if(tr.begin(), tr.end(), [](const Transition& x) { return x.to == Mode::Approach; });
     REQUIRE(in_scope != tr.end());
     CHECK(in_scope->radius <= p.scope_radius_m - p.scope_band_m);
     CHECK(in_scope->radius >= p.scope_radius_m - p.scope_band_m - 0.002);  // 0.1 m/s * 8 ms past it at most
@@ -109,8 +113,7 @@ struct UrCell {
       velocity.x() = stop ? 0.0 : 0.1;
       robot += velocity * 0.008;
       arm->advance_to(t);
-      if (publish_positions)
-        ctl->on_robot({t, position_valid, robot, velocity});
+      if (publish_positions) ctl->on_robot({t, position_valid, robot, velocity});
       ctl->on_arm({t, arm->q(), (T_U_B * arm->T_B_E()).translation()});
       outs.push_back(ctl->tick(t));
       if (outs.back().has_command) arm->command(t, outs.back().q_command);
@@ -119,7 +122,8 @@ struct UrCell {
 };
 }  // namespace
 
-TEST_CASE("arm_control fail-safe: stale, NONE -> FAILSAFE (arm holds, robot stops) within the timeout, resumes when fresh") {
+TEST_CASE(
+    "arm_control fail-safe: stale, NONE -> FAILSAFE (arm holds, robot stops) within the timeout, resumes when fresh") {
   UrCell cell;
   cell.run_for(4);
   REQUIRE(cell.outs.back().mode != Mode::Failsafe);
@@ -129,7 +133,8 @@ TEST_CASE("arm_control fail-safe: stale, NONE -> FAILSAFE (arm holds, robot stop
     cell.run_for(1);
     double failsafe_at = -1;
     for (const auto& o : cell.outs)
-      if (o.utime >= stopped && o.mode == Mode::Failsafe && failsafe_at < 0) failsafe_at = to_seconds(o.utime - stopped);
+      if (o.utime >= stopped && o.mode == Mode::Failsafe && failsafe_at < 0)
+        failsafe_at = to_seconds(o.utime - stopped);
     std::printf("arm_control: positions stopped -> FAILSAFE after %.3f s (timeout 0.3 s)\n", failsafe_at);
     CHECK(failsafe_at >= 0.29);
     CHECK(failsafe_at <= 0.31);
@@ -181,11 +186,13 @@ TEST_CASE("joint-level arm: tracks a moving command within the joint speed and a
   CHECK(worst_v <= 1.0 + 1e-9);
   CHECK(worst_a <= 1.0 + 1e-6);
   CHECK((a.q() - Eigen::VectorXd::Constant(6, 3.0)).norm() < 1e-3);  // arrived, no overshoot left
-  CHECK(!a.command(7000000, Eigen::VectorXd::Constant(5, 0.0)));       // wrong size: ignored
-  CHECK(!a.command(7000000, Eigen::VectorXd::Constant(6, 100.0)));     // outside the limits: ignored
+  CHECK(!a.command(7000000, Eigen::VectorXd::Constant(5, 0.0)));     // wrong size: ignored
+  CHECK(!a.command(7000000, Eigen::VectorXd::Constant(6, 100.0)));   // outside the limits: ignored
 }
 
-TEST_CASE("arm and arm_control nodes: undecodable, NaN, wrong num_joints and backwards utime are counted and dropped, the arm never moves on them") {
+TEST_CASE(
+    "arm and arm_control nodes: undecodable, NaN, wrong num_joints and backwards utime are counted and dropped, the "
+    "arm never moves on them") {
   LoopHost host;
   Config profile = Config::load_file(test::sim_profile());
   for (const char* n : {"arm", "arm_control"}) {

@@ -110,8 +110,10 @@ TEST_CASE("ur10e: FK(IK(T)) = T over 10000 random reachable poses, the generatin
   }
   std::printf("ur10e IK over %d random poses: solutions per pose", n);
   for (const auto& [count, poses] : per_pose) std::printf("  %d: %d", count, poses);
-  std::printf("\n  worst FK(IK) error %.2e m, %.2e rad; %d near-singular; %d angles held off the nearest representative by the limits\n",
-              worst_position, worst_angle, singular, seed_far);
+  std::printf(
+      "\n  worst FK(IK) error %.2e m, %.2e rad; %d near-singular; %d angles held off the nearest representative by the "
+      "limits\n",
+      worst_position, worst_angle, singular, seed_far);
   CHECK(worst_position < 1e-9);
   CHECK(worst_angle < 1e-9);
   // fewer than 8 where a wrist branch's elbow cannot reach (a numeric search from 300 random starts
@@ -303,7 +305,8 @@ TEST_CASE("two_link: reach, both solutions, unreachable inside and outside, roun
   REQUIRE(r.solutions.size() == 2);
   CHECK(((r.solutions[0] - q).norm() < 1e-12 || (r.solutions[1] - q).norm() < 1e-12));
   CHECK(r.solutions[0][1] == Approx(-r.solutions[1][1]));
-  for (const auto& s : r.solutions) CHECK((arm->forward(s).translation().head<2>() - T.translation().head<2>()).norm() < 1e-12);
+  for (const auto& s : r.solutions)
+    CHECK((arm->forward(s).translation().head<2>() - T.translation().head<2>()).norm() < 1e-12);
 
   const IkResult out = arm->inverse(at(0.81, 0), zero);
   CHECK_FALSE(out.reachable);
@@ -339,20 +342,27 @@ TEST_CASE("two_link: reach, both solutions, unreachable inside and outside, roun
 namespace {
 
 // The profile section (the reference values; the same text goes into deploy/profiles/sim.yaml).
-std::string arm_model_yaml(const std::string& model, const std::string& lower = "[-6.283185307179586, -6.283185307179586, "
-                                                                                 "-6.283185307179586, -6.283185307179586, "
-                                                                                 "-6.283185307179586, -6.283185307179586]") {
+std::string arm_model_yaml(const std::string& model, const std::string& lower =
+                                                         "[-6.283185307179586, -6.283185307179586, "
+                                                         "-6.283185307179586, -6.283185307179586, "
+                                                         "-6.283185307179586, -6.283185307179586]") {
   return "arm_model:\n"
-         "  model: " + model + "\n"
+         "  model: " +
+         model +
+         "\n"
          "  T_U_B: {position: [0.8, -1.1, 1.25], orientation: [0.0, 1.0, 0.0, 0.0]}\n"
          "  ur10e:\n"
          "    d: [0.1807, 0.0, 0.0, 0.17415, 0.11985, 0.11655]\n"
          "    a: [0.0, -0.6127, -0.57155, 0.0, 0.0, 0.0]\n"
          "    alpha: [1.5707963267948966, 0.0, 0.0, 1.5707963267948966, -1.5707963267948966, 0.0]\n"
          "  two_link: {l1_m: 0.6127, l2_m: 0.57155}\n"
-         "  joint_lower: " + lower + "\n"
-         "  joint_upper: [6.283185307179586, 6.283185307179586, 6.283185307179586, 6.283185307179586, 6.283185307179586, 6.283185307179586]\n"
-         "  max_joint_speed: [2.0943951023931953, 2.0943951023931953, 3.141592653589793, 3.141592653589793, 3.141592653589793, 3.141592653589793]\n"
+         "  joint_lower: " +
+         lower +
+         "\n"
+         "  joint_upper: [6.283185307179586, 6.283185307179586, 6.283185307179586, 6.283185307179586, "
+         "6.283185307179586, 6.283185307179586]\n"
+         "  max_joint_speed: [2.0943951023931953, 2.0943951023931953, 3.141592653589793, 3.141592653589793, "
+         "3.141592653589793, 3.141592653589793]\n"
          "  max_joint_accel: [1.4, 1.4, 1.4, 1.4, 1.4, 1.4]\n";
 }
 
@@ -376,19 +386,22 @@ TEST_CASE("parse_arm_model: a good section builds the UR10e and T_U_B") {
 TEST_CASE("parse_arm_model: wrong lengths, an unknown model, a bad table and unknown keys name the key") {
   const std::string two = "[-3.1, -3.1]";
   // two_link has 2 joints: the 6-entry lists are the wrong length
-  CHECK_THROWS_WITH(parse_arm_model(Config::load_string(arm_model_yaml("two_link", two), "sim.yaml").section("arm_model")),
-                    Contains("sim.yaml") && Contains("arm_model.joint_upper") && Contains("must have 2"));
+  CHECK_THROWS_WITH(
+      parse_arm_model(Config::load_string(arm_model_yaml("two_link", two), "sim.yaml").section("arm_model")),
+      Contains("sim.yaml") && Contains("arm_model.joint_upper") && Contains("must have 2"));
   CHECK_THROWS_WITH(parse_arm_model(Config::load_string(arm_model_yaml("ur10e", two), "sim.yaml").section("arm_model")),
                     Contains("arm_model.joint_lower") && Contains("must have 6"));
-  CHECK_THROWS_AS(parse_arm_model(Config::load_string(arm_model_yaml("ur5"), "sim.yaml").section("arm_model")), ConfigError);
+  CHECK_THROWS_AS(parse_arm_model(Config::load_string(arm_model_yaml("ur5"), "sim.yaml").section("arm_model")),
+                  ConfigError);
   CHECK_THROWS_WITH(parse_arm_model(Config::load_string(arm_model_yaml("ur5"), "sim.yaml").section("arm_model")),
                     Contains("arm_model.model") && Contains("not one of"));
   std::string text = arm_model_yaml("ur10e");
   text.replace(text.find("alpha: [1.5707963267948966"), 26, "alpha: [1.2");
   CHECK_THROWS_WITH(parse_arm_model(Config::load_string(text, "sim.yaml").section("arm_model")),
                     Contains("arm_model.ur10e") && Contains("not a UR arm"));
-  CHECK_THROWS_WITH(parse_arm_model(Config::load_string(arm_model_yaml("ur10e") + "  extra: 1\n", "sim.yaml").section("arm_model")),
-                    Contains("arm_model.extra") && Contains("unknown key"));
+  CHECK_THROWS_WITH(
+      parse_arm_model(Config::load_string(arm_model_yaml("ur10e") + "  extra: 1\n", "sim.yaml").section("arm_model")),
+      Contains("arm_model.extra") && Contains("unknown key"));
 }
 
 TEST_CASE("parse_arm_model: two_link reads its lengths, the UR section is still checked") {
@@ -396,7 +409,8 @@ TEST_CASE("parse_arm_model: two_link reads its lengths, the UR section is still 
       "arm_model:\n"
       "  model: two_link\n"
       "  T_U_B: {position: [0, 0, 0], orientation: [1, 0, 0, 0]}\n"
-      "  ur10e: {d: [0.1807, 0, 0, 0.17415, 0.11985, 0.11655], a: [0, -0.6127, -0.57155, 0, 0, 0], alpha: [1.5707963267948966, 0, 0, 1.5707963267948966, -1.5707963267948966, 0]}\n"
+      "  ur10e: {d: [0.1807, 0, 0, 0.17415, 0.11985, 0.11655], a: [0, -0.6127, -0.57155, 0, 0, 0], alpha: "
+      "[1.5707963267948966, 0, 0, 1.5707963267948966, -1.5707963267948966, 0]}\n"
       "  two_link: {l1_m: 0.5, l2_m: 0.3}\n"
       "  joint_lower: [-3.1, -3.1]\n"
       "  joint_upper: [3.1, 3.1]\n"
@@ -407,8 +421,10 @@ TEST_CASE("parse_arm_model: two_link reads its lengths, the UR section is still 
   CHECK(m.kinematics->forward(Eigen::VectorXd::Zero(2)).translation().x() == Approx(0.8));
   std::string bad = text;
   bad.replace(bad.find("l2_m: 0.3"), 9, "l2_m: -1");
-  CHECK_THROWS_WITH(parse_arm_model(Config::load_string(bad, "p.yaml").section("arm_model")), Contains("arm_model.two_link.l2_m"));
+  CHECK_THROWS_WITH(parse_arm_model(Config::load_string(bad, "p.yaml").section("arm_model")),
+                    Contains("arm_model.two_link.l2_m"));
   bad = text;
   bad.replace(bad.find("joint_upper: [3.1, 3.1]"), 23, "joint_upper: [3.1, -3.2]");
-  CHECK_THROWS_WITH(parse_arm_model(Config::load_string(bad, "p.yaml").section("arm_model")), Contains("arm_model.joint_upper"));
+  CHECK_THROWS_WITH(parse_arm_model(Config::load_string(bad, "p.yaml").section("arm_model")),
+                    Contains("arm_model.joint_upper"));
 }

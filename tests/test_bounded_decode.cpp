@@ -73,7 +73,9 @@ TEST_CASE("bounded decode: real messages of every variable-length type decode") 
   CHECK(s.counter_names[1] == "bb");
 }
 
-TEST_CASE("bounded decode: the 76-byte ARM_STATE with num_joints = 2^28, a 2^31-1 image and 2^26 counters are refused at once") {
+TEST_CASE(
+    "bounded decode: the 76-byte ARM_STATE with num_joints = 2^28, a 2^31-1 image and 2^26 counters are refused at "
+    "once") {
   arm_state_t none{};
   none.num_joints = 0;
   auto b = encode(none);
@@ -118,7 +120,8 @@ TEST_CASE("bounded decode: every truncation and 20 000 random corruptions of the
       std::vector<uint8_t> b = g;
       const int flips = 1 + static_cast<int>(rng.uniform(0, 4));
       for (int f = 0; f < flips; ++f)
-        b[static_cast<size_t>(rng.uniform(0, static_cast<double>(b.size())))] = static_cast<uint8_t>(rng.uniform(0, 256));
+        b[static_cast<size_t>(rng.uniform(0, static_cast<double>(b.size())))] =
+            static_cast<uint8_t>(rng.uniform(0, 256));
       arm_state_t a;
       status_t s;
       const bool ok = decode_bounded(a, b.data(), b.size()) || decode_bounded(s, b.data(), b.size());
@@ -150,7 +153,9 @@ TEST_CASE("bounded decode in the nodes: vision, camera and arm_control count the
   }
 }
 
-TEST_CASE("bounded decode: a string length of INT_MIN (INTERACTION reason, STATUS counter name) is refused, found by fuzzing") {
+TEST_CASE(
+    "bounded decode: a string length of INT_MIN (INTERACTION reason, STATUS counter name) is refused, found by "
+    "fuzzing") {
   interaction_t in{};
   in.utime = 1;
   in.reason = "approach";

@@ -132,7 +132,8 @@ TEST_CASE("bus: in a live run EKF_STATE count equals IMU count") {
   Process ekf({bin("tandem_ekf"), "--config", sim_profile(), "--lcm-url", kBusUrl});
   Process imu({bin("tandem_imu"), "--config", sim_profile(), "--lcm-url", kBusUrl});
   Process us({bin("tandem_ultrasonic"), "--config", sim_profile(), "--lcm-url", kBusUrl});
-  REQUIRE(pump_until(lcm, 5, [&] { return l.status.count("ekf") && l.status.count("imu") && l.status.count("ultrasonic"); }));
+  REQUIRE(pump_until(lcm, 5,
+                     [&] { return l.status.count("ekf") && l.status.count("imu") && l.status.count("ultrasonic"); }));
   {
     Process world({bin("tandem_sim_world"), "--config", sim_profile(), "--lcm-url", kBusUrl});
     pump_until(lcm, 6, [] { return false; });
@@ -208,11 +209,15 @@ struct PositionListener {
   std::map<std::string, status_t> status;
   std::vector<robot_position_t> positions;
   void on_status(const lcm::ReceiveBuffer*, const std::string&, const status_t* m) { status[m->service] = *m; }
-  void on_position(const lcm::ReceiveBuffer*, const std::string&, const robot_position_t* m) { positions.push_back(*m); }
+  void on_position(const lcm::ReceiveBuffer*, const std::string&, const robot_position_t* m) {
+    positions.push_back(*m);
+  }
 };
 }  // namespace
 
-TEST_CASE("bus: undecodable bytes, NaN and backwards utime on EKF_STATE and MARKER_DETECTION are counted, ROBOT_POSITION intact") {
+TEST_CASE(
+    "bus: undecodable bytes, NaN and backwards utime on EKF_STATE and MARKER_DETECTION are counted, ROBOT_POSITION "
+    "intact") {
   Process sw({bin("tandem_switcher"), "--config", sim_profile(), "--lcm-url", kBusUrl});
   lcm::LCM lcm(kBusUrl);
   REQUIRE(lcm.good());

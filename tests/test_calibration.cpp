@@ -36,7 +36,8 @@ TEST_CASE("tandem calibrate: intrinsics of the simulated camera within 1 % from 
     const double d = rng.uniform(0.3, 0.5), tilt = rng.uniform(10, 40) * M_PI / 180, az = k * 2 * M_PI / 12;
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
     T.linear() = (Eigen::AngleAxisd(tilt, Eigen::Vector3d(std::cos(az), std::sin(az), 0)) *
-                  Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()) * Eigen::AngleAxisd(rng.uniform(-0.3, 0.3), Eigen::Vector3d::UnitZ()))
+                  Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()) *
+                  Eigen::AngleAxisd(rng.uniform(-0.3, 0.3), Eigen::Vector3d::UnitZ()))
                      .toRotationMatrix();
     T.translation() = Eigen::Vector3d(rng.uniform(-0.3, 0.3) * d, rng.uniform(-0.22, 0.22) * d, d);
     camera::FrameRequest f;
@@ -49,7 +50,8 @@ TEST_CASE("tandem calibrate: intrinsics of the simulated camera within 1 % from 
   const std::string out = test::out_path("calibrated.yaml");
   const std::string cmd = std::string(TANDEM_BIN_DIR) +
                           "/tandem_calibrate --target charuco --squares-x 7 --squares-y 5 --square 0.04 --marker 0.03 "
-                          "--dict DICT_5X5_250 --images " + folder + " --out " + out;
+                          "--dict DICT_5X5_250 --images " +
+                          folder + " --out " + out;
   REQUIRE(std::system(cmd.c_str()) == 0);
   const CameraIntrinsics c = load_calibration(out);
   std::printf("calibration: fx %.2f fy %.2f cx %.2f cy %.2f (truth 600 600 320 240), k1 %.4f\n", c.fx(), c.fy(), c.cx(),

@@ -74,8 +74,8 @@ TEST_CASE("tandem calibrate --camera: intrinsics from a video of board views") {
   t.dictionary = cv::aruco::DICT_5X5_250;
   const std::string video = board_video(t, 240);  // calibrate takes every 10th frame
   const CalibrationResult r = calibrate_from_camera(video, 24, t);
-  std::printf("calibration from video: %d views, fx %.2f fy %.2f cx %.2f cy %.2f, RMS %.3f px\n", r.views, r.camera.fx(),
-              r.camera.fy(), r.camera.cx(), r.camera.cy(), r.rms_px);
+  std::printf("calibration from video: %d views, fx %.2f fy %.2f cx %.2f cy %.2f, RMS %.3f px\n", r.views,
+              r.camera.fx(), r.camera.fy(), r.camera.cx(), r.camera.cy(), r.rms_px);
   CHECK(r.views >= 15);
   CHECK(r.camera.fx() == Approx(600).epsilon(0.01));
   CHECK(r.camera.cy() == Approx(240).epsilon(0.01));

@@ -93,10 +93,13 @@ TEST_CASE("config: cross-key and geometry checks name the key and the reason") {
   };
   CHECK_NOTHROW(make("ekf", {}));
   CHECK_NOTHROW(make("ultrasonic", {}));
-  CHECK_THROWS_WITH(make("ekf", {"ekf.r_sigma_min=0.01"}), Contains("ekf.r_sigma_min") && Contains("must not exceed r_sigma"));
-  CHECK_THROWS_WITH(make("ekf", {"ekf.max_imu_gap_s=0.001"}), Contains("ekf.max_imu_gap_s") && Contains("out of range"));
-  CHECK_THROWS_WITH(make("ultrasonic", {"ultrasonic.beacons=[0.8, -0.8, 0.35, 0.8, -0.8, 0.35, 0.8, -0.8, 0.35, 0.8, -0.8, 0.35]"}),
-                    Contains("ultrasonic.beacons") && Contains("degenerate geometry"));
+  CHECK_THROWS_WITH(make("ekf", {"ekf.r_sigma_min=0.01"}),
+                    Contains("ekf.r_sigma_min") && Contains("must not exceed r_sigma"));
+  CHECK_THROWS_WITH(make("ekf", {"ekf.max_imu_gap_s=0.001"}),
+                    Contains("ekf.max_imu_gap_s") && Contains("out of range"));
+  CHECK_THROWS_WITH(
+      make("ultrasonic", {"ultrasonic.beacons=[0.8, -0.8, 0.35, 0.8, -0.8, 0.35, 0.8, -0.8, 0.35, 0.8, -0.8, 0.35]"}),
+      Contains("ultrasonic.beacons") && Contains("degenerate geometry"));
   CHECK_THROWS_WITH(make("ultrasonic", {"ultrasonic.beacons=[0, 0, 0.35, 0.5, 0, 0.35, 1.0, 0, 0.35, 1.6, 0, 0.35]"}),
                     Contains("ultrasonic.beacons") && Contains("degenerate geometry"));
   CHECK_THROWS_WITH(make("ultrasonic", {"ultrasonic.latency_min_s=0.3", "ultrasonic.latency_max_s=0.1"}),

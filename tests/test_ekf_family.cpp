@@ -101,11 +101,12 @@ TEST_CASE("scenario family: the paper gate and no latency compensation on the sa
   const auto base = summarise(run_family(profile_params(), 1, 60));
   const auto paper = summarise(run_family(profile_params({"ekf.gate.kind=paper"}), 1, 60));
   const auto no_lat = summarise(run_family(profile_params({"ekf.latency_compensation=false"}), 1, 60));
-  std::printf("family, 60 scenarios, median EKF/raw: Mahalanobis gate %.3f, paper gate %.3f, latency compensation "
-              "off %.3f; outliers >= 0.1 m rejected %d/%d, %d/%d, %d/%d\n",
-              base.ratio_raw_median, paper.ratio_raw_median, no_lat.ratio_raw_median, base.big_outliers_rejected,
-              base.big_outliers, paper.big_outliers_rejected, paper.big_outliers, no_lat.big_outliers_rejected,
-              no_lat.big_outliers);
+  std::printf(
+      "family, 60 scenarios, median EKF/raw: Mahalanobis gate %.3f, paper gate %.3f, latency compensation "
+      "off %.3f; outliers >= 0.1 m rejected %d/%d, %d/%d, %d/%d\n",
+      base.ratio_raw_median, paper.ratio_raw_median, no_lat.ratio_raw_median, base.big_outliers_rejected,
+      base.big_outliers, paper.big_outliers_rejected, paper.big_outliers, no_lat.big_outliers_rejected,
+      no_lat.big_outliers);
   CHECK(base.ratio_raw_median < no_lat.ratio_raw_median);
   CHECK(base.ratio_raw_median <= paper.ratio_raw_median + 0.02);
 }

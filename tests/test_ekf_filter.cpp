@@ -22,8 +22,8 @@ constexpr Utime kImuPeriod = 5000;  // 200 Hz
 ImuSample still_sample(Utime t, Rng& rng, const Eigen::Vector3d& bias = {0.05, -0.03, 0.08}, double sigma = 0.02) {
   ImuSample s;
   s.utime = t;
-  s.accel_body = Eigen::Vector3d(0, 0, 9.80665) + bias +
-                 Eigen::Vector3d(rng.normal(sigma), rng.normal(sigma), rng.normal(sigma));
+  s.accel_body =
+      Eigen::Vector3d(0, 0, 9.80665) + bias + Eigen::Vector3d(rng.normal(sigma), rng.normal(sigma), rng.normal(sigma));
   s.orientation = Eigen::Quaterniond::Identity();
   return s;
 }
@@ -81,7 +81,6 @@ TEST_CASE("a stationary filter averages fixes: its spread is well below the fixe
   CHECK(run.f.counters().rejected_outlier == 0);
 }
 
-
 TEST_CASE("convergence from a 5 cm initial error to below 1 cm within 0.5 s (Fig. 11)") {
   EkfParams params;
   StaticRun run(params, {0.8, -0.8}, 0.006);
@@ -105,8 +104,8 @@ TEST_CASE("repeated readings are dropped as stale, not used") {
   const auto accepted = run.f.counters().accepted;
   const Fix f{run.t, {0.81, -0.8}};
   CHECK(run.f.on_fix(f) == FixVerdict::Accepted);
-  CHECK(run.f.on_fix(f) == FixVerdict::RejectedStale);                       // same stamp, same values
-  CHECK(run.f.on_fix(Fix{run.t + 1, f.z}) == FixVerdict::RejectedStale);      // same values (eq. 16 "= 0")
+  CHECK(run.f.on_fix(f) == FixVerdict::RejectedStale);                    // same stamp, same values
+  CHECK(run.f.on_fix(Fix{run.t + 1, f.z}) == FixVerdict::RejectedStale);  // same values (eq. 16 "= 0")
   CHECK(run.f.counters().accepted == accepted + 1);
   CHECK(run.f.counters().rejected_stale == 2);
 }
@@ -341,9 +340,10 @@ TEST_CASE("the accelerometer bias and the IMU's yaw error are learned online whi
     if (i % 55 == 54) f.on_fix(Fix{t, p + Eigen::Vector2d(rng.normal(0.006), rng.normal(0.006))});
     if (s > 60) worst_late = std::max(worst_late, (f.state().head<2>() - p).norm());
   }
-  std::printf("online IMU errors: bias %.4f %.4f (true %.4f %.4f), yaw correction %.4f rad (true 0.03); worst error "
-              "after 60 s %.1f mm\n",
-              f.bias().x(), f.bias().y(), bias1.x(), bias1.y(), f.yaw_correction(), 1e3 * worst_late);
+  std::printf(
+      "online IMU errors: bias %.4f %.4f (true %.4f %.4f), yaw correction %.4f rad (true 0.03); worst error "
+      "after 60 s %.1f mm\n",
+      f.bias().x(), f.bias().y(), bias1.x(), bias1.y(), f.yaw_correction(), 1e3 * worst_late);
   CHECK(f.bias().x() == Approx(bias1.x()).margin(0.01));
   CHECK(f.bias().y() == Approx(bias1.y()).margin(0.01));
   CHECK(f.yaw_correction() == Approx(0.03).margin(0.015));
@@ -361,7 +361,8 @@ TEST_CASE("calibration ends when the robot starts moving, from the still samples
     ImuSample m = still_sample(t, rng, bias);
     if (i >= 120) m.accel_body.x() += 0.2;  // accelerating from 0.6 s on
     f.on_imu(m);
-    if (i % 20 == 19) f.on_fix(Fix{t, Eigen::Vector2d(0.8, -0.8) + Eigen::Vector2d(rng.normal(0.004), rng.normal(0.004))});
+    if (i % 20 == 19)
+      f.on_fix(Fix{t, Eigen::Vector2d(0.8, -0.8) + Eigen::Vector2d(rng.normal(0.004), rng.normal(0.004))});
   }
   CHECK(f.phase() != Phase::Calibrating);
   CHECK_FALSE(f.counters().calibration_fallback);

@@ -23,7 +23,7 @@ constexpr Utime kT0 = 1700000000000000;  // µs
 constexpr Utime kDt = 5000;              // 200 Hz, as EKF_STATE
 constexpr int kSamples = 2000;           // 10 s
 constexpr double kGtY = -0.5;
-constexpr double kEkfErrorY = -0.005;    // EKF_STATE sits 5 mm off in y
+constexpr double kEkfErrorY = -0.005;  // EKF_STATE sits 5 mm off in y
 constexpr int8_t kNone = robot_position_t::NONE, kVision = robot_position_t::VISION, kEkf = robot_position_t::EKF;
 
 double gt_x(int k) { return 0.1 + 0.0005 * k; }  // 0.1 m/s along x: 0.5 mm per sample
@@ -36,11 +36,11 @@ struct Planned {
 };
 Planned planned(int k) {
   if (k < 800) return {kVision, 0, 0};
-  if (k < 1200) return {kEkf, 0.007, 0};    // switch at 4.0 s with a 7 mm jump beyond the motion
-  if (k < 1300) return {kNone, 0, 0};       // 6.0 s
-  if (k < 1340) return {kVision, 0, 0};     // 6.5 s, no step (from NONE)
-  if (k < 1600) return {kVision, 0, 0.004}; // 4 mm at 6.7 s, inside the 0.5 s after 6.5 s
-  return {kVision, 0, 0.014};               // 10 mm at 8.0 s, far from any switch
+  if (k < 1200) return {kEkf, 0.007, 0};     // switch at 4.0 s with a 7 mm jump beyond the motion
+  if (k < 1300) return {kNone, 0, 0};        // 6.0 s
+  if (k < 1340) return {kVision, 0, 0};      // 6.5 s, no step (from NONE)
+  if (k < 1600) return {kVision, 0, 0.004};  // 4 mm at 6.7 s, inside the 0.5 s after 6.5 s
+  return {kVision, 0, 0.014};                // 10 mm at 8.0 s, far from any switch
 }
 
 // MARKER_DETECTION on every 8th sample (25 Hz) at the true position; detected=false over
@@ -209,8 +209,8 @@ TEST_CASE("eval switching: the window limits the switches, the CSVs carry source
   const auto rp = lines(dir + "/ROBOT_POSITION.csv");
   REQUIRE(rp.size() == 1 + 1000);  // 5.000 .. 9.995 s
   CHECK(rp[0] == "t_s,x,y,gt_x,gt_y,error,source");
-  CHECK(rp[1] == "5,0.607,-0.5,0.6,-0.5,0.007,2");       // EKF, 7 mm ahead
-  CHECK(rp[1 + 250] == "6.25,nan,nan,0.725,-0.5,nan,0"); // NONE has no position
+  CHECK(rp[1] == "5,0.607,-0.5,0.6,-0.5,0.007,2");        // EKF, 7 mm ahead
+  CHECK(rp[1 + 250] == "6.25,nan,nan,0.725,-0.5,nan,0");  // NONE has no position
   const auto naive = lines(dir + "/NAIVE_SWITCH.csv");
   CHECK(naive[0] == "t_s,x,y,gt_x,gt_y,error");
   CHECK(naive.size() == rp.size());

@@ -1,7 +1,7 @@
 // LoopHost: ordering by (time, sequence), timers, STATUS heartbeat, bad bytes counted.
 #include <tandem/channels.hpp>
-#include <tandem/loop_host.hpp>
 #include <tandem/image_t.hpp>
+#include <tandem/loop_host.hpp>
 #include <tandem/mobile_command_t.hpp>
 
 #include <catch2/catch.hpp>
@@ -42,7 +42,7 @@ TEST_CASE("loop host: events in time order, time never goes back, heartbeat at 1
   m.stop = true;
   host.push("IN", encode(m), 1500000);
   host.push("IN", encode(m), 1200000);  // late: delivered at the current time, not before it
-  host.push("IN", {1, 2, 3}, 1600000);   // undecodable
+  host.push("IN", {1, 2, 3}, 1600000);  // undecodable
   host.run_until(3000000);
   REQUIRE(e->seen.size() == 2);
   CHECK(e->seen[0].first == 1500000);
@@ -93,7 +93,7 @@ TEST_CASE("STATUS watchdog: a node whose output stops, or whose inputs are all r
     CHECK(s.report(t).state == status_t::OK);
   }
   for (int i = 0; i < 2; ++i) CHECK(s.report(t += 1'000'000).state == status_t::OK);  // 2 s quiet: still OK
-  status_t m = s.report(t += 1'000'000);  // 3 s without output
+  status_t m = s.report(t += 1'000'000);                                              // 3 s without output
   CHECK(m.state == status_t::DEGRADED);
   CHECK(m.message.find("no output for 3.0 s") != std::string::npos);
   CHECK(m.message.find("running") != std::string::npos);  // what the node last said is kept

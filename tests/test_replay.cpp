@@ -80,8 +80,12 @@ TEST_CASE("regression: replaying logs/dynamic_live.lcm through ekf and wheel_odo
     const auto dot = key.find('.');
     const auto& m = metrics(r, key.substr(0, dot));
     const std::string what = key.substr(dot + 1);
-    double actual = what == "rmse" ? m.rmse : what == "p95" ? m.p95 : what == "max" ? m.max : what == "rate_hz" ? m.rate_hz
-                  : what == "count" ? static_cast<double>(m.count) : std::nan("");
+    double actual = what == "rmse"      ? m.rmse
+                    : what == "p95"     ? m.p95
+                    : what == "max"     ? m.max
+                    : what == "rate_hz" ? m.rate_hz
+                    : what == "count"   ? static_cast<double>(m.count)
+                                        : std::nan("");
     INFO(key << ": expected " << expected << " ± " << tolerance << ", got " << actual);
     CHECK(std::fabs(actual - expected) <= tolerance);
     ++checked;
@@ -158,7 +162,8 @@ TEST_CASE("a header with a huge length field costs one event, not the rest of th
   LogReadStats st;
   int64_t n = 0;
   const auto t0 = std::chrono::steady_clock::now();
-  read_log(in, [&](const LogEvent&) { ++n; }, &st);
+  read_log(
+      in, [&](const LogEvent&) { ++n; }, &st);
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   int64_t clean = 0;
   read_log(kLiveLog, [&](const LogEvent&) { ++clean; });

@@ -4,16 +4,16 @@
 #include "bus_support.hpp"
 #include "test_support.hpp"
 
-#include <tandem/channels.hpp>
 #include <tandem/arm_state_t.hpp>
+#include <tandem/channels.hpp>
 #include <tandem/log_io.hpp>
 #include <tandem/marker_detection_t.hpp>
 #include <tandem/mobile_command_t.hpp>
 #include <tandem/pose_t.hpp>
 #include <tandem/robot_position_t.hpp>
 
-#include <catch2/catch.hpp>
 #include <yaml-cpp/yaml.h>
+#include <catch2/catch.hpp>
 
 #include <cstdio>
 #include <cstdlib>
@@ -69,7 +69,8 @@ class SupervisedCell {
     std::system((tandem_ + " down >/dev/null 2>&1").c_str());
   }
   int pid(const std::string& program) const {
-    return std::atoi(run_command("supervisorctl -c " + source_dir() + "/deploy/supervisord.conf pid tandem:" + program).c_str());
+    return std::atoi(
+        run_command("supervisorctl -c " + source_dir() + "/deploy/supervisord.conf pid tandem:" + program).c_str());
   }
   std::string log() const { return run_ + "/session.lcm"; }
 
@@ -99,14 +100,17 @@ std::vector<T> read_channel(const std::string& log, const char* channel) {
   read_log(log, [&](const LogEvent& e) {
     if (e.channel != channel) return;
     T m;
-    if (m.decode(e.data.data(), 0, static_cast<int>(e.data.size())) == static_cast<int>(e.data.size())) out.push_back(m);
+    if (m.decode(e.data.data(), 0, static_cast<int>(e.data.size())) == static_cast<int>(e.data.size()))
+      out.push_back(m);
   });
   return out;
 }
 
 }  // namespace
 
-TEST_CASE("supervised cell: vision killed -> ROBOT_POSITION from the EKF within the staleness timeout, VISION again after the restart") {
+TEST_CASE(
+    "supervised cell: vision killed -> ROBOT_POSITION from the EKF within the staleness timeout, VISION again after "
+    "the restart") {
   SupervisedCell cell("cell_vision_kill");
   REQUIRE(wait_for_vision(25));
   const int pid_before = cell.pid("vision");
@@ -126,8 +130,10 @@ TEST_CASE("supervised cell: vision killed -> ROBOT_POSITION from the EKF within 
   // the newest result the killed vision sent, and the first one of its successor
   Utime last_before = 0, first_after = 0;
   for (const auto& d : det) {
-    if (d.utime < killed) last_before = d.utime;
-    else if (!first_after) first_after = d.utime;
+    if (d.utime < killed)
+      last_before = d.utime;
+    else if (!first_after)
+      first_after = d.utime;
   }
   REQUIRE(last_before > 0);
   REQUIRE(first_after > 0);
@@ -139,10 +145,11 @@ TEST_CASE("supervised cell: vision killed -> ROBOT_POSITION from the EKF within 
     if (ekf_from && p.utime > ekf_from && !vision_again && p.source == robot_position_t::VISION) vision_again = p.utime;
   }
   const double stale_s = 4.0 / 30;
-  std::printf("vision killed %.3f s after its last result; ROBOT_POSITION EKF %.3f s after it (timeout %.3f s); "
-              "vision back (first result) after %.2f s, VISION again %.2f s after the kill\n",
-              to_seconds(killed - last_before), to_seconds(ekf_from - last_before), stale_s,
-              to_seconds(first_after - killed), to_seconds(vision_again - killed));
+  std::printf(
+      "vision killed %.3f s after its last result; ROBOT_POSITION EKF %.3f s after it (timeout %.3f s); "
+      "vision back (first result) after %.2f s, VISION again %.2f s after the kill\n",
+      to_seconds(killed - last_before), to_seconds(ekf_from - last_before), stale_s, to_seconds(first_after - killed),
+      to_seconds(vision_again - killed));
   CHECK(vision_before);
   REQUIRE(ekf_from > 0);
   // live: the decision comes with the first EKF sample past the timeout (5 ms apart, plus jitter)
@@ -152,7 +159,9 @@ TEST_CASE("supervised cell: vision killed -> ROBOT_POSITION from the EKF within 
   CHECK(to_seconds(vision_again - first_after) < 1.5);  // N agreeing frames after it is back
 }
 
-TEST_CASE("supervised cell: ekf and vision gone -> the arm holds and MOBILE_COMMAND stop within the timeout, killed, supervisord brings them back and the cell goes on") {
+TEST_CASE(
+    "supervised cell: ekf and vision gone -> the arm holds and MOBILE_COMMAND stop within the timeout, killed, "
+    "supervisord brings them back and the cell goes on") {
   SupervisedCell cell("cell_failsafe");
   REQUIRE(wait_for_vision(25));
   // 1. killed: supervisord restarts both at once (the EKF takes up its stored calibration)
@@ -208,17 +217,21 @@ TEST_CASE("supervised cell: ekf and vision gone -> the arm holds and MOBILE_COMM
   for (const auto& a : arm) {
     if (a.utime < stop_at + from_seconds(0.5) || a.utime > back) continue;
     if (!held) held = &a;
-    arm_motion = std::max(arm_motion, std::hypot(a.ee_position[0] - held->ee_position[0], a.ee_position[1] - held->ee_position[1]));
+    arm_motion = std::max(arm_motion,
+                          std::hypot(a.ee_position[0] - held->ee_position[0], a.ee_position[1] - held->ee_position[1]));
   }
   double speed_after = 0;
   for (const auto& g : truth)
-    if (resume_at && g.utime > resume_at + from_seconds(1.5)) speed_after = std::max(speed_after, std::hypot(g.velocity[0], g.velocity[1]));
+    if (resume_at && g.utime > resume_at + from_seconds(1.5))
+      speed_after = std::max(speed_after, std::hypot(g.velocity[0], g.velocity[1]));
   const double timeout = 0.3;  // arm_control.position_timeout_s; the switcher's NONE comes sooner
-  std::printf("ekf and vision killed: longest NONE %.3f s (supervisord restarted both); stopped for 2 s: MOBILE_COMMAND "
-              "stop %.3f s after the last position (timeout %.1f s), the arm moved %.1f mm while held; resumed %.2f s after the start, "
-              "robot at %.3f m/s again\n",
-              to_seconds(longest_none), to_seconds(stop_at - last_good), timeout, 1000 * arm_motion,
-              resume_at ? to_seconds(resume_at - back) : -1.0, speed_after);
+  std::printf(
+      "ekf and vision killed: longest NONE %.3f s (supervisord restarted both); stopped for 2 s: MOBILE_COMMAND "
+      "stop %.3f s after the last position (timeout %.1f s), the arm moved %.1f mm while held; resumed %.2f s after "
+      "the start, "
+      "robot at %.3f m/s again\n",
+      to_seconds(longest_none), to_seconds(stop_at - last_good), timeout, 1000 * arm_motion,
+      resume_at ? to_seconds(resume_at - back) : -1.0, speed_after);
   // supervisord brings them back within a few seconds; if positions were gone for longer than
   // arm_control's timeout, the fail-safe must have stopped the robot meanwhile
   CHECK(to_seconds(longest_none) < 3.0);
@@ -250,8 +263,9 @@ TEST_CASE("supervised cell: the recorder killed and restarted appends to the ses
     before += g.utime < killed - from_seconds(1);
     after += g.utime > killed + from_seconds(2);
   }
-  std::printf("recorder killed: %d GROUND_TRUTH before, %d after its restart in one log (%.1f MB, %.1f MB at the kill)\n",
-              before, after, std::filesystem::file_size(cell.log()) / 1e6, size_before / 1e6);
+  std::printf(
+      "recorder killed: %d GROUND_TRUTH before, %d after its restart in one log (%.1f MB, %.1f MB at the kill)\n",
+      before, after, std::filesystem::file_size(cell.log()) / 1e6, size_before / 1e6);
   CHECK(std::filesystem::file_size(cell.log()) > size_before);
   CHECK(before > 200);  // over a second at 200 Hz before the kill, none lost to an overwrite
   CHECK(after > 200);

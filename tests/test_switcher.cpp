@@ -103,8 +103,8 @@ struct Scenario {
           VisionInput v;
           v.utime = next_frame;
           v.detected = !covered(s);
-          const Eigen::Vector2d p = truth(next_frame) + vision_error(s) +
-                                    Eigen::Vector2d(rng.normal(vision_sigma), rng.normal(vision_sigma));
+          const Eigen::Vector2d p =
+              truth(next_frame) + vision_error(s) + Eigen::Vector2d(rng.normal(vision_sigma), rng.normal(vision_sigma));
           v.position = Eigen::Vector3d(p.x(), p.y(), 0);
           in_flight.push_back(v);
         }
@@ -130,8 +130,8 @@ struct Scenario {
     for (size_t k = 1; k < outs.size(); ++k) {
       const double s = s_of(outs[k].o.utime);
       if (s < from_s || s >= to_s) continue;
-      const Eigen::Vector2d d = (outs[k].o.position.head<2>() - outs[k - 1].o.position.head<2>()) -
-                                (outs[k].truth - outs[k - 1].truth);
+      const Eigen::Vector2d d =
+          (outs[k].o.position.head<2>() - outs[k - 1].o.position.head<2>()) - (outs[k].truth - outs[k - 1].truth);
       m = std::max(m, d.norm());
     }
     return m;
@@ -166,15 +166,16 @@ TEST_CASE("switcher: VISION while the marker is seen, every EKF sample answered,
   const double since = sc.first_source(Source::Vision, 0);
   std::printf("switcher: first VISION output at %.3f s; VISION RMSE %.2f mm (EKF error ~%.1f mm)\n", since,
               1000 * sc.rmse(1, 5, Source::Vision), 1000 * sc.ekf_err.norm());
-  CHECK(since <= 3 * 0.0334 + 0.01 + 0.006);  // the third detection, plus its latency
-  CHECK(sc.first_source(Source::Ekf, 0) == 0);    // the EKF answers until vision is confirmed
+  CHECK(since <= 3 * 0.0334 + 0.01 + 0.006);        // the third detection, plus its latency
+  CHECK(sc.first_source(Source::Ekf, 0) == 0);      // the EKF answers until vision is confirmed
   CHECK(sc.first_source(Source::Ekf, 0.2) == 1e9);  // nothing disagreed: never again
   // carried forward by the EKF's motion between 30 Hz images: vision's accuracy at 200 Hz
   CHECK(sc.rmse(1, 5, Source::Vision) < 0.0006);
   CHECK(sc.sw.counters().switches == 2);  // NONE -> EKF -> VISION
 }
 
-TEST_CASE("switcher: EKF within one frame of the first detected=false, back after N agreeing frames, no step either way") {
+TEST_CASE(
+    "switcher: EKF within one frame of the first detected=false, back after N agreeing frames, no step either way") {
   Scenario sc;
   sc.covered = [](double s) { return s >= 3.0 && s < 5.0; };
   sc.run_for(8);
@@ -284,7 +285,9 @@ TEST_CASE("switcher: an EKF that is not RUNNING is never used, NONE when vision 
   CHECK(sc.outs.size() == static_cast<size_t>(sc.ekf_samples));  // still one answer per EKF_STATE
 }
 
-TEST_CASE("switcher: a wrong detection in VISION is rejected, vision that persistently disagrees wins after the override count") {
+TEST_CASE(
+    "switcher: a wrong detection in VISION is rejected, vision that persistently disagrees wins after the override "
+    "count") {
   Scenario sc;
   sc.vision_error = [](double s) {
     if (std::fabs(s - 2.0) < 0.02) return Eigen::Vector2d(0.10, 0);  // one wrong frame
@@ -321,7 +324,7 @@ TEST_CASE("switcher: the offset holds while the EKF gets no fixes and fades with
   }
   SECTION("no fix for longer than fix_gap_s: it holds") {
     sc.next_fix = kT0 + from_seconds(100);  // blackout from now
-    sc.run_for(1.5);                          // the last fix ages past 1 s after ~0.85 s
+    sc.run_for(1.5);                        // the last fix ages past 1 s after ~0.85 s
     sc.run_for(1.0);
     const Eigen::Vector2d o1 = sc.outs.back().o.offset;
     sc.run_for(1.0);
@@ -395,7 +398,7 @@ TEST_CASE("switcher node: undecodable, NaN and backwards utime on both inputs ar
   push(channel::kEkfState, ekf(t, std::nan("")));
   auto d = det(t, std::nan(""));
   push(channel::kMarkerDetection, d);
-  push(channel::kEkfState, ekf(t - 100000, 0.5));          // backwards
+  push(channel::kEkfState, ekf(t - 100000, 0.5));         // backwards
   push(channel::kMarkerDetection, det(t - 100000, 0.5));  // backwards
   auto not_seen = det(t + 1, std::nan(""));
   not_seen.detected = false;  // detected=false: its other fields are meaningless, NaN is fine

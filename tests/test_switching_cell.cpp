@@ -114,8 +114,10 @@ void naive_switch(const CellLog& L, Figures* f) {
   for (const auto& e : L.ekf) {
     while (d < L.det.size() && L.det[d].t <= e.t) ++d;
     const bool vision = d > 0 && L.det[d - 1].detected && to_seconds(e.t - L.det[d - 1].t) <= kStale;
-    if (vision) naive.push_back({e.t, 1, L.det[d - 1].x, L.det[d - 1].y});
-    else if (e.running) naive.push_back({e.t, 2, e.x, e.y});
+    if (vision)
+      naive.push_back({e.t, 1, L.det[d - 1].x, L.det[d - 1].y});
+    else if (e.running)
+      naive.push_back({e.t, 2, e.x, e.y});
   }
   double s2 = 0;
   for (size_t k = 0; k < naive.size(); ++k) {
@@ -129,7 +131,8 @@ void naive_switch(const CellLog& L, Figures* f) {
 }
 
 // Every acceptance point of the occlusion scenario on one log; prints its figures.
-Figures check_occlusion_run(const std::string& log, const std::string& name, double flicker_from_s, double flicker_to_s) {
+Figures check_occlusion_run(const std::string& log, const std::string& name, double flicker_from_s,
+                            double flicker_to_s) {
   const CellLog L(log);
   Figures f;
   INFO(name);
@@ -179,7 +182,8 @@ Figures check_occlusion_run(const std::string& log, const std::string& name, dou
     const Utime last = L.det[k - 1].t;
     bool ekf_in_time = false;
     for (const auto& q : L.pos)
-      if (q.t > last && to_seconds(q.t - last) <= kStale + 0.0051 && q.source == robot_position_t::EKF) ekf_in_time = true;
+      if (q.t > last && to_seconds(q.t - last) <= kStale + 0.0051 && q.source == robot_position_t::EKF)
+        ekf_in_time = true;
     INFO("frames stopped after " << L.s(last) << " s");
     CHECK(ekf_in_time);
   }
@@ -194,7 +198,8 @@ Figures check_occlusion_run(const std::string& log, const std::string& name, dou
                        to_seconds(L.det[d - 1].t - L.det[d - 3].t) < 2.5 * kFrame;  // consecutive frames
     if (!three || to_seconds(q.t - L.det[d - 1].t) > kFrame) continue;
     // the third detection must have been taken in: allow one frame after a return
-    if (to_seconds(q.t - L.det[d - 1].t) < 0 || (d >= 4 && !L.det[d - 4].detected && to_seconds(q.t - L.det[d - 1].t) < 0.006))
+    if (to_seconds(q.t - L.det[d - 1].t) < 0 ||
+        (d >= 4 && !L.det[d - 4].detected && to_seconds(q.t - L.det[d - 1].t) < 0.006))
       continue;
     ++seen;
     seen_vision += q.source == robot_position_t::VISION;
@@ -215,7 +220,8 @@ Figures check_occlusion_run(const std::string& log, const std::string& name, dou
 
   std::printf(
       "%s: ROBOT_POSITION RMSE %.2f mm over %zu samples (= %zu EKF_STATE), %d switches, largest handover step %.3f mm "
-      "beyond the robot's motion; the paper's naive switch on this log: %d switches, largest step %.2f mm, RMSE %.2f mm\n",
+      "beyond the robot's motion; the paper's naive switch on this log: %d switches, largest step %.2f mm, RMSE %.2f "
+      "mm\n",
       name.c_str(), 1000 * f.rmse, L.pos.size(), L.ekf.size(), f.switches, 1000 * f.max_handover_step, f.naive_switches,
       1000 * f.naive_step, 1000 * f.naive_rmse);
   CHECK(f.rmse <= 0.004);
@@ -227,7 +233,9 @@ Figures check_occlusion_run(const std::string& log, const std::string& name, dou
 
 }  // namespace
 
-TEST_CASE("switching cell: the occlusion scenario (default seeds) — VISION when seen, EKF within a frame, no jump, RMSE <= 4 mm") {
+TEST_CASE(
+    "switching cell: the occlusion scenario (default seeds) — VISION when seen, EKF within a frame, no jump, RMSE <= 4 "
+    "mm") {
   const std::string log = simulate("switching_default", following({}), 48, kFollowingCell);
   const Figures f = check_occlusion_run(log, "occlusion, default seeds", 20.0, 21.03);
   CHECK(f.naive_step > f.max_handover_step);
@@ -270,8 +278,8 @@ TEST_CASE("switching cell: other seeds and a figure-eight hold the same figures"
         "imu.seed=7", "ultrasonic.seed=8", "camera.render.seed=9"}},
   };
   for (const auto& v : variants) {
-    const std::string log =
-        simulate(std::string("switching_") + std::to_string(&v - variants.data()), following(v.overrides), 40, kFollowingCell);
+    const std::string log = simulate(std::string("switching_") + std::to_string(&v - variants.data()),
+                                     following(v.overrides), 40, kFollowingCell);
     check_occlusion_run(log, v.name, 20.0, 21.03);
   }
 }

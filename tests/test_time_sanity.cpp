@@ -21,7 +21,9 @@
 
 using namespace tandem;
 
-TEST_CASE("time sanity: UtimeGate drops a jump ahead, a backwards and a far-future stamp, and re-anchors on a consistent run") {
+TEST_CASE(
+    "time sanity: UtimeGate drops a jump ahead, a backwards and a far-future stamp, and re-anchors on a consistent "
+    "run") {
   UtimeGate g("IMU", {2.0, 2.0, 10, false});
   std::string why;
   const Utime t0 = 1700000000000000;
@@ -88,7 +90,8 @@ struct BackupRun {
 }  // namespace
 
 TEST_CASE("time sanity in the nodes: one IMU stamped INT64_MAX or +1 h -> EKF_STATE goes on at 200 Hz") {
-  for (const Utime bad : {Utime{INT64_MAX}, Utime{1700000000000000 + 8 * kMicrosPerSecond + 3600LL * kMicrosPerSecond}}) {
+  for (const Utime bad :
+       {Utime{INT64_MAX}, Utime{1700000000000000 + 8 * kMicrosPerSecond + 3600LL * kMicrosPerSecond}}) {
     BackupRun r;
     imu_t m{};
     m.utime = bad;

@@ -80,14 +80,17 @@ TEST_CASE("calibration files: ROS ost.yaml and OpenCV YAML read the same, bad fi
   CHECK(back.distortion == ros.distortion);
 
   CHECK_THROWS_WITH(load_calibration("/nonexistent/calib.yaml"), Contains("cannot open"));
-  CHECK_THROWS_WITH(load_calibration(write("no_k.yaml", "image_width: 640\nimage_height: 480\n")), Contains("missing camera_matrix"));
-  CHECK_THROWS_WITH(load_calibration(write("short_k.yaml",
-                                           "image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [1, 2]}\n"
-                                           "distortion_coefficients: {rows: 1, cols: 5, data: [0, 0, 0, 0, 0]}\n")),
-                    Contains("must have 9 values"));
+  CHECK_THROWS_WITH(load_calibration(write("no_k.yaml", "image_width: 640\nimage_height: 480\n")),
+                    Contains("missing camera_matrix"));
+  CHECK_THROWS_WITH(
+      load_calibration(write("short_k.yaml",
+                             "image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [1, 2]}\n"
+                             "distortion_coefficients: {rows: 1, cols: 5, data: [0, 0, 0, 0, 0]}\n")),
+      Contains("must have 9 values"));
   CHECK_THROWS_WITH(load_calibration(write("broken.yaml", "camera_matrix: [unclosed\n")), Contains("YAML"));
-  CHECK_THROWS_AS(load_calibration(write("bad_cv.yaml", "%YAML:1.0\n---\ncamera_matrix: !!opencv-matrix\n   rows: 3\n")),
-                  CalibrationError);
+  CHECK_THROWS_AS(
+      load_calibration(write("bad_cv.yaml", "%YAML:1.0\n---\ncamera_matrix: !!opencv-matrix\n   rows: 3\n")),
+      CalibrationError);
 }
 
 TEST_CASE("real photograph: id 1 found, every corner within 0.5 px, distance consistent with the intrinsics") {
@@ -122,8 +125,9 @@ TEST_CASE("real photograph: id 1 found, every corner within 0.5 px, distance con
 
 TEST_CASE("tandem detect prints the same corners as JSON and fails clearly on an unreadable image") {
   const std::string out = test::out_path("detect.json");
-  const std::string cmd = std::string(TANDEM_BIN_DIR) + "/tandem_detect --dict DICT_5X5_1000 --id 1 --size 0.14 --calib " +
-                          kData + "ost.yaml " + kData + "tag_01_d7_14cm.png > " + out;
+  const std::string cmd = std::string(TANDEM_BIN_DIR) +
+                          "/tandem_detect --dict DICT_5X5_1000 --id 1 --size 0.14 --calib " + kData + "ost.yaml " +
+                          kData + "tag_01_d7_14cm.png > " + out;
   REQUIRE(std::system(cmd.c_str()) == 0);
   std::ifstream f(out);
   std::string json((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());

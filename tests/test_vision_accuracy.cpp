@@ -96,7 +96,8 @@ TEST_CASE("accuracy grid: >= 99 % detected, translation median <= 2 mm, p95 <= 5
           if (width < 30) continue;
           // only markers wholly in view, with their white quiet zone
           bool inside = true;
-          for (const auto& q : renderer.project(T, {{-0.07, 0.07, 0}, {0.07, 0.07, 0}, {0.07, -0.07, 0}, {-0.07, -0.07, 0}}))
+          for (const auto& q :
+               renderer.project(T, {{-0.07, 0.07, 0}, {0.07, 0.07, 0}, {0.07, -0.07, 0}, {-0.07, -0.07, 0}}))
             inside = inside && q.x >= 2 && q.y >= 2 && q.x <= 637 && q.y <= 477;
           if (!inside) continue;
           ++eligible;
@@ -113,7 +114,8 @@ TEST_CASE("accuracy grid: >= 99 % detected, translation median <= 2 mm, p95 <= 5
             c.assign(a.begin(), a.end());
           }
           const std::array<cv::Point2f, 4> a{c[0], c[1], c[2], c[3]};
-          auto poses = vision::marker_pose_candidates(a, cell.marker.side_m, cv::Mat(cell.camera.K), cv::Mat(cell.camera.distortion));
+          auto poses = vision::marker_pose_candidates(a, cell.marker.side_m, cv::Mat(cell.camera.K),
+                                                      cv::Mat(cell.camera.distortion));
           REQUIRE(!poses.empty());
           vision::refine_pose(poses[0], a, cell.marker.side_m, cv::Mat(cell.camera.K), cv::Mat(cell.camera.distortion));
           errors.push_back((poses[0].T_C_A.translation() - T.translation()).norm());
@@ -123,8 +125,10 @@ TEST_CASE("accuracy grid: >= 99 % detected, translation median <= 2 mm, p95 <= 5
   }
   const double rate = static_cast<double>(detected) / eligible;
   const double median = quantile(errors, 0.5), p95 = quantile(errors, 0.95);
-  std::printf("accuracy grid: %d/%d markers >= 30 px detected (%.1f %%), translation error median %.2f mm, p95 %.2f mm, max %.2f mm\n",
-              detected, eligible, 100 * rate, 1000 * median, 1000 * p95, 1000 * quantile(errors, 1.0));
+  std::printf(
+      "accuracy grid: %d/%d markers >= 30 px detected (%.1f %%), translation error median %.2f mm, p95 %.2f mm, max "
+      "%.2f mm\n",
+      detected, eligible, 100 * rate, 1000 * median, 1000 * p95, 1000 * quantile(errors, 1.0));
   CHECK(eligible >= 250);
   CHECK(rate >= 0.99);
   CHECK(median <= 0.002);
@@ -146,8 +150,8 @@ TEST_CASE("moving sequences: no published pose is flipped (orientation error alw
       const double t = k / 30.0;
       // drifting across the image, tilting between 0 and 40 degrees and turning
       const double tilt = (20 + 20 * std::sin(2 * M_PI * t / 3.0 + seq)) * M_PI / 180;
-      const Eigen::Isometry3d T = marker_pose(d0 + 0.1 * std::sin(t), 0.25 * std::sin(0.7 * t + seq), 0.15 * std::cos(0.5 * t),
-                                              tilt, az + 0.3 * t, yaw0 + 0.4 * t);
+      const Eigen::Isometry3d T = marker_pose(d0 + 0.1 * std::sin(t), 0.25 * std::sin(0.7 * t + seq),
+                                              0.15 * std::cos(0.5 * t), tilt, az + 0.3 * t, yaw0 + 0.4 * t);
       const cv::Mat img = renderer.render(request(T, Eigen::Vector3d(0.1, 0.05, 0), 0.008));
       const Utime ut = 1000000 + static_cast<Utime>(k) * 33333;
       const vision::Detection det = tracker.process(img, ut, Eigen::Isometry3d::Identity());
@@ -174,9 +178,10 @@ TEST_CASE("background only: no false detection over 1000 frames") {
     // looking down at the table from 0.3-2 m, tilted up to 30 degrees, anywhere over it
     const double h = rng.uniform(0.3, 2.0), tilt = rng.uniform(0, 30) * M_PI / 180, az = rng.uniform(0, 2 * M_PI);
     Eigen::Isometry3d T_U_C = Eigen::Isometry3d::Identity();
-    T_U_C.linear() = (Eigen::AngleAxisd(az, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitX()) *
-                      Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()))
-                         .toRotationMatrix();
+    T_U_C.linear() =
+        (Eigen::AngleAxisd(az, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitX()) *
+         Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()))
+            .toRotationMatrix();
     T_U_C.translation() = Eigen::Vector3d(rng.uniform(0.2, 1.4), rng.uniform(-1.4, -0.2), h);
     camera::FrameRequest f;
     f.T_C_U = T_U_C.inverse();
@@ -211,8 +216,7 @@ TEST_CASE("ROI from a ROBOT_POSITION hint: a wrong hint costs a full-frame searc
     const double yaw = rng.uniform(-M_PI, M_PI);
     camera::FrameRequest f;
     f.T_C_U = T_U_C.inverse();
-    f.T_C_A = f.T_C_A_start = f.T_C_A_end =
-        f.T_C_U * make_isometry(robot, quat_from_yaw(yaw)) * cell.T_M_A;
+    f.T_C_A = f.T_C_A_start = f.T_C_A_end = f.T_C_U * make_isometry(robot, quat_from_yaw(yaw)) * cell.T_M_A;
     const cv::Mat img = renderer.render(f);
     const Utime t = 1000000 + k * 33333;
     vision::MarkerTracker reference(full_frame, cell);
@@ -234,8 +238,11 @@ TEST_CASE("ROI from a ROBOT_POSITION hint: a wrong hint costs a full-frame searc
       same += px < 0.05 && (d.robot_U - ref.robot_U).norm() < 1e-4;
     }
   }
-  std::printf("wrong hints: %d/%d detections equal to the full frame's (worst %.4f px, %.5f mm), %d from the ROI, %d ROI misses "
-              "answered by the full frame\n", same, frames, worst_px, 1000 * worst_m, roi_hits, fallbacks);
+  std::printf(
+      "wrong hints: %d/%d detections equal to the full frame's (worst %.4f px, %.5f mm), %d from the ROI, %d ROI "
+      "misses "
+      "answered by the full frame\n",
+      same, frames, worst_px, 1000 * worst_m, roi_hits, fallbacks);
   CHECK(same == frames);
   CHECK(roi_hits > 0);
   CHECK(fallbacks > 0);

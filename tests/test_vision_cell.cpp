@@ -3,11 +3,11 @@
 #include "camera/image_codec.hpp"
 #include "test_support.hpp"
 
+#include <tandem/arm_state_t.hpp>
 #include <tandem/channels.hpp>
+#include <tandem/frames.hpp>
 #include <tandem/log_io.hpp>
 #include <tandem/loop_host.hpp>
-#include <tandem/arm_state_t.hpp>
-#include <tandem/frames.hpp>
 #include <tandem/marker_detection_t.hpp>
 #include <tandem/pose_t.hpp>
 
@@ -53,18 +53,21 @@ DetectionCounts count_detections(const std::string& log, double from_s, double t
 }  // namespace
 
 TEST_CASE("vision cell: dynamic path, fixed overhead camera: MARKER_DETECTION RMSE <= 0.005 m") {
-  const std::string log = simulate("vision_dynamic", {"cell.camera_mount=fixed", "camera.occlusions=[]", "camera.freezes=[]"}, 50, kVisionNodes);
+  const std::string log = simulate(
+      "vision_dynamic", {"cell.camera_mount=fixed", "camera.occlusions=[]", "camera.freezes=[]"}, 50, kVisionNodes);
   const EvalReport r = evaluate_log(log);
   const auto& v = metrics(r, channel::kMarkerDetection);
   const DetectionCounts c = count_detections(log, 0, 1e9);
-  std::printf("vision cell: MARKER_DETECTION RMSE %.4f m, p95 %.4f m, max %.4f m, %d/%d frames detected, %.1f Hz\n", v.rmse,
-              v.p95, v.max, c.detected, c.frames, v.rate_hz);
+  std::printf("vision cell: MARKER_DETECTION RMSE %.4f m, p95 %.4f m, max %.4f m, %d/%d frames detected, %.1f Hz\n",
+              v.rmse, v.p95, v.max, c.detected, c.frames, v.rate_hz);
   CHECK(v.rmse <= 0.005);
   CHECK(c.detected >= 0.98 * c.frames);
   CHECK(v.rate_hz == Approx(30).margin(1));
 }
 
-TEST_CASE("vision cell: during a full occlusion detected=false from the first occluded frame, a covered corner never gives a wrong pose") {
+TEST_CASE(
+    "vision cell: during a full occlusion detected=false from the first occluded frame, a covered corner never gives a "
+    "wrong pose") {
   const std::string log = simulate("vision_occluded",
                                    {"camera.occlusions=[{start_s: 8, duration_s: 3, kind: full}, "
                                     "{start_s: 15, duration_s: 3, kind: corner}]",
@@ -93,7 +96,9 @@ TEST_CASE("vision node: truncated MJPEG, sizes that disagree and undecodable byt
   Config section = profile.section("vision");
   host.add_node("vision", node_spec("vision").make(section, profile));
   int detections = 0;
-  host.set_tap([&](const std::string& ch, const std::vector<uint8_t>&, Utime) { detections += ch == channel::kMarkerDetection; });
+  host.set_tap([&](const std::string& ch, const std::vector<uint8_t>&, Utime) {
+    detections += ch == channel::kMarkerDetection;
+  });
   host.start(1000000);
   auto push = [&](const image_t& m, Utime t) {
     std::vector<uint8_t> b(static_cast<size_t>(m.getEncodedSize()));
@@ -110,7 +115,7 @@ TEST_CASE("vision node: truncated MJPEG, sizes that disagree and undecodable byt
   push(raw, 1200000);
   host.push(channel::kCameraImage, {0xde, 0xad, 0xbe, 0xef}, 1300000);
   image_t small = camera::encode_image(cv::Mat(240, 320, CV_8U, cv::Scalar(100)), 1400000, image_t::GRAY8, 90);
-  push(small, 1400000);  // decodes, but is not the calibrated size
+  push(small, 1400000);                                                   // decodes, but is not the calibrated size
   push(camera::encode_image(img, 1500000, image_t::GRAY8, 90), 1500000);  // a good, empty frame
   host.run_until(2500000);
   const StatusCounters* st = host.status_of("vision");
@@ -155,7 +160,8 @@ class FollowingArm : public Node {
 
 TEST_CASE("vision cell, eye-in-hand: the robot through ARM_STATE (interpolated) and T_E_C stays accurate") {
   LoopHost host;
-  Config profile = Config::load_file(sim_profile(), {"cell.camera_mount=arm", "camera.occlusions=[]", "camera.freezes=[]"});
+  Config profile =
+      Config::load_file(sim_profile(), {"cell.camera_mount=arm", "camera.occlusions=[]", "camera.freezes=[]"});
   for (const char* n : {"sim_world", "camera", "vision"}) {
     Config section = profile.section(n);
     host.add_node(n, node_spec(n).make(section, profile));
@@ -172,7 +178,8 @@ TEST_CASE("vision cell, eye-in-hand: the robot through ARM_STATE (interpolated) 
   }
   const auto& v = metrics(evaluate_log(log), channel::kMarkerDetection);
   const DetectionCounts c = count_detections(log, 1, 1e9);
-  std::printf("eye-in-hand: MARKER_DETECTION RMSE %.2f mm, max %.2f mm, %d/%d frames detected\n", 1000 * v.rmse, 1000 * v.max, c.detected, c.frames);
+  std::printf("eye-in-hand: MARKER_DETECTION RMSE %.2f mm, max %.2f mm, %d/%d frames detected\n", 1000 * v.rmse,
+              1000 * v.max, c.detected, c.frames);
   CHECK(c.detected >= 0.95 * c.frames);
   CHECK(v.rmse <= 0.005);
 }

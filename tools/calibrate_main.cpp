@@ -15,7 +15,9 @@ int main(int argc, char** argv) {
   tandem::CalibrationTarget target;
   std::string images, camera, out, dict = "DICT_5X5_250", kind = "charuco";
   int frames = 25;
-  app.add_option("--target", kind, "charuco | chessboard")->capture_default_str()->check(CLI::IsMember({"charuco", "chessboard"}));
+  app.add_option("--target", kind, "charuco | chessboard")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"charuco", "chessboard"}));
   app.add_option("--squares-x", target.squares_x, "squares along x")->capture_default_str();
   app.add_option("--squares-y", target.squares_y, "squares along y")->capture_default_str();
   app.add_option("--square", target.square_m, "square side (m)")->capture_default_str();

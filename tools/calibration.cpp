@@ -14,7 +14,8 @@ namespace tandem {
 namespace {
 cv::Ptr<cv::aruco::CharucoBoard> board_of(const CalibrationTarget& t) {
   return cv::aruco::CharucoBoard::create(t.squares_x, t.squares_y, static_cast<float>(t.square_m),
-                                         static_cast<float>(t.marker_m), cv::aruco::getPredefinedDictionary(t.dictionary));
+                                         static_cast<float>(t.marker_m),
+                                         cv::aruco::getPredefinedDictionary(t.dictionary));
 }
 }  // namespace
 
@@ -54,24 +55,29 @@ CalibrationResult calibrate_from_images(const std::vector<cv::Mat>& images, cons
       all_ids.push_back(ci);
     }
     r.views = static_cast<int>(all_corners.size());
-    if (r.views < 4) throw std::runtime_error("the ChArUco board was found in only " + std::to_string(r.views) + " views (need 4)");
+    if (r.views < 4)
+      throw std::runtime_error("the ChArUco board was found in only " + std::to_string(r.views) + " views (need 4)");
     r.rms_px = cv::aruco::calibrateCameraCharuco(all_corners, all_ids, board, size, K, D);
   } else {
     const cv::Size inner(t.squares_x - 1, t.squares_y - 1);
     std::vector<cv::Point3f> obj;
     for (int y = 0; y < inner.height; ++y)
-      for (int x = 0; x < inner.width; ++x) obj.emplace_back(static_cast<float>(x * t.square_m), static_cast<float>(y * t.square_m), 0.f);
+      for (int x = 0; x < inner.width; ++x)
+        obj.emplace_back(static_cast<float>(x * t.square_m), static_cast<float>(y * t.square_m), 0.f);
     std::vector<std::vector<cv::Point3f>> objs;
     std::vector<std::vector<cv::Point2f>> imgs;
     for (const auto& img : images) {
       std::vector<cv::Point2f> c;
-      if (!cv::findChessboardCorners(img, inner, c, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE)) continue;
-      cv::cornerSubPix(img, c, cv::Size(5, 5), cv::Size(-1, -1), cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 40, 0.001));
+      if (!cv::findChessboardCorners(img, inner, c, cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE))
+        continue;
+      cv::cornerSubPix(img, c, cv::Size(5, 5), cv::Size(-1, -1),
+                       cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 40, 0.001));
       objs.push_back(obj);
       imgs.push_back(c);
     }
     r.views = static_cast<int>(imgs.size());
-    if (r.views < 4) throw std::runtime_error("the chessboard was found in only " + std::to_string(r.views) + " views (need 4)");
+    if (r.views < 4)
+      throw std::runtime_error("the chessboard was found in only " + std::to_string(r.views) + " views (need 4)");
     r.rms_px = cv::calibrateCamera(objs, imgs, size, K, D, cv::noArray(), cv::noArray());
   }
   r.camera.K = cv::Matx33d(K);
@@ -93,7 +99,8 @@ CalibrationResult calibrate_from_folder(const std::string& folder, const Calibra
   for (const auto& f : files) {
     cv::Mat img = cv::imread(f, cv::IMREAD_GRAYSCALE);
     if (img.empty()) throw std::runtime_error("cannot read image '" + f + "'");
-    if (!images.empty() && img.size() != images.front().size()) throw std::runtime_error("'" + f + "' differs in size from the other images");
+    if (!images.empty() && img.size() != images.front().size())
+      throw std::runtime_error("'" + f + "' differs in size from the other images");
     images.push_back(img);
   }
   return calibrate_from_images(images, t);
@@ -107,8 +114,10 @@ CalibrationResult calibrate_from_camera(const std::string& device, int frames, c
   for (int i = 0; static_cast<int>(images.size()) < frames && i < frames * 30; ++i) {
     if (!cap.read(frame) || frame.empty()) break;
     if (i % 10) continue;  // spread the views over time: move the board between them
-    if (frame.channels() == 3) cv::cvtColor(frame, gray, cv::COLOR_BGR2GRAY);
-    else gray = frame;
+    if (frame.channels() == 3)
+      cv::cvtColor(frame, gray, cv::COLOR_BGR2GRAY);
+    else
+      gray = frame;
     images.push_back(gray.clone());
   }
   return calibrate_from_images(images, t);

@@ -36,7 +36,8 @@ int main(int argc, char** argv) {
   double size = 0;
   std::vector<std::string> images;
   std::string refine = "subpix";
-  app.add_option("--refine", refine, "corner refinement: subpix (OpenCV) | edges (subpix, then fitted edge lines; needs --calib)")
+  app.add_option("--refine", refine,
+                 "corner refinement: subpix (OpenCV) | edges (subpix, then fitted edge lines; needs --calib)")
       ->capture_default_str()
       ->check(CLI::IsMember({"subpix", "edges"}));
   app.add_option("--dict", dict_name, "ArUco dictionary")->capture_default_str();
@@ -98,8 +99,9 @@ int main(int argc, char** argv) {
           const auto& T = cands[0].T_C_A;
           const Eigen::Quaterniond q(T.linear());
           o << ", \"pose\": {\"position\": [" << T.translation().x() << ", " << T.translation().y() << ", "
-            << T.translation().z() << "], \"orientation\": [" << q.w() << ", " << q.x() << ", " << q.y() << ", " << q.z()
-            << "], \"distance\": " << T.translation().norm() << ", \"reprojection_error_px\": " << cands[0].rms_px;
+            << T.translation().z() << "], \"orientation\": [" << q.w() << ", " << q.x() << ", " << q.y() << ", "
+            << q.z() << "], \"distance\": " << T.translation().norm()
+            << ", \"reprojection_error_px\": " << cands[0].rms_px;
           if (cands.size() > 1) o << ", \"alternative_reprojection_error_px\": " << cands[1].rms_px;
           o << "}";
         }

@@ -38,9 +38,8 @@ int main(int argc, char** argv) {
     for (const auto& c : r.channels) estimates += c.count;
     if (r.channels.empty() || (r.has_ground_truth && (r.ground_truth_count == 0 || estimates == 0))) {
       // an empty result must not read as a perfect score
-      std::cerr << "tandem_eval: nothing to evaluate in " << log
-                << (from >= 0 || to >= 0 ? " within the window" : "") << " (" << r.ground_truth_count
-                << " GROUND_TRUTH samples, " << estimates << " estimates)\n";
+      std::cerr << "tandem_eval: nothing to evaluate in " << log << (from >= 0 || to >= 0 ? " within the window" : "")
+                << " (" << r.ground_truth_count << " GROUND_TRUTH samples, " << estimates << " estimates)\n";
       return 1;
     }
     std::cout << (json ? tandem::to_json(r) : tandem::to_table(r));

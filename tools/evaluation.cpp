@@ -3,8 +3,8 @@
 #include <tandem/arm_state_t.hpp>
 #include <tandem/bounded_decode.hpp>
 #include <tandem/channels.hpp>
-#include <tandem/interaction_t.hpp>
 #include <tandem/ekf_state_t.hpp>
+#include <tandem/interaction_t.hpp>
 #include <tandem/log_io.hpp>
 #include <tandem/marker_detection_t.hpp>
 #include <tandem/pose_t.hpp>
@@ -37,7 +37,7 @@ struct Series {
 
 // A switched series' samples in the window, for the switching metrics.
 struct Tagged {
-  std::vector<Utime> t;        // relative to t0
+  std::vector<Utime> t;  // relative to t0
   std::vector<int> source;
   std::vector<double> ex, ey;  // error against ground truth; without it, the position itself
   std::vector<int32_t> counter;
@@ -205,68 +205,71 @@ EvalReport evaluate_log(const std::string& path, const EvalWindow& window) {
   std::vector<ArmRow> arm_rows;    // end-effector (ARM_STATE), for the plot
   std::vector<ModeRow> mode_rows;  // INTERACTION, for the plot
   LogReadStats log_stats;
-  read_log(path, [&](const LogEvent& e) {
-    if (!window.csv_dir.empty() && e.channel == channel::kArmState) {
-      arm_state_t m{};
-      if (decode(e, m)) arm_rows.push_back({m.utime, m.ee_position[0], m.ee_position[1], m.ee_position[2]});
-      return;
-    }
-    if (!window.csv_dir.empty() && e.channel == channel::kInteraction) {
-      interaction_t m{};
-      if (decode(e, m)) mode_rows.push_back({m.utime, m.mode, m.relative_distance});
-      return;
-    }
-    if (e.channel == channel::kGroundTruth) {
-      pose_t m{};
-      if (decode(e, m)) truth.push_back({m.utime, m.position[0], m.position[1]});
-    } else if (e.channel == channel::kImu) {
-      ++imu_messages;  // EKF_STATE should match it one for one
-    } else if (e.channel == channel::kEkfState) {
-      ekf_state_t m{};
-      if (!decode(e, m)) return;
-      series[e.channel].extra["ekf_messages"] += 1;
-      series[e.channel].extra["calibrating_outputs"] += m.status == ekf_state_t::CALIBRATING;
-      series[e.channel].extra["dead_reckoning_outputs"] += m.status == ekf_state_t::DEAD_RECKONING;
-      ekf_last = {{"fixes_accepted", m.fixes_accepted},
-                  {"fixes_rejected_outlier", m.fixes_rejected_outlier},
-                  {"fixes_rejected_stale", m.fixes_rejected_stale},
-                  {"fixes_rejected_late", m.fixes_rejected_late},
-                  {"reacquisitions", m.reacquisitions}};
-      if (m.status != ekf_state_t::CALIBRATING) add(e.channel, m.utime, m.state[0], m.state[1]);
-      if (m.status == ekf_state_t::RUNNING) {
-        const auto& d = newest_detection;
-        const bool vision = d.seen && d.detected && std::llabs(m.utime - d.t) <= kNaiveMaxAge;
-        add(kNaiveSwitch, m.utime, vision ? d.x : m.state[0], vision ? d.y : m.state[1]);
-        series[kNaiveSwitch].source.push_back(vision ? robot_position_t::VISION : robot_position_t::EKF);
-      }
-    } else if (e.channel == channel::kUltrasonic) {
-      position_fix_t m{};
-      if (!decode(e, m) || (m.flags & position_fix_t::FLAG_NOT_AVAILABLE)) return;
-      add(e.channel, m.utime, m.position[0], m.position[1]);
-      series[e.channel].extra["latency_us_sum"] += m.receive_utime - m.utime;
-    } else if (e.channel == channel::kWheelOdometry) {
-      pose_t m{};
-      if (decode(e, m)) add(e.channel, m.utime, m.position[0], m.position[1]);
-    } else if (e.channel == channel::kRobotPosition) {
-      robot_position_t m{};
-      if (!decode(e, m)) return;
-      if (m.source < robot_position_t::NONE || m.source > robot_position_t::EKF) {
-        series[e.channel].extra["unknown_source"] += 1;
-        return;
-      }
-      // NONE stays in the series for the switching metrics; its position means nothing
-      add(e.channel, m.utime, m.position[0], m.position[1]);
-      series[e.channel].source.push_back(m.source);
-      series[e.channel].counter.push_back(m.switches);
-      series[e.channel].csv_source = true;
-    } else if (e.channel == channel::kMarkerDetection) {
-      marker_detection_t m{};
-      if (!decode(e, m)) return;
-      series[e.channel].extra["frames"] += 1;
-      newest_detection = {true, m.detected != 0, m.utime, m.position[0], m.position[1]};
-      if (m.detected) add(e.channel, m.utime, m.position[0], m.position[1]);
-    }
-  }, &log_stats);
+  read_log(
+      path,
+      [&](const LogEvent& e) {
+        if (!window.csv_dir.empty() && e.channel == channel::kArmState) {
+          arm_state_t m{};
+          if (decode(e, m)) arm_rows.push_back({m.utime, m.ee_position[0], m.ee_position[1], m.ee_position[2]});
+          return;
+        }
+        if (!window.csv_dir.empty() && e.channel == channel::kInteraction) {
+          interaction_t m{};
+          if (decode(e, m)) mode_rows.push_back({m.utime, m.mode, m.relative_distance});
+          return;
+        }
+        if (e.channel == channel::kGroundTruth) {
+          pose_t m{};
+          if (decode(e, m)) truth.push_back({m.utime, m.position[0], m.position[1]});
+        } else if (e.channel == channel::kImu) {
+          ++imu_messages;  // EKF_STATE should match it one for one
+        } else if (e.channel == channel::kEkfState) {
+          ekf_state_t m{};
+          if (!decode(e, m)) return;
+          series[e.channel].extra["ekf_messages"] += 1;
+          series[e.channel].extra["calibrating_outputs"] += m.status == ekf_state_t::CALIBRATING;
+          series[e.channel].extra["dead_reckoning_outputs"] += m.status == ekf_state_t::DEAD_RECKONING;
+          ekf_last = {{"fixes_accepted", m.fixes_accepted},
+                      {"fixes_rejected_outlier", m.fixes_rejected_outlier},
+                      {"fixes_rejected_stale", m.fixes_rejected_stale},
+                      {"fixes_rejected_late", m.fixes_rejected_late},
+                      {"reacquisitions", m.reacquisitions}};
+          if (m.status != ekf_state_t::CALIBRATING) add(e.channel, m.utime, m.state[0], m.state[1]);
+          if (m.status == ekf_state_t::RUNNING) {
+            const auto& d = newest_detection;
+            const bool vision = d.seen && d.detected && std::llabs(m.utime - d.t) <= kNaiveMaxAge;
+            add(kNaiveSwitch, m.utime, vision ? d.x : m.state[0], vision ? d.y : m.state[1]);
+            series[kNaiveSwitch].source.push_back(vision ? robot_position_t::VISION : robot_position_t::EKF);
+          }
+        } else if (e.channel == channel::kUltrasonic) {
+          position_fix_t m{};
+          if (!decode(e, m) || (m.flags & position_fix_t::FLAG_NOT_AVAILABLE)) return;
+          add(e.channel, m.utime, m.position[0], m.position[1]);
+          series[e.channel].extra["latency_us_sum"] += m.receive_utime - m.utime;
+        } else if (e.channel == channel::kWheelOdometry) {
+          pose_t m{};
+          if (decode(e, m)) add(e.channel, m.utime, m.position[0], m.position[1]);
+        } else if (e.channel == channel::kRobotPosition) {
+          robot_position_t m{};
+          if (!decode(e, m)) return;
+          if (m.source < robot_position_t::NONE || m.source > robot_position_t::EKF) {
+            series[e.channel].extra["unknown_source"] += 1;
+            return;
+          }
+          // NONE stays in the series for the switching metrics; its position means nothing
+          add(e.channel, m.utime, m.position[0], m.position[1]);
+          series[e.channel].source.push_back(m.source);
+          series[e.channel].counter.push_back(m.switches);
+          series[e.channel].csv_source = true;
+        } else if (e.channel == channel::kMarkerDetection) {
+          marker_detection_t m{};
+          if (!decode(e, m)) return;
+          series[e.channel].extra["frames"] += 1;
+          newest_detection = {true, m.detected != 0, m.utime, m.position[0], m.position[1]};
+          if (m.detected) add(e.channel, m.utime, m.position[0], m.position[1]);
+        }
+      },
+      &log_stats);
   std::sort(truth.begin(), truth.end(), [](const Truth& a, const Truth& b) { return a.t < b.t; });
   for (auto& kv : ekf_last) series[channel::kEkfState].extra[kv.first] = kv.second;
   if (series.count(channel::kEkfState)) series[channel::kEkfState].extra["imu_messages"] = imu_messages;
@@ -413,8 +416,8 @@ std::string switching_table(const SwitchingMetrics& sw) {
     both(label.c_str(), [&](const SwitchSeriesMetrics& s) { return m(s.sources[k].rmse); });
   }
   both("RMSE_m (all but NONE)", [&](const SwitchSeriesMetrics& s) { return m(s.rmse); });
-  row("switches", fmt("%lld (switcher: %lld)", static_cast<long long>(a.switches),
-                      static_cast<long long>(sw.switches_reported)),
+  row("switches",
+      fmt("%lld (switcher: %lld)", static_cast<long long>(a.switches), static_cast<long long>(sw.switches_reported)),
       b ? fmt("%lld", static_cast<long long>(b->switches)) : "-");
   both("largest step at a switch", [&](const SwitchSeriesMetrics& s) { return step(s.at_switch); });
   both("largest step <= 0.5 s after one", [&](const SwitchSeriesMetrics& s) { return step(s.after_switch); });
@@ -443,8 +446,8 @@ std::string to_table(const EvalReport& r) {
   std::ostringstream o;
   char line[256];
   if (r.has_ground_truth)
-    std::snprintf(line, sizeof line, "ground truth: %lld samples over %.1f s\n", static_cast<long long>(r.ground_truth_count),
-                  r.duration_s);
+    std::snprintf(line, sizeof line, "ground truth: %lld samples over %.1f s\n",
+                  static_cast<long long>(r.ground_truth_count), r.duration_s);
   else
     std::snprintf(line, sizeof line, "no GROUND_TRUTH in this log (%.1f s): counts and rates only\n", r.duration_s);
   o << line;
@@ -476,11 +479,14 @@ std::string to_json(const EvalReport& r) {
   auto num = [](double v) {  // JSON has no NaN
     std::ostringstream s;
     s.precision(9);
-    if (std::isnan(v)) s << "null";
-    else s << v;
+    if (std::isnan(v))
+      s << "null";
+    else
+      s << v;
     return s.str();
   };
-  o << "{\"has_ground_truth\": " << (r.has_ground_truth ? "true" : "false") << ", \"duration_s\": " << r.duration_s << ", \"ground_truth_count\": " << r.ground_truth_count << ", \"channels\": {";
+  o << "{\"has_ground_truth\": " << (r.has_ground_truth ? "true" : "false") << ", \"duration_s\": " << r.duration_s
+    << ", \"ground_truth_count\": " << r.ground_truth_count << ", \"channels\": {";
   for (size_t i = 0; i < r.channels.size(); ++i) {
     const auto& c = r.channels[i];
     o << (i ? ", " : "") << "\"" << c.channel << "\": {\"count\": " << c.count << ", \"rate_hz\": " << c.rate_hz

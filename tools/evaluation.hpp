@@ -16,11 +16,11 @@ namespace tandem {
 
 struct ChannelMetrics {
   std::string channel;
-  int64_t count = 0;        // estimates evaluated
-  double rate_hz = 0;       // count over the span of their utimes
+  int64_t count = 0;                                    // estimates evaluated
+  double rate_hz = 0;                                   // count over the span of their utimes
   double rmse = 0, p50 = 0, p95 = 0, std = 0, max = 0;  // m; std = sqrt(var_x + var_y) of the error
-  double max_utime_s = 0;   // s after the first GROUND_TRUTH, where max occurred
-  std::map<std::string, int64_t> extra;  // channel-specific counts (fixes accepted, …)
+  double max_utime_s = 0;                               // s after the first GROUND_TRUTH, where max occurred
+  std::map<std::string, int64_t> extra;                 // channel-specific counts (fixes accepted, …)
 };
 
 struct EvalWindow {
@@ -39,10 +39,10 @@ struct SwitchStep {
 };
 
 struct SwitchEvent {
-  double at_s = 0;         // time of the first sample with the new source
-  int from = 0, to = 0;    // robot_position_t sources
-  double step_m = 0;       // step over the switching pair (NaN if one side is NONE)
-  SwitchStep after;        // largest step of the pairs ending in [at_s, at_s + 0.5 s]: a blend spreads it
+  double at_s = 0;       // time of the first sample with the new source
+  int from = 0, to = 0;  // robot_position_t sources
+  double step_m = 0;     // step over the switching pair (NaN if one side is NONE)
+  SwitchStep after;      // largest step of the pairs ending in [at_s, at_s + 0.5 s]: a blend spreads it
 };
 
 // One series of positions tagged with their source, as ROBOT_POSITION is.
@@ -51,15 +51,15 @@ struct SwitchSeriesMetrics {
   struct Source {
     double time_s = 0, share = 0;  // held time: each sample's source until the next sample
     int64_t count = 0;
-    double rmse = std::nan("");    // m, x-y against ground truth (NaN for NONE or without it)
+    double rmse = std::nan("");  // m, x-y against ground truth (NaN for NONE or without it)
   };
-  std::array<Source, 3> sources;   // by robot_position_t source: NONE, VISION, EKF
-  double rmse = std::nan("");      // m, over every sample that is not NONE
-  int64_t switches = 0;            // source changes between consecutive samples
+  std::array<Source, 3> sources;  // by robot_position_t source: NONE, VISION, EKF
+  double rmse = std::nan("");     // m, over every sample that is not NONE
+  int64_t switches = 0;           // source changes between consecutive samples
   std::vector<SwitchEvent> events;
-  SwitchStep at_switch;            // largest step over a switching pair
-  SwitchStep after_switch;         // largest step within 0.5 s after a switch
-  SwitchStep anywhere;             // largest step over any pair, also inside a source
+  SwitchStep at_switch;     // largest step over a switching pair
+  SwitchStep after_switch;  // largest step within 0.5 s after a switch
+  SwitchStep anywhere;      // largest step over any pair, also inside a source
 };
 
 // Present when the log has ROBOT_POSITION.

@@ -11,7 +11,8 @@
 namespace tandem {
 
 InteractionRun run_interaction_figure(const std::string& direction) {
-  if (direction != "vertical" && direction != "horizontal") throw std::invalid_argument("direction: vertical | horizontal");
+  if (direction != "vertical" && direction != "horizontal")
+    throw std::invalid_argument("direction: vertical | horizontal");
   JointLimits lim;
   lim.lower = Eigen::Vector2d(-2 * M_PI, -2 * M_PI);  // turns both ways, like the UR's joints
   lim.upper = Eigen::Vector2d(2 * M_PI, 2 * M_PI);
@@ -22,7 +23,7 @@ InteractionRun run_interaction_figure(const std::string& direction) {
   InteractionRun run;
   run.name = direction;
   arm_control::InteractionParams& p = run.params;
-  p.scope_radius_m = 1.0;   // within the 1.1 m reach
+  p.scope_radius_m = 1.0;  // within the 1.1 m reach
   p.scope_min_radius_m = 0.2;
   p.scope_band_m = 0.03;
   p.setpoint_min_radius_m = 0.15;
@@ -38,7 +39,7 @@ InteractionRun run_interaction_figure(const std::string& direction) {
   p.grasp_point_z_m = 0;
   arm_control::InteractionController ctl(p, *kin, Eigen::Isometry3d::Identity());
 
-  const Utime t0 = 1700000000000000, period = 8000;  // 125 Hz
+  const Utime t0 = 1700000000000000, period = 8000;            // 125 Hz
   const Eigen::VectorXd q0 = Eigen::Vector2d(-M_PI / 2, 0.3);  // resting pointing down the -y axis
   arm::JointArm arm(*kin, arm::JointArmParams{}, q0, t0);
   const bool vertical = direction == "vertical";
@@ -53,7 +54,8 @@ InteractionRun run_interaction_figure(const std::string& direction) {
     point += heading * speed * dt;
     arm.advance_to(t);
     const Eigen::Vector3d ee = arm.T_B_E().translation();
-    arm_control::RobotInput r{t, true, Eigen::Vector3d(point.x(), point.y(), 0), Eigen::Vector3d(heading.x() * speed, heading.y() * speed, 0)};
+    arm_control::RobotInput r{t, true, Eigen::Vector3d(point.x(), point.y(), 0),
+                              Eigen::Vector3d(heading.x() * speed, heading.y() * speed, 0)};
     ctl.on_robot(r);
     ctl.on_arm(arm_control::ArmInput{t, arm.q(), ee});
     const arm_control::ControlOutput o = ctl.tick(t);

@@ -25,8 +25,8 @@ int main(int argc, char** argv) {
       for (const auto& s : r.samples) {
         if (static_cast<int>(s.mode) == last) continue;
         last = static_cast<int>(s.mode);
-        std::printf("%-10s %6.2f s  %-12s d_rel %.3f m  point (%.2f, %.2f)\n", d, s.t_s, tandem::arm_control::to_string(s.mode),
-                    s.d_rel, s.point.x(), s.point.y());
+        std::printf("%-10s %6.2f s  %-12s d_rel %.3f m  point (%.2f, %.2f)\n", d, s.t_s,
+                    tandem::arm_control::to_string(s.mode), s.d_rel, s.point.x(), s.point.y());
       }
     }
   } catch (const std::exception& e) {

@@ -18,9 +18,10 @@ namespace tandem {
 
 const std::vector<NodeSpec>& all_node_specs() {
   static const std::vector<NodeSpec> specs = {
-      sim::sim_world_spec(), imu::imu_spec(), ultrasonic::ultrasonic_spec(), odometry::wheel_odometry_spec(),
-      ekf::ekf_spec(),        camera::camera_spec(),   vision::vision_spec(),
-      switcher::switcher_spec(), arm::arm_spec(), arm_control::arm_control_spec(),
+      sim::sim_world_spec(),           imu::imu_spec(),           ultrasonic::ultrasonic_spec(),
+      odometry::wheel_odometry_spec(), ekf::ekf_spec(),           camera::camera_spec(),
+      vision::vision_spec(),           switcher::switcher_spec(), arm::arm_spec(),
+      arm_control::arm_control_spec(),
   };
   return specs;
 }

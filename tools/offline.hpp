@@ -22,9 +22,9 @@ struct ReplayOptions {
 struct ReplaySummary {
   int64_t events_in = 0, events_passed = 0, events_replaced = 0, events_out = 0;
   double log_seconds = 0;
-  LogReadStats read;             // damage the reader skipped
-  int64_t time_outliers = 0;     // events whose time was far from the log's (delivered at the current time)
-  int64_t clock_reanchors = 0;   // gaps in the log closed up (a run of events agreeing on a new time)
+  LogReadStats read;            // damage the reader skipped
+  int64_t time_outliers = 0;    // events whose time was far from the log's (delivered at the current time)
+  int64_t clock_reanchors = 0;  // gaps in the log closed up (a run of events agreeing on a new time)
 };
 
 // Throws ConfigError (bad config) or std::runtime_error (unreadable log, unknown node).
@@ -36,7 +36,7 @@ struct SimOptions {
   std::string nodes = kCellNodes;
   double duration_s = 50;
   Utime start_utime = 1700000000000000;  // 2023-11-14, fixed so runs repeat exactly
-  std::string out;                        // log path
+  std::string out;                       // log path
 };
 
 struct SimSummary {

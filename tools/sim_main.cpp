@@ -15,7 +15,9 @@ int main(int argc, char** argv) {
   app.add_option("--config", o.config, "profile YAML")->required();
   app.add_option("--set", o.overrides, "override a config key: section.key=value (repeatable)");
   app.add_option("--nodes", o.nodes, "comma-separated nodes to run")->capture_default_str();
-  app.add_option("--duration", o.duration_s, "simulated seconds")->capture_default_str()->check(tandem::cli::positive_number());
+  app.add_option("--duration", o.duration_s, "simulated seconds")
+      ->capture_default_str()
+      ->check(tandem::cli::positive_number());
   app.add_option("--start-utime", o.start_utime, "simulated start time (µs since epoch)")->capture_default_str();
   app.add_option("--out", o.out, "output log")->required();
   tandem::cli::parse(app, argc, argv);

@@ -79,7 +79,8 @@ class UrArm final : public ArmKinematics {
       if (std::fabs(*zero) > 1e-9) throw std::invalid_argument("not a UR arm: a1, a4, a5, a6, d2 and d3 must be 0");
       *zero = 0;
     }
-    if (std::fabs(a_[1]) < 1e-6 || std::fabs(a_[2]) < 1e-6) throw std::invalid_argument("not a UR arm: a2 and a3 must be non-zero");
+    if (std::fabs(a_[1]) < 1e-6 || std::fabs(a_[2]) < 1e-6)
+      throw std::invalid_argument("not a UR arm: a2 and a3 must be non-zero");
   }
 
   int dof() const override { return 6; }
@@ -165,8 +166,9 @@ class UrArm final : public ArmKinematics {
           // (x, y) = Rot(q2) (a2 + a3 c3, a3 s3): q2 by the angle difference
           const double k1 = a2 + a3 * c3, k2 = a3 * g * s3;
           const double t2 = std::atan2(k1 * y - k2 * x, k1 * x + k2 * y);
-          const double th[6] = {t1, t2, g * t3, wrap_angle(t234 + (i5 ? M_PI : 0) - t2 - g * t3), f * t5,
-                                i5 ? wrap_angle(t6 + M_PI) : t6};
+          const double th[6] = {t1,     t2,
+                                g * t3, wrap_angle(t234 + (i5 ? M_PI : 0) - t2 - g * t3),
+                                f * t5, i5 ? wrap_angle(t6 + M_PI) : t6};
           if (add_solution(th, seed, out, may_coincide)) out.singular |= shoulder | wrist | elbow;
         }
       }
@@ -183,7 +185,8 @@ class UrArm final : public ArmKinematics {
 class TwoLinkArm final : public ArmKinematics {
  public:
   TwoLinkArm(double l1, double l2, const JointLimits& limits) : ArmKinematics(limits, 2), l1_(l1), l2_(l2) {
-    if (!(l1 > 0) || !(l2 > 0) || !std::isfinite(l1) || !std::isfinite(l2)) throw std::invalid_argument("two-link arm: l1 and l2 must be > 0");
+    if (!(l1 > 0) || !(l2 > 0) || !std::isfinite(l1) || !std::isfinite(l2))
+      throw std::invalid_argument("two-link arm: l1 and l2 must be > 0");
   }
   int dof() const override { return 2; }
   std::string name() const override { return "two_link"; }
@@ -192,7 +195,8 @@ class TwoLinkArm final : public ArmKinematics {
     check_size(q, "q");
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
     T.linear() = Eigen::AngleAxisd(q[0] + q[1], Eigen::Vector3d::UnitZ()).toRotationMatrix();
-    T.translation() << l1_ * std::cos(q[0]) + l2_ * std::cos(q[0] + q[1]), l1_ * std::sin(q[0]) + l2_ * std::sin(q[0] + q[1]), 0;
+    T.translation() << l1_ * std::cos(q[0]) + l2_ * std::cos(q[0] + q[1]),
+        l1_ * std::sin(q[0]) + l2_ * std::sin(q[0] + q[1]), 0;
     return T;
   }
 
@@ -221,7 +225,8 @@ class TwoLinkArm final : public ArmKinematics {
       const double k = std::sqrt(k1 * k1 + k2 * k2);
       const double t1 = k > kUndetermined ? std::atan2(k1 * y - k2 * x, k1 * x + k2 * y) : seed[0];
       const double th[2] = {t1, g * t2};
-      if (add_solution(th, seed, out, s2 < kDuplicateTol)) out.singular |= elbow | (k < kSingularTol ? kShoulderSingular : 0);
+      if (add_solution(th, seed, out, s2 < kDuplicateTol))
+        out.singular |= elbow | (k < kSingularTol ? kShoulderSingular : 0);
     }
     if (out.count == 0) out.failure = IkFailure::OutsideLimits;
   }
@@ -234,11 +239,16 @@ class TwoLinkArm final : public ArmKinematics {
 
 const char* describe(IkFailure f) {
   switch (f) {
-    case IkFailure::None: return "";
-    case IkFailure::OutOfReach: return "out of reach";
-    case IkFailure::TooClose: return "out of reach: too close to the base axis";
-    case IkFailure::OutsideLimits: return "outside the joint limits";
-    case IkFailure::NonFinite: return "non-finite target or seed";
+    case IkFailure::None:
+      return "";
+    case IkFailure::OutOfReach:
+      return "out of reach";
+    case IkFailure::TooClose:
+      return "out of reach: too close to the base axis";
+    case IkFailure::OutsideLimits:
+      return "outside the joint limits";
+    case IkFailure::NonFinite:
+      return "non-finite target or seed";
   }
   return "";
 }
@@ -246,7 +256,8 @@ const char* describe(IkFailure f) {
 // ---------------------------------------------------------------------------------------------
 ArmKinematics::ArmKinematics(const JointLimits& limits, int dof) : limits_(limits) {
   const auto n = static_cast<Eigen::Index>(dof);
-  if (limits.lower.size() != n || limits.upper.size() != n || limits.max_speed.size() != n || limits.max_accel.size() != n) {
+  if (limits.lower.size() != n || limits.upper.size() != n || limits.max_speed.size() != n ||
+      limits.max_accel.size() != n) {
     throw std::invalid_argument("joint limits need " + std::to_string(dof) + " entries each");
   }
   for (int j = 0; j < dof; ++j) {
@@ -263,7 +274,8 @@ ArmKinematics::ArmKinematics(const JointLimits& limits, int dof) : limits_(limit
 }
 
 void ArmKinematics::check_size(const Eigen::VectorXd& v, const char* what) const {
-  if (v.size() != dof()) throw std::invalid_argument(name() + ": " + what + " needs " + std::to_string(dof()) + " joints");
+  if (v.size() != dof())
+    throw std::invalid_argument(name() + ": " + what + " needs " + std::to_string(dof()) + " joints");
 }
 
 bool ArmKinematics::within_limits(const Eigen::VectorXd& q) const {
@@ -283,13 +295,15 @@ bool ArmKinematics::pick(int j, double theta, double seed, double* out) const {
   }
   // |theta + 2 pi k - seed| is convex in k: the nearest representative within the limits has k0
   // clamped to the range of k the limits allow
-  const double kmin = std::ceil((lo - kLimitTol - theta) / kTwoPi), kmax = std::floor((hi + kLimitTol - theta) / kTwoPi);
+  const double kmin = std::ceil((lo - kLimitTol - theta) / kTwoPi),
+               kmax = std::floor((hi + kLimitTol - theta) / kTwoPi);
   if (kmin > kmax) return false;
   *out = std::clamp(theta + kTwoPi * std::clamp(k0, kmin, kmax), lo, hi);
   return true;
 }
 
-bool ArmKinematics::add_solution(const double* theta, const Eigen::VectorXd& seed, IkSolutions& out, bool may_coincide) const {
+bool ArmKinematics::add_solution(const double* theta, const Eigen::VectorXd& seed, IkSolutions& out,
+                                 bool may_coincide) const {
   const int n = dof();
   std::array<double, IkSolutions::kMaxDof> q{};
   for (int j = 0; j < n; ++j) {
@@ -381,7 +395,9 @@ Eigen::Isometry3d parse_isometry(const Config& c) {
 }
 
 ArmModel parse_arm_model(const Config& s) {
-  auto vec = [](const std::vector<double>& v) { return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size())).eval(); };
+  auto vec = [](const std::vector<double>& v) {
+    return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size())).eval();
+  };
   auto arr6 = [](const std::vector<double>& v) { return std::array<double, 6>{v[0], v[1], v[2], v[3], v[4], v[5]}; };
   ArmModel m;
   const std::string model = s.choice("model", {"ur10e", "two_link"});
@@ -399,9 +415,11 @@ ArmModel parse_arm_model(const Config& s) {
   L.max_speed = vec(s.numbers("max_joint_speed", n, 1e-6, 10));
   L.max_accel = vec(s.numbers("max_joint_accel", n, 1e-6, 1000));
   for (size_t j = 0; j < n; ++j)
-    if (!(L.upper[j] > L.lower[j])) s.fail("joint_upper", "element " + std::to_string(j) + " must be above joint_lower's");
+    if (!(L.upper[j] > L.lower[j]))
+      s.fail("joint_upper", "element " + std::to_string(j) + " must be above joint_lower's");
   try {
-    m.kinematics = model == "ur10e" ? make_ur_arm(arr6(d), arr6(a), arr6(alpha), L, "ur10e") : make_two_link_arm(l1, l2, L);
+    m.kinematics =
+        model == "ur10e" ? make_ur_arm(arr6(d), arr6(a), arr6(alpha), L, "ur10e") : make_two_link_arm(l1, l2, L);
   } catch (const std::invalid_argument& e) {
     s.fail(model, e.what());
   }

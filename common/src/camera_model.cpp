@@ -8,9 +8,7 @@
 namespace tandem {
 namespace {
 
-[[noreturn]] void bad(const std::string& path, const std::string& why) {
-  throw CalibrationError(path + ": " + why);
-}
+[[noreturn]] void bad(const std::string& path, const std::string& why) { throw CalibrationError(path + ": " + why); }
 
 void check(const std::string& path, const CameraIntrinsics& c) {
   if (c.width <= 0 || c.height <= 0) bad(path, "image_width/image_height must be positive");
@@ -51,7 +49,8 @@ CameraIntrinsics load_opencv(const std::string& path) {
   return c;
 }
 
-std::vector<double> ros_matrix(const std::string& path, const YAML::Node& n, const char* key, size_t rows, size_t cols) {
+std::vector<double> ros_matrix(const std::string& path, const YAML::Node& n, const char* key, size_t rows,
+                               size_t cols) {
   if (!n[key]) bad(path, std::string("missing ") + key);
   const YAML::Node m = n[key];
   if (!m.IsMap() || !m["data"] || !m["data"].IsSequence()) bad(path, std::string(key) + " must be {rows, cols, data}");
@@ -61,9 +60,12 @@ std::vector<double> ros_matrix(const std::string& path, const YAML::Node& n, con
   } catch (const YAML::Exception&) {
     bad(path, std::string(key) + ".data must be numbers");
   }
-  if (rows && m["rows"] && m["rows"].as<size_t>() != rows) bad(path, std::string(key) + ".rows must be " + std::to_string(rows));
-  if (cols && m["cols"] && m["cols"].as<size_t>() != cols) bad(path, std::string(key) + ".cols must be " + std::to_string(cols));
-  if (rows && cols && data.size() != rows * cols) bad(path, std::string(key) + ".data must have " + std::to_string(rows * cols) + " values");
+  if (rows && m["rows"] && m["rows"].as<size_t>() != rows)
+    bad(path, std::string(key) + ".rows must be " + std::to_string(rows));
+  if (cols && m["cols"] && m["cols"].as<size_t>() != cols)
+    bad(path, std::string(key) + ".cols must be " + std::to_string(cols));
+  if (rows && cols && data.size() != rows * cols)
+    bad(path, std::string(key) + ".data must have " + std::to_string(rows * cols) + " values");
   return data;
 }
 

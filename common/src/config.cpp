@@ -1,5 +1,5 @@
-#include <algorithm>
 #include "tandem/config.hpp"
+#include <algorithm>
 
 #include <cmath>
 #include <set>
@@ -188,7 +188,8 @@ std::string Config::choice(const std::string& key, const std::vector<std::string
 std::vector<double> Config::numbers(const std::string& key, size_t count, double lo, double hi) const {
   YAML::Node n = require(key);
   if (!n.IsSequence()) fail(key, "must be a list of numbers");
-  if (count != 0 && n.size() != count) fail(key, "must have " + std::to_string(count) + " numbers, has " + std::to_string(n.size()));
+  if (count != 0 && n.size() != count)
+    fail(key, "must have " + std::to_string(count) + " numbers, has " + std::to_string(n.size()));
   std::vector<double> out;
   for (size_t i = 0; i < n.size(); ++i) {
     double v = 0;
@@ -234,9 +235,9 @@ void Config::refuse_unknown(const std::vector<std::string>& known) const {
 }
 
 const std::vector<std::string>& profile_sections() {
-  static const std::vector<std::string> s{"bus",   "cell",     "arm_model", "sim_world", "imu",
-                                          "ultrasonic", "wheel_odometry", "ekf", "camera", "vision",
-                                          "switcher", "arm", "arm_control"};
+  static const std::vector<std::string> s{
+      "bus", "cell",   "arm_model", "sim_world", "imu", "ultrasonic", "wheel_odometry",
+      "ekf", "camera", "vision",    "switcher",  "arm", "arm_control"};
   return s;
 }
 

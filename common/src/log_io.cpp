@@ -23,7 +23,9 @@ uint64_t be64(const uint8_t* p) {
   for (int i = 0; i < 8; ++i) v = (v << 8) | p[i];
   return v;
 }
-uint32_t be32(const uint8_t* p) { return (uint32_t(p[0]) << 24) | (uint32_t(p[1]) << 16) | (uint32_t(p[2]) << 8) | p[3]; }
+uint32_t be32(const uint8_t* p) {
+  return (uint32_t(p[0]) << 24) | (uint32_t(p[1]) << 16) | (uint32_t(p[2]) << 8) | p[3];
+}
 constexpr uint32_t kMagic = 0xEDA1DA01u;
 constexpr size_t kHeader = 4 + 8 + 8 + 4 + 4;
 }  // namespace
@@ -75,9 +77,10 @@ void read_log_bytes(const std::vector<uint8_t>& buf, const std::function<void(co
     // A damaged event (lengths out of range, running past the file, or not followed by the next
     // event: e.g. a recorder killed mid-write, then appended to) is skipped by scanning on for
     // the next magic word, where lcm::LogFile would end the log.
-    const size_t end = pos + kHeader + static_cast<size_t>(std::max(chlen, 0)) + static_cast<size_t>(std::max(datalen, 0));
-    bool plausible = chlen > 0 && chlen < 1000 && datalen >= 0 && end <= buf.size() &&
-                     (end + 4 > buf.size() || near_magic(end));
+    const size_t end =
+        pos + kHeader + static_cast<size_t>(std::max(chlen, 0)) + static_cast<size_t>(std::max(datalen, 0));
+    bool plausible =
+        chlen > 0 && chlen < 1000 && datalen >= 0 && end <= buf.size() && (end + 4 > buf.size() || near_magic(end));
     for (int32_t i = 0; plausible && i < chlen; ++i) plausible = h[kHeader + i] >= 0x20 && h[kHeader + i] < 0x7f;
     if (!plausible) {
       expected = false;
@@ -101,8 +104,9 @@ void read_log_bytes(const std::vector<uint8_t>& buf, const std::function<void(co
   }
   if (stats) *stats = st;
   // bytes but not one event: not a log (a wrong file given), which must not read as an empty run
-  if (st.events == 0 && !buf.empty()) throw std::runtime_error("'" + path + "' is not an lcm-logger log (no event in " +
-                                                              std::to_string(buf.size()) + " bytes)");
+  if (st.events == 0 && !buf.empty())
+    throw std::runtime_error("'" + path + "' is not an lcm-logger log (no event in " + std::to_string(buf.size()) +
+                             " bytes)");
 }
 
 void read_log_with_lcm(const std::string& path, const std::function<void(const LogEvent&)>& fn) {

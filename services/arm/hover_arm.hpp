@@ -13,14 +13,14 @@ namespace tandem::arm {
 
 struct HoverParams {
   Eigen::Vector3d home{0.8, -0.8, 0.7};  // m, U: end-effector before any robot position
-  double height_m = 0.45;                 // m, camera above the marker
-  double lead_s = 0.3;                    // s, target leads the robot by its velocity times this
-  double gain = 3.0;                      // 1/s, proportional approach to the target
+  double height_m = 0.45;                // m, camera above the marker
+  double lead_s = 0.3;                   // s, target leads the robot by its velocity times this
+  double gain = 3.0;                     // 1/s, proportional approach to the target
   double max_speed_mps = 0.5;
   double max_accel_mps2 = 1.5;
-  double target_timeout_s = 0.5;          // an older robot position: hold still
+  double target_timeout_s = 0.5;                            // an older robot position: hold still
   Eigen::Isometry3d T_E_C = Eigen::Isometry3d::Identity();  // hand-eye
-  double marker_height_m = 0.19;          // marker above the robot origin (T_M_A's z)
+  double marker_height_m = 0.19;                            // marker above the robot origin (T_M_A's z)
 };
 
 class HoverArm {

@@ -6,8 +6,13 @@
 namespace tandem::arm {
 
 JointArm::JointArm(const ArmKinematics& kin, const JointArmParams& p, const Eigen::VectorXd& q0, Utime t0)
-    : kin_(kin), p_(p), q_(q0), qd_(Eigen::VectorXd::Zero(q0.size())), target_(q0),
-      target_rate_(Eigen::VectorXd::Zero(q0.size())), t_(t0) {}
+    : kin_(kin),
+      p_(p),
+      q_(q0),
+      qd_(Eigen::VectorXd::Zero(q0.size())),
+      target_(q0),
+      target_rate_(Eigen::VectorXd::Zero(q0.size())),
+      t_(t0) {}
 
 bool JointArm::command(Utime t, const Eigen::VectorXd& q_target) {
   if (q_target.size() != q_.size() || !q_target.allFinite()) return false;

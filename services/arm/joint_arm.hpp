@@ -10,7 +10,7 @@
 namespace tandem::arm {
 
 struct JointArmParams {
-  double gain = 20.0;          // 1/s: position error -> velocity, on top of the command's own rate
+  double gain = 20.0;              // 1/s: position error -> velocity, on top of the command's own rate
   double command_timeout_s = 0.1;  // an older command: brake to a standstill where the arm is
 };
 

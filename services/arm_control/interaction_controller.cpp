@@ -8,12 +8,18 @@ namespace tandem::arm_control {
 
 const char* to_string(Mode m) {
   switch (m) {
-    case Mode::OutOfScope: return "OUT_OF_SCOPE";
-    case Mode::Approach: return "APPROACH";
-    case Mode::Stop: return "STOP";
-    case Mode::Failsafe: return "FAILSAFE";
-    case Mode::Withdraw: return "WITHDRAW";
-    case Mode::Feed: return "FEED";
+    case Mode::OutOfScope:
+      return "OUT_OF_SCOPE";
+    case Mode::Approach:
+      return "APPROACH";
+    case Mode::Stop:
+      return "STOP";
+    case Mode::Failsafe:
+      return "FAILSAFE";
+    case Mode::Withdraw:
+      return "WITHDRAW";
+    case Mode::Feed:
+      return "FEED";
   }
   return "?";
 }
@@ -37,9 +43,12 @@ bool InteractionController::in_scope(const Eigen::Vector3d& g) {
   const Eigen::Vector3d b = T_B_U_ * g;
   const double r = std::hypot(b.x(), b.y());
   // hysteresis: entering needs the band inside both radii, leaving needs crossing them
-  if (scope_) scope_ = r <= p_.scope_radius_m && r >= p_.scope_min_radius_m;
-  else scope_ = r <= p_.scope_radius_m - p_.scope_band_m && r >= p_.scope_min_radius_m + p_.scope_band_m;
-  if (!scope_) scope_reason_ = r > p_.scope_min_radius_m + p_.scope_band_m ? "beyond the workspace" : "too close to the base axis";
+  if (scope_)
+    scope_ = r <= p_.scope_radius_m && r >= p_.scope_min_radius_m;
+  else
+    scope_ = r <= p_.scope_radius_m - p_.scope_band_m && r >= p_.scope_min_radius_m + p_.scope_band_m;
+  if (!scope_)
+    scope_reason_ = r > p_.scope_min_radius_m + p_.scope_band_m ? "beyond the workspace" : "too close to the base axis";
   return scope_;
 }
 
@@ -102,7 +111,8 @@ Eigen::Isometry3d InteractionController::target_pose_B(const Eigen::Vector3d& p_
   // the tool (and the eye-in-hand camera) points straight down, at a fixed yaw
   Eigen::Isometry3d T_U_E = Eigen::Isometry3d::Identity();
   T_U_E.linear() =
-      (Eigen::AngleAxisd(p_.yaw, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX())).toRotationMatrix();
+      (Eigen::AngleAxisd(p_.yaw, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()))
+          .toRotationMatrix();
   T_U_E.translation() = p_U;
   return T_B_U_ * T_U_E;
 }
@@ -145,14 +155,17 @@ ControlOutput InteractionController::tick(Utime t) {
   // modes
   if (!fresh) {
     const bool none = robot_ && !robot_->valid;
-    const std::string why = !robot_ ? "no ROBOT_POSITION yet" : none ? "ROBOT_POSITION source NONE" : "ROBOT_POSITION stale";
+    const std::string why = !robot_ ? "no ROBOT_POSITION yet"
+                            : none  ? "ROBOT_POSITION source NONE"
+                                    : "ROBOT_POSITION stale";
     if (mode_ != Mode::Failsafe) ++(none ? c_.failsafe_none : c_.failsafe_stale);
     enter(Mode::Failsafe, mode_ == Mode::Failsafe ? mode_since_ : t, why);
   } else {
     const bool scope = in_scope(g);
     switch (mode_) {
       case Mode::Failsafe:
-        if (to_seconds(t - mode_since_) >= p_.failsafe_min_s) enter(scope ? Mode::Approach : Mode::OutOfScope, t, "positions fresh again");
+        if (to_seconds(t - mode_since_) >= p_.failsafe_min_s)
+          enter(scope ? Mode::Approach : Mode::OutOfScope, t, "positions fresh again");
         break;
       case Mode::OutOfScope:
         if (scope) enter(Mode::Approach, t, "in scope");
@@ -199,8 +212,10 @@ ControlOutput InteractionController::tick(Utime t) {
         }
         break;
       case Mode::Withdraw:
-        if (!scope) enter(Mode::OutOfScope, t, scope_reason_);
-        else if (height_ >= p_.hover_height_m - 1e-6 || planar_) enter(Mode::Approach, t, "withdrawn: following");
+        if (!scope)
+          enter(Mode::OutOfScope, t, scope_reason_);
+        else if (height_ >= p_.hover_height_m - 1e-6 || planar_)
+          enter(Mode::Approach, t, "withdrawn: following");
         break;
     }
   }
@@ -213,11 +228,15 @@ ControlOutput InteractionController::tick(Utime t) {
   auto descend_to = [&](double h) { height_ = std::max(h, height_ - p_.descend_speed_mps * dt); };
   switch (mode_) {
     case Mode::Failsafe:
-    case Mode::OutOfScope: hold = true; break;
+    case Mode::OutOfScope:
+      hold = true;
+      break;
     case Mode::Approach: {
       const double err = (x_.head<2>() - led.head<2>()).norm();
-      if (err < p_.align_m && t >= no_grasp_until_) descend_to(p_.grasp_height_m);
-      else if (err > p_.align_m + 0.02 || t < no_grasp_until_) rise();
+      if (err < p_.align_m && t >= no_grasp_until_)
+        descend_to(p_.grasp_height_m);
+      else if (err > p_.align_m + 0.02 || t < no_grasp_until_)
+        rise();
       target = led;
       v_ff = v_robot;
       break;

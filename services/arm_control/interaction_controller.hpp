@@ -40,14 +40,14 @@ struct InteractionParams {
   double stop_band_m = 0.03;        // STOP is abandoned only above d_stop + band (hysteresis)
   double grasp_height_m = 0.30;     // non-stop feeding: end-effector above the grasp point for the grasp
   double grasp_dwell_s = 2.0;
-  double cooldown_s = 6.0;          // after a grasp, before the next descent
-  double scope_radius_m = 1.05;     // workspace: horizontal distance of the grasp point from B's z axis
+  double cooldown_s = 6.0;       // after a grasp, before the next descent
+  double scope_radius_m = 1.05;  // workspace: horizontal distance of the grasp point from B's z axis
   double scope_min_radius_m = 0.35;
-  double scope_band_m = 0.03;       // hysteresis of both radii
+  double scope_band_m = 0.03;          // hysteresis of both radii
   double setpoint_min_radius_m = 0.2;  // the setpoint goes around the base axis, not through it
-  double lead_s = 0.15;             // aim ahead by the robot's velocity times this
-  double gain = 3.0;                // 1/s, setpoint towards its target
-  double max_speed_mps = 0.5;       // Cartesian limits of the setpoint
+  double lead_s = 0.15;                // aim ahead by the robot's velocity times this
+  double gain = 3.0;                   // 1/s, setpoint towards its target
+  double max_speed_mps = 0.5;          // Cartesian limits of the setpoint
   double max_accel_mps2 = 1.0;
   double robot_decel_mps2 = 0.2;    // the robot's braking, to put the end-effector where it comes to rest
   double position_timeout_s = 0.3;  // an older ROBOT_POSITION is stale
@@ -57,32 +57,31 @@ struct InteractionParams {
 
 struct RobotInput {
   Utime utime = 0;
-  bool valid = false;                  // source != NONE
-  Eigen::Vector3d position{0, 0, 0};   // m, robot origin M in U
-  Eigen::Vector3d velocity{0, 0, 0};   // m/s, U
+  bool valid = false;                 // source != NONE
+  Eigen::Vector3d position{0, 0, 0};  // m, robot origin M in U
+  Eigen::Vector3d velocity{0, 0, 0};  // m/s, U
 };
 
 struct ArmInput {
   Utime utime = 0;
-  Eigen::VectorXd q;                   // rad
+  Eigen::VectorXd q;                     // rad
   Eigen::Vector3d ee_position{0, 0, 0};  // m, E in U
 };
 
 struct ControlOutput {
   Utime utime = 0;
   Mode mode = Mode::Failsafe;
-  double d_rel = 0;            // m (NaN when unknown)
+  double d_rel = 0;  // m (NaN when unknown)
   bool mobile_stop = true;
   std::string reason;
   int32_t grasps = 0;
-  bool has_command = false;    // false until the arm's state is known
-  Eigen::VectorXd q_command;   // rad
+  bool has_command = false;         // false until the arm's state is known
+  Eigen::VectorXd q_command;        // rad
   Eigen::Vector3d target{0, 0, 0};  // m, end-effector setpoint in U
 };
 
 struct InteractionCounters {
-  int64_t failsafe_stale = 0, failsafe_none = 0, failsafe_unreachable = 0, failsafe_singular = 0,
-          failsafe_no_arm = 0;
+  int64_t failsafe_stale = 0, failsafe_none = 0, failsafe_unreachable = 0, failsafe_singular = 0, failsafe_no_arm = 0;
   int64_t grasps = 0, stops = 0, feeds = 0, stops_abandoned = 0, mode_changes = 0;
 };
 

@@ -42,7 +42,8 @@ InteractionParams parse_interaction_params(const Config& c) {
 }
 
 std::string check_robot_position(const robot_position_t& m) {
-  if (!all_finite(m.position) || !all_finite(m.velocity) || !std::isfinite(m.age_s)) return "ROBOT_POSITION: non-finite value";
+  if (!all_finite(m.position) || !all_finite(m.velocity) || !std::isfinite(m.age_s))
+    return "ROBOT_POSITION: non-finite value";
   if (!all_within(m.position, 1000.0) || !all_within(m.velocity, 100.0)) return "ROBOT_POSITION: value out of range";
   if (m.source != robot_position_t::NONE && m.source != robot_position_t::VISION && m.source != robot_position_t::EKF)
     return "ROBOT_POSITION: unknown source";
@@ -52,7 +53,8 @@ std::string check_robot_position(const robot_position_t& m) {
 std::string check_arm_state(const arm_state_t& m, int dof) {
   if (m.num_joints != dof) return "ARM_STATE: num_joints is not the model's " + std::to_string(dof);
   for (int j = 0; j < m.num_joints; ++j)
-    if (!std::isfinite(m.joint_position[j]) || !std::isfinite(m.joint_velocity[j])) return "ARM_STATE: non-finite value";
+    if (!std::isfinite(m.joint_position[j]) || !std::isfinite(m.joint_velocity[j]))
+      return "ARM_STATE: non-finite value";
   if (!all_finite(m.ee_position) || !all_finite(m.ee_orientation)) return "ARM_STATE: non-finite value";
   if (!all_within(m.ee_position, 100.0)) return "ARM_STATE: value out of range";
   return "";
@@ -79,7 +81,8 @@ class ArmControlNode : public Node {
       core_.on_robot(RobotInput{m.utime, m.source != robot_position_t::NONE, vec3(m.position), vec3(m.velocity)});
     });
     ctx.subscribe<arm_state_t>(channel::kArmState, [this, &ctx](const arm_state_t& m) {
-      if (auto why = check_arm_state(m, model_.kinematics->dof()); !why.empty()) return ctx.status().drop_bad_input(why);
+      if (auto why = check_arm_state(m, model_.kinematics->dof()); !why.empty())
+        return ctx.status().drop_bad_input(why);
       if (!arm_gate_.admit(m.utime, ctx.now(), ctx.status())) return;
       ArmInput a;
       a.utime = m.utime;
@@ -138,8 +141,10 @@ class ArmControlNode : public Node {
     st.set("failsafe_unreachable", c.failsafe_unreachable);
     st.set("failsafe_singular", c.failsafe_singular);
     st.set("failsafe_no_arm_state", c.failsafe_no_arm);
-    if (o.mode == Mode::Failsafe) st.set_state(status_t::DEGRADED, std::string("FAILSAFE: ") + o.reason);
-    else st.set_state(status_t::OK, std::string(to_string(o.mode)) + ": " + o.reason);
+    if (o.mode == Mode::Failsafe)
+      st.set_state(status_t::DEGRADED, std::string("FAILSAFE: ") + o.reason);
+    else
+      st.set_state(status_t::OK, std::string(to_string(o.mode)) + ": " + o.reason);
   }
 
   ArmModel model_;
@@ -155,7 +160,8 @@ class ArmControlNode : public Node {
 }  // namespace
 
 NodeSpec arm_control_spec() {
-  return {"arm_control", [](const Config& c, const Config& profile) { return std::make_unique<ArmControlNode>(c, profile); }};
+  return {"arm_control",
+          [](const Config& c, const Config& profile) { return std::make_unique<ArmControlNode>(c, profile); }};
 }
 
 }  // namespace tandem::arm_control

@@ -20,7 +20,8 @@ image_t encode_image(const cv::Mat& gray, int64_t utime, int pixelformat, int jp
     m.pixelformat = image_t::GRAY8;
     m.row_stride = gray.cols;
     m.data.resize(static_cast<size_t>(gray.cols) * gray.rows);
-    for (int r = 0; r < gray.rows; ++r) std::memcpy(&m.data[static_cast<size_t>(r) * gray.cols], gray.ptr(r), gray.cols);
+    for (int r = 0; r < gray.rows; ++r)
+      std::memcpy(&m.data[static_cast<size_t>(r) * gray.cols], gray.ptr(r), gray.cols);
   }
   m.size = static_cast<int32_t>(m.data.size());
   return m;
@@ -31,16 +32,20 @@ cv::Mat decode_image(const image_t& m, std::string* error) {
     if (error) *error = why;
     return cv::Mat();
   };
-  if (m.width <= 0 || m.height <= 0 || m.width > 16384 || m.height > 16384) return fail("CAMERA_IMAGE: bad width/height");
+  if (m.width <= 0 || m.height <= 0 || m.width > 16384 || m.height > 16384)
+    return fail("CAMERA_IMAGE: bad width/height");
   if (m.size != static_cast<int32_t>(m.data.size())) return fail("CAMERA_IMAGE: size disagrees with data");
   if (m.pixelformat == image_t::GRAY8) {
     if (m.row_stride < m.width) return fail("CAMERA_IMAGE: row_stride smaller than width");
-    if (static_cast<int64_t>(m.row_stride) * m.height > m.size) return fail("CAMERA_IMAGE: data shorter than height x row_stride");
-    return cv::Mat(m.height, m.width, CV_8U, const_cast<uint8_t*>(m.data.data()), static_cast<size_t>(m.row_stride)).clone();
+    if (static_cast<int64_t>(m.row_stride) * m.height > m.size)
+      return fail("CAMERA_IMAGE: data shorter than height x row_stride");
+    return cv::Mat(m.height, m.width, CV_8U, const_cast<uint8_t*>(m.data.data()), static_cast<size_t>(m.row_stride))
+        .clone();
   }
   if (m.pixelformat == image_t::RGB8) {
     if (m.row_stride < 3 * m.width) return fail("CAMERA_IMAGE: row_stride smaller than 3 x width");
-    if (static_cast<int64_t>(m.row_stride) * m.height > m.size) return fail("CAMERA_IMAGE: data shorter than height x row_stride");
+    if (static_cast<int64_t>(m.row_stride) * m.height > m.size)
+      return fail("CAMERA_IMAGE: data shorter than height x row_stride");
     cv::Mat rgb(m.height, m.width, CV_8UC3, const_cast<uint8_t*>(m.data.data()), static_cast<size_t>(m.row_stride));
     cv::Mat gray;
     cv::cvtColor(rgb, gray, cv::COLOR_RGB2GRAY);
@@ -57,7 +62,8 @@ cv::Mat decode_image(const image_t& m, std::string* error) {
       return fail("CAMERA_IMAGE: undecodable JPEG");
     }
     if (gray.empty()) return fail("CAMERA_IMAGE: undecodable JPEG");
-    if (gray.cols != m.width || gray.rows != m.height) return fail("CAMERA_IMAGE: JPEG size disagrees with width/height");
+    if (gray.cols != m.width || gray.rows != m.height)
+      return fail("CAMERA_IMAGE: JPEG size disagrees with width/height");
     return gray;
   }
   return fail("CAMERA_IMAGE: unknown pixelformat");

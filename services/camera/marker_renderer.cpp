@@ -8,7 +8,7 @@
 
 namespace tandem::camera {
 namespace {
-constexpr double kTableTexM = 2.0;   // table texture covers [-0.2, 1.8] x [-1.8, 0.2] m
+constexpr double kTableTexM = 2.0;  // table texture covers [-0.2, 1.8] x [-1.8, 0.2] m
 constexpr double kTableTexOrigin = -0.2;
 constexpr int kTableTexPx = 2000;
 constexpr float kBlack = 25.f, kWhite = 225.f, kOccluder = 70.f;
@@ -50,7 +50,8 @@ MarkerRenderer::MarkerRenderer(const SceneParams& p) : p_(p), rng_(p.seed), nois
   // wood-like stripes
   for (int i = 0; i < table_tex_.rows; ++i) {
     float* row = table_tex_.ptr<float>(i);
-    for (int j = 0; j < table_tex_.cols; ++j) row[j] += 8.f * static_cast<float>(std::sin(j * 0.05 + 3 * std::sin(i * 0.004)));
+    for (int j = 0; j < table_tex_.cols; ++j)
+      row[j] += 8.f * static_cast<float>(std::sin(j * 0.05 + 3 * std::sin(i * 0.004)));
   }
 
   gain_ = cv::Mat(H, W, CV_32F);
@@ -58,7 +59,8 @@ MarkerRenderer::MarkerRenderer(const SceneParams& p) : p_(p), rng_(p.seed), nois
   for (int v = 0; v < H; ++v)
     for (int u = 0; u < W; ++u) {
       const double r = std::hypot(u - W / 2.0, v - H / 2.0) / r_max;
-      gain_.at<float>(v, u) = static_cast<float>(p.ambient * (1 - p.vignetting * r * r) * (1 + p.gradient * (u / double(W) - 0.5)));
+      gain_.at<float>(v, u) =
+          static_cast<float>(p.ambient * (1 - p.vignetting * r * r) * (1 + p.gradient * (u / double(W) - 0.5)));
     }
 }
 
@@ -67,7 +69,8 @@ std::vector<cv::Point3d> MarkerRenderer::marker_corners() const {
   return {{-h, h, 0}, {h, h, 0}, {h, -h, 0}, {-h, -h, 0}};
 }
 
-std::vector<cv::Point2d> MarkerRenderer::project(const Eigen::Isometry3d& T_C_A, const std::vector<cv::Point3d>& pts) const {
+std::vector<cv::Point2d> MarkerRenderer::project(const Eigen::Isometry3d& T_C_A,
+                                                 const std::vector<cv::Point3d>& pts) const {
   cv::Matx33d R;
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) R(i, j) = T_C_A.linear()(i, j);
@@ -79,9 +82,11 @@ std::vector<cv::Point2d> MarkerRenderer::project(const Eigen::Isometry3d& T_C_A,
 }
 
 double MarkerRenderer::table_albedo(double x, double y) const {
-  const double u = (x - kTableTexOrigin) / kTableTexM * kTableTexPx, v = (-y - kTableTexOrigin) / kTableTexM * kTableTexPx;
+  const double u = (x - kTableTexOrigin) / kTableTexM * kTableTexPx,
+               v = (-y - kTableTexOrigin) / kTableTexM * kTableTexPx;
   const int iu = static_cast<int>(std::floor(u)), iv = static_cast<int>(std::floor(v));
-  if (iu < 0 || iv < 0 || iu + 1 >= table_tex_.cols || iv + 1 >= table_tex_.rows) return 60.0;  // floor beyond the table
+  if (iu < 0 || iv < 0 || iu + 1 >= table_tex_.cols || iv + 1 >= table_tex_.rows)
+    return 60.0;  // floor beyond the table
   const double fu = u - iu, fv = v - iv;
   const float* r0 = table_tex_.ptr<float>(iv);
   const float* r1 = table_tex_.ptr<float>(iv + 1);
@@ -193,7 +198,9 @@ cv::Mat MarkerRenderer::render(const FrameRequest& f) {
       const double w = (k + 0.5) / steps;
       Eigen::Isometry3d m = Eigen::Isometry3d::Identity();
       m.translation() = (1 - w) * f.T_C_A_start->translation() + w * f.T_C_A_end->translation();
-      m.linear() = Eigen::Quaterniond(f.T_C_A_start->linear()).slerp(w, Eigen::Quaterniond(f.T_C_A_end->linear())).toRotationMatrix();
+      m.linear() = Eigen::Quaterniond(f.T_C_A_start->linear())
+                       .slerp(w, Eigen::Quaterniond(f.T_C_A_end->linear()))
+                       .toRotationMatrix();
       T = m;
     }
     accumulate(f.T_C_U, T, f.occluder, T ? plate_box(*T) : cv::Rect(), acc);

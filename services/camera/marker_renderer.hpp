@@ -17,18 +17,18 @@ namespace tandem::camera {
 
 struct SceneParams {
   CameraIntrinsics camera;
-  int dictionary = 0;               // cv::aruco::PREDEFINED_DICTIONARY_NAME
+  int dictionary = 0;  // cv::aruco::PREDEFINED_DICTIONARY_NAME
   int marker_id = 1;
-  double marker_side_m = 0.10;      // black square side
-  double plate_side_m = 0.14;       // white top plate around it (quiet zone), square
-  double table_z_m = 0.0;           // table plane in U
-  int supersample = 2;              // per axis
+  double marker_side_m = 0.10;  // black square side
+  double plate_side_m = 0.14;   // white top plate around it (quiet zone), square
+  double table_z_m = 0.0;       // table plane in U
+  int supersample = 2;          // per axis
   double exposure_s = 0.008;
-  double read_noise_dn = 1.5;       // grey levels, white noise
-  double shot_noise = 0.04;         // sigma = shot_noise * sqrt(intensity)
-  double vignetting = 0.25;         // relative darkening at the image corner
-  double gradient = 0.15;           // relative left-to-right illumination change
-  double ambient = 1.0;             // overall gain
+  double read_noise_dn = 1.5;  // grey levels, white noise
+  double shot_noise = 0.04;    // sigma = shot_noise * sqrt(intensity)
+  double vignetting = 0.25;    // relative darkening at the image corner
+  double gradient = 0.15;      // relative left-to-right illumination change
+  double ambient = 1.0;        // overall gain
   uint64_t seed = 5;
   // Instead of the marker on its plate: a planar target image (e.g. a calibration board) of
   // board_width_m x board_height_m centred on A, facing +z.
@@ -39,8 +39,8 @@ struct SceneParams {
 enum class Occluder { None, Full, Corner };
 
 struct FrameRequest {
-  Eigen::Isometry3d T_C_U;                    // world (table) into camera
-  std::optional<Eigen::Isometry3d> T_C_A;     // marker at mid-exposure; nothing: no robot in view
+  Eigen::Isometry3d T_C_U;                                  // world (table) into camera
+  std::optional<Eigen::Isometry3d> T_C_A;                   // marker at mid-exposure; nothing: no robot in view
   std::optional<Eigen::Isometry3d> T_C_A_start, T_C_A_end;  // over the exposure, for motion blur
   Occluder occluder = Occluder::None;
 };

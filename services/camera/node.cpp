@@ -56,7 +56,8 @@ class CameraNode : public Node {
       occlusions_.push_back({o.number("start_s", 0, 1e6), o.number("duration_s", 0, 1e6), kind});
     }
     // the camera freezes: no frames at all (a stuck driver, an unplugged cable)
-    for (const Config& f : c.sections("freezes")) freezes_.push_back({f.number("start_s", 0, 1e6), f.number("duration_s", 0, 1e6)});
+    for (const Config& f : c.sections("freezes"))
+      freezes_.push_back({f.number("start_s", 0, 1e6), f.number("duration_s", 0, 1e6)});
     if (source_ == "sim") renderer_.emplace(sp);
   }
 
@@ -74,9 +75,10 @@ class CameraNode : public Node {
       gt_ = m;
     });
     ctx.subscribe<arm_state_t>(channel::kArmState, [this, &ctx](const arm_state_t& m) {
-      if (!all_finite(m.ee_position) || !all_finite(m.ee_orientation)) return ctx.status().drop_bad_input("ARM_STATE: non-finite value");
-      push_checked(arm_, arm_gate_, m.utime, make_isometry(vec3(m.ee_position), quat_from_wxyz(m.ee_orientation)), ctx.now(),
-                   ctx.status());
+      if (!all_finite(m.ee_position) || !all_finite(m.ee_orientation))
+        return ctx.status().drop_bad_input("ARM_STATE: non-finite value");
+      push_checked(arm_, arm_gate_, m.utime, make_isometry(vec3(m.ee_position), quat_from_wxyz(m.ee_orientation)),
+                   ctx.now(), ctx.status());
     });
     ctx.every(period_, [this, &ctx](Utime) { render(ctx); });
   }
@@ -141,8 +143,10 @@ class CameraNode : public Node {
   void grab(NodeContext& ctx, Utime t) {
     cv::Mat frame, gray;
     if (!capture_.isOpened() || !capture_.read(frame) || frame.empty()) return ctx.status().count("grab_failed");
-    if (frame.channels() == 3) cv::cvtColor(frame, gray, cv::COLOR_BGR2GRAY);
-    else gray = frame;
+    if (frame.channels() == 3)
+      cv::cvtColor(frame, gray, cv::COLOR_BGR2GRAY);
+    else
+      gray = frame;
     ctx.publish(channel::kCameraImage, encode_image(gray, t, format_, jpeg_quality_));
   }
 

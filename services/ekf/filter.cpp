@@ -166,12 +166,13 @@ void EkfFilter::calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g) 
       const double wsd = std::max((sum_f2_ / n_ - wm.cwiseProduct(wm)).cwiseMax(0.0).cwiseSqrt().maxCoeff(), 0.005);
       accelerating = accelerating || (bm - wm).cwiseAbs().maxCoeff() > 0.03 + 4 * wsd / std::sqrt(double(kBlock));
     }
-    const bool fixes_moving = calib_fixes_.size() >= 3 && robust_sigma(calib_fixes_).maxCoeff() > p_.stationary_fix_sigma_max;
+    const bool fixes_moving =
+        calib_fixes_.size() >= 3 && robust_sigma(calib_fixes_).maxCoeff() > p_.stationary_fix_sigma_max;
     if (accelerating && n_ >= p_.calibration_min_samples && !fixes_moving) {
       // the robot has started to move: the stationary samples so far make the calibration
-      calib_fixes_.erase(std::remove_if(calib_fixes_.begin(), calib_fixes_.end(),
-                                        [&](const Fix& f) { return f.utime > window_end_; }),
-                         calib_fixes_.end());
+      calib_fixes_.erase(
+          std::remove_if(calib_fixes_.begin(), calib_fixes_.end(), [&](const Fix& f) { return f.utime > window_end_; }),
+          calib_fixes_.end());
       calibrated_at_ = window_end_;
       finish_calibration(false);
       return;
@@ -253,7 +254,8 @@ void EkfFilter::confirm(const Innovation& in) {
   confirmed_ = in.y.norm() <= p_.confirm_m ? confirmed_ + 1 : 0;
 }
 
-void EkfFilter::start_at(const Eigen::Vector2d& p, const Eigen::Vector2d& v, const Eigen::Matrix2d& P_pos, bool agreed) {
+void EkfFilter::start_at(const Eigen::Vector2d& p, const Eigen::Vector2d& v, const Eigen::Matrix2d& P_pos,
+                         bool agreed) {
   confirmed_ = agreed ? p_.confirm_fixes : 0;
   x_.head<2>() = p;
   x_.segment<2>(2) = v;
@@ -376,8 +378,8 @@ FixVerdict EkfFilter::apply_now(const Fix& f) {
 
 FixVerdict EkfFilter::apply_late(const Fix& f) {
   // last history entry at or before the fix
-  auto it = std::upper_bound(history_.begin(), history_.end(), f.utime,
-                             [](Utime t, const Entry& e) { return t < e.utime; });
+  auto it =
+      std::upper_bound(history_.begin(), history_.end(), f.utime, [](Utime t, const Entry& e) { return t < e.utime; });
   const size_t k = static_cast<size_t>(std::distance(history_.begin(), it)) - 1;
   VecN x = history_[k].x;
   MatN P = history_[k].P;
@@ -409,8 +411,8 @@ FixVerdict EkfFilter::apply_late(const Fix& f) {
   }
   x_ = x;
   P_ = P;
-  auto pos = std::upper_bound(applied_.begin(), applied_.end(), f.utime,
-                              [](Utime u, const Fix& g) { return u < g.utime; });
+  auto pos =
+      std::upper_bound(applied_.begin(), applied_.end(), f.utime, [](Utime u, const Fix& g) { return u < g.utime; });
   applied_.insert(pos, f);
   accept(f);
   return FixVerdict::Accepted;

@@ -27,7 +27,7 @@ namespace tandem::ekf {
 
 struct EkfParams {
   // start-up calibration (eq. 7, 9)
-  int calibration_samples = 400;          // stationary IMU samples for bias and sigma_a
+  int calibration_samples = 400;  // stationary IMU samples for bias and sigma_a
   // when the robot starts moving earlier, the stationary samples so far are used if at least
   // this many (else the window starts again)
   int calibration_min_samples = 40;
@@ -35,9 +35,9 @@ struct EkfParams {
   // m: fixes of the window whose robust spread (1.4826 MAD per axis) exceeds this mean "moving"
   // too: a robot cruising at constant speed has a quiet accelerometer
   double stationary_fix_sigma_max = 0.02;
-  double calibration_timeout_s = 30;      // then fall back to the configured bias and sigma
+  double calibration_timeout_s = 30;       // then fall back to the configured bias and sigma
   Eigen::Vector3d fallback_bias{0, 0, 0};  // m/s^2, body
-  double fallback_accel_sigma = 0.05;     // m/s^2
+  double fallback_accel_sigma = 0.05;      // m/s^2
   double gravity = 9.80665;
   // process noise: sigma_a used = max(q_scale * calibrated sigma_a, q_sigma_min)
   double q_scale = 1.0;
@@ -55,21 +55,21 @@ struct EkfParams {
   double bias_sigma_fallback = 0.1;  // m/s^2, without a calibration
   // online yaw error of the IMU's orientation (rotates the measured acceleration)
   bool estimate_yaw = true;
-  double yaw_walk = 0.003;    // rad / sqrt(s)
-  double yaw_sigma0 = 0.02;   // rad, at start
+  double yaw_walk = 0.003;   // rad / sqrt(s)
+  double yaw_sigma0 = 0.02;  // rad, at start
   // R adapted from the innovations of accepted fixes: a bounded mean of y y' - H P H' over the
   // last `r_window` fixes, with the start-up R counted as `r_prior_fixes` fixes; one fix can
   // add at most 9 S (an outlier that slipped through cannot open the gate)
   bool adapt_r = true;
   int r_window = 40;
   int r_prior_fixes = 8;
-  double r_sigma_max = 0.03;  // m
+  double r_sigma_max = 0.03;   // m
   double r_settled_ratio = 4;  // adapt only while H P H' <= this * R (after a blackout it says little)
   // covariance inflation: when `inflate_after` of the last `inflate_window` gated fixes were
   // rejected, the position covariance grows so that a drifted filter takes good fixes again
   int inflate_window = 6;
   int inflate_after = 3;
-  double inflate_max_sigma = 0.015;  // m: no inflation beyond this position sigma
+  double inflate_max_sigma = 0.015;        // m: no inflation beyond this position sigma
   double reacquire_velocity_sigma = 0.02;  // m/s added to the velocity's uncertainty on re-acquiring
   // a start from a single fix (a restart with a stored calibration, two start-up fixes that
   // disagreed) is not RUNNING until this many fixes in a row agree with it within confirm_m
@@ -79,21 +79,21 @@ struct EkfParams {
   int stale_memory = 4;
   GateParams gate;
   bool latency_compensation = true;
-  double history_s = 1.0;        // s of IMU history kept for late fixes
-  double max_imu_gap_s = 0.1;    // s: a longer gap is bridged without acceleration
-  double fix_timeout_s = 2.0;    // s without an accepted fix: DEAD_RECKONING
-  double yaw_offset = 0.0;       // rad, IMU yaw reference minus U's
+  double history_s = 1.0;      // s of IMU history kept for late fixes
+  double max_imu_gap_s = 0.1;  // s: a longer gap is bridged without acceleration
+  double fix_timeout_s = 2.0;  // s without an accepted fix: DEAD_RECKONING
+  double yaw_offset = 0.0;     // rad, IMU yaw reference minus U's
 };
 
 struct ImuSample {
   Utime utime = 0;
   Eigen::Vector3d accel_body = Eigen::Vector3d::Zero();  // m/s^2, raw
   Eigen::Vector3d gyro_body = Eigen::Vector3d::Zero();   // rad/s, raw
-  std::optional<Eigen::Quaterniond> orientation;        // body -> IMU yaw reference
+  std::optional<Eigen::Quaterniond> orientation;         // body -> IMU yaw reference
 };
 
 struct Fix {
-  Utime utime = 0;  // measurement time
+  Utime utime = 0;                              // measurement time
   Eigen::Vector2d z = Eigen::Vector2d::Zero();  // m, in U
 };
 
@@ -110,7 +110,7 @@ struct Counters {
 // averages 2 over good fixes).
 struct Innovation {
   Utime utime = 0;
-  Eigen::Vector2d y = Eigen::Vector2d::Zero();  // m, fix minus predicted position
+  Eigen::Vector2d y = Eigen::Vector2d::Zero();      // m, fix minus predicted position
   Eigen::Matrix2d S = Eigen::Matrix2d::Identity();  // m^2
   double nis = 0;
   bool accepted = false;
@@ -124,8 +124,8 @@ Eigen::Vector2d robust_sigma(const std::vector<Fix>& fixes);
 struct Calibration {
   Utime utime = 0;  // when it was made (IMU time)
   Eigen::Vector3d accel_bias = Eigen::Vector3d::Zero(), gyro_bias = Eigen::Vector3d::Zero();  // body
-  Eigen::Vector2d accel_sigma = Eigen::Vector2d::Constant(0.05);  // m/s^2
-  Eigen::Vector2d fix_sigma = Eigen::Vector2d::Constant(0.007);   // m
+  Eigen::Vector2d accel_sigma = Eigen::Vector2d::Constant(0.05);                              // m/s^2
+  Eigen::Vector2d fix_sigma = Eigen::Vector2d::Constant(0.007);                               // m
 };
 
 class EkfFilter {
@@ -207,8 +207,8 @@ class EkfFilter {
   Utime t_ = 0, calib_start_ = 0, calibrated_at_ = 0;
   VecN x_ = VecN::Zero();
   MatN P_ = MatN::Identity();
-  double bias_z_ = 0;      // m/s^2, body z, from calibration (not observable from planar fixes)
-  double bias_var0_ = 0;   // (m/s^2)^2, bias uncertainty when the position starts
+  double bias_z_ = 0;     // m/s^2, body z, from calibration (not observable from planar fixes)
+  double bias_var0_ = 0;  // (m/s^2)^2, bias uncertainty when the position starts
   Eigen::Vector3d gyro_bias_ = Eigen::Vector3d::Zero();
   Eigen::Vector2d sigma_a_{0.05, 0.05};
   Eigen::Matrix2d Q_ = Eigen::Matrix2d::Identity(), R_ = Eigen::Matrix2d::Identity(), R0_ = Eigen::Matrix2d::Identity();
@@ -216,13 +216,14 @@ class EkfFilter {
   // calibration: the accepted stationary window and the block being checked
   int n_ = 0, block_n_ = 0;
   Eigen::Vector3d sum_f_ = Eigen::Vector3d::Zero(), sum_f2_ = Eigen::Vector3d::Zero(), sum_g_ = Eigen::Vector3d::Zero();
-  Eigen::Vector3d block_f_ = Eigen::Vector3d::Zero(), block_f2_ = Eigen::Vector3d::Zero(), block_g_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d block_f_ = Eigen::Vector3d::Zero(), block_f2_ = Eigen::Vector3d::Zero(),
+                  block_g_ = Eigen::Vector3d::Zero();
   Utime window_end_ = 0;
   std::vector<Fix> calib_fixes_;
   std::deque<Entry> history_;
-  std::deque<Fix> applied_;  // accepted fixes inside the history window
+  std::deque<Fix> applied_;                  // accepted fixes inside the history window
   std::deque<Eigen::Vector2d> innovations_;  // per axis, y^2 - (H P H') of accepted fixes (bounded)
-  std::deque<bool> gate_log_;  // recent gate decisions (true = accepted)
+  std::deque<bool> gate_log_;                // recent gate decisions (true = accepted)
   std::optional<LastAccepted> last_accepted_;
   std::optional<Fix> last_received_;
   std::deque<Eigen::Vector2d> recent_z_;  // coordinates of the last fixes received

@@ -129,7 +129,8 @@ std::optional<Calibration> read_calibration(const std::string& path, std::string
     c.gyro_bias = Eigen::Vector3d(g[0], g[1], g[2]);
     c.accel_sigma = Eigen::Vector2d(a[0], a[1]);
     c.fix_sigma = Eigen::Vector2d(f[0], f[1]);
-    if ((c.accel_sigma.array() <= 0).any() || (c.fix_sigma.array() <= 0).any()) throw std::runtime_error("sigmas must be positive");
+    if ((c.accel_sigma.array() <= 0).any() || (c.fix_sigma.array() <= 0).any())
+      throw std::runtime_error("sigmas must be positive");
     return c;
   } catch (const std::exception& e) {
     if (error) *error = path + ": " + e.what();
@@ -158,9 +159,12 @@ namespace {
 
 int8_t status_of(Phase p) {
   switch (p) {
-    case Phase::Calibrating: return ekf_state_t::CALIBRATING;
-    case Phase::Running: return ekf_state_t::RUNNING;
-    case Phase::DeadReckoning: return ekf_state_t::DEAD_RECKONING;
+    case Phase::Calibrating:
+      return ekf_state_t::CALIBRATING;
+    case Phase::Running:
+      return ekf_state_t::RUNNING;
+    case Phase::DeadReckoning:
+      return ekf_state_t::DEAD_RECKONING;
   }
   return ekf_state_t::CALIBRATING;
 }
@@ -280,8 +284,12 @@ class EkfNode : public Node {
     st.set("bias_y_um_s2", std::lround(b.y() * 1e6));
     st.set("yaw_correction_mrad", std::lround(filter_.yaw_correction() * 1e3));
     switch (filter_.phase()) {
-      case Phase::Calibrating: st.set_state(status_t::DEGRADED, "calibrating"); break;
-      case Phase::DeadReckoning: st.set_state(status_t::DEGRADED, "no accepted fix: dead reckoning"); break;
+      case Phase::Calibrating:
+        st.set_state(status_t::DEGRADED, "calibrating");
+        break;
+      case Phase::DeadReckoning:
+        st.set_state(status_t::DEGRADED, "no accepted fix: dead reckoning");
+        break;
       case Phase::Running: {
         st.set_state(status_t::OK, (c.calibration_fallback ? "running (calibration fell back to config)" : "running") +
                                        consistency_text_);
@@ -297,7 +305,8 @@ class EkfNode : public Node {
     std::string why;
     const auto cal = read_calibration(store_.path, &why);
     if (!cal) return ctx.status().count("calibration_not_restored");
-    if (std::fabs(to_seconds(first_imu - cal->utime)) > store_.max_age_s) return ctx.status().count("calibration_too_old");
+    if (std::fabs(to_seconds(first_imu - cal->utime)) > store_.max_age_s)
+      return ctx.status().count("calibration_too_old");
     filter_.preset_calibration(*cal);
     stored_ = true;  // it is already on disk
     ctx.status().count("calibration_restored");

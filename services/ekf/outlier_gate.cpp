@@ -21,7 +21,8 @@ double mahalanobis2(const Eigen::Vector2d& y, const Eigen::Matrix2d& S) { return
 bool Reacquirer::add_rejected(Utime t, const Eigen::Vector2d& y) {
   // the recent rejections (an outlier among them does not break a run: it is just not part of it)
   run_.push_back({t, y});
-  while (static_cast<int>(run_.size()) > 2 * p_.reacquire_after || to_seconds(t - run_.front().t) > p_.reacquire_window_s)
+  while (static_cast<int>(run_.size()) > 2 * p_.reacquire_after ||
+         to_seconds(t - run_.front().t) > p_.reacquire_window_s)
     run_.pop_front();
   consistent_.clear();  // those that agree with the newest
   for (const Rejected& r : run_) {

@@ -15,13 +15,13 @@ namespace tandem::imu {
 struct ImuModelParams {
   double rate_hz = 200;
   std::array<double, 3> accel_bias{0.05, -0.03, 0.08};  // m/s^2, body
-  double accel_noise_sigma = 0.02;                       // m/s^2 per sample
-  std::array<double, 3> gyro_bias{0.0, 0.0, 0.002};      // rad/s, body
-  double gyro_noise_sigma = 0.002;                       // rad/s per sample
-  double yaw_drift_rate = 0.0005;                        // rad/s
-  double yaw_noise_sigma = 0.002;                        // rad per sample
-  double yaw_offset = 0.0;                               // rad, IMU yaw reference minus U's
-  double gravity = 9.80665;                              // m/s^2
+  double accel_noise_sigma = 0.02;                      // m/s^2 per sample
+  std::array<double, 3> gyro_bias{0.0, 0.0, 0.002};     // rad/s, body
+  double gyro_noise_sigma = 0.002;                      // rad/s per sample
+  double yaw_drift_rate = 0.0005;                       // rad/s
+  double yaw_noise_sigma = 0.002;                       // rad per sample
+  double yaw_offset = 0.0;                              // rad, IMU yaw reference minus U's
+  double gravity = 9.80665;                             // m/s^2
   uint64_t seed = 1;
 };
 

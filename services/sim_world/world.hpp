@@ -20,13 +20,13 @@ struct WheelGeometry {
 };
 
 struct Kidnap {
-  double time_s;   // s after start
-  double dx, dy;   // m, displacement in U
+  double time_s;  // s after start
+  double dx, dy;  // m, displacement in U
 };
 
 struct WorldParams {
   Path path{0, 0, 0};
-  bool loop = false;        // restart the path at its end (closed paths)
+  bool loop = false;         // restart the path at its end (closed paths)
   double start_delay_s = 4;  // stationary before moving off
   double speed_mps = 0.1;
   double accel_mps2 = 0.2;

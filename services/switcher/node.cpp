@@ -33,7 +33,8 @@ std::string check_ekf_state(const ekf_state_t& m) {
       std::fabs(m.state[3]) > 100)
     return "EKF_STATE: value out of range";
   if (m.covariance[0] < 0 || m.covariance[5] < 0) return "EKF_STATE: negative variance";
-  if (m.status != ekf_state_t::CALIBRATING && m.status != ekf_state_t::RUNNING && m.status != ekf_state_t::DEAD_RECKONING)
+  if (m.status != ekf_state_t::CALIBRATING && m.status != ekf_state_t::RUNNING &&
+      m.status != ekf_state_t::DEAD_RECKONING)
     return "EKF_STATE: unknown status";
   return "";
 }
@@ -110,8 +111,10 @@ class SwitcherNode : public Node {
     st.set("outputs_without_ekf", c.outputs_without_ekf);
     const std::string src = to_string(core_.source());
     const std::string why = core_.last_reason().empty() ? "" : "; last switch " + core_.last_reason();
-    if (core_.source() == Source::None) st.set_state(status_t::DEGRADED, "source NONE: no usable position" + why);
-    else st.set_state(status_t::OK, "source " + src + why);
+    if (core_.source() == Source::None)
+      st.set_state(status_t::DEGRADED, "source NONE: no usable position" + why);
+    else
+      st.set_state(status_t::OK, "source " + src + why);
   }
 
   PositionSwitch core_;

@@ -7,21 +7,30 @@ namespace tandem::switcher {
 
 const char* to_string(Source s) {
   switch (s) {
-    case Source::None: return "NONE";
-    case Source::Vision: return "VISION";
-    case Source::Ekf: return "EKF";
+    case Source::None:
+      return "NONE";
+    case Source::Vision:
+      return "VISION";
+    case Source::Ekf:
+      return "EKF";
   }
   return "?";
 }
 
 const char* to_string(SwitchReason r) {
   switch (r) {
-    case SwitchReason::Lost: return "lost";
-    case SwitchReason::Stale: return "stale";
-    case SwitchReason::Rejected: return "rejected";
-    case SwitchReason::Reacquired: return "reacquired";
-    case SwitchReason::EkfUnusable: return "ekf unusable";
-    case SwitchReason::EkfUsable: return "ekf usable";
+    case SwitchReason::Lost:
+      return "lost";
+    case SwitchReason::Stale:
+      return "stale";
+    case SwitchReason::Rejected:
+      return "rejected";
+    case SwitchReason::Reacquired:
+      return "reacquired";
+    case SwitchReason::EkfUnusable:
+      return "ekf unusable";
+    case SwitchReason::EkfUsable:
+      return "ekf usable";
   }
   return "?";
 }
@@ -53,9 +62,7 @@ bool PositionSwitch::ekf_at(Utime t, Eigen::Vector2d* E, Eigen::Vector2d* S) con
   return true;
 }
 
-bool PositionSwitch::ekf_fresh(Utime t) const {
-  return ekf_ && to_seconds(t - ekf_->utime) <= p_.ekf_timeout_s;
-}
+bool PositionSwitch::ekf_fresh(Utime t) const { return ekf_ && to_seconds(t - ekf_->utime) <= p_.ekf_timeout_s; }
 
 bool PositionSwitch::vision_fresh(Utime t) const {
   return anchor_ && last_result_detected_ && to_seconds(t - last_result_utime_) <= p_.vision_timeout_s &&
@@ -73,7 +80,8 @@ std::optional<Eigen::Vector2d> PositionSwitch::predicted_at(Utime t) const {
     case Source::Ekf:
       if (covered) return Eigen::Vector2d(E + offset_);
       return std::nullopt;
-    case Source::None: break;
+    case Source::None:
+      break;
   }
   return std::nullopt;  // nothing to agree with
 }
@@ -138,8 +146,10 @@ std::optional<SwitchOutput> PositionSwitch::on_vision(const VisionInput& v) {
                      p_.consistency_m + 0.5 * dt;  // no EKF motion to compare: allow robot speed
       }
       disagree_run_ = consistent ? disagree_run_ + 1 : 1;
-      if (covered) last_disagree_A_ = Eigen::Vector2d(v.position.head<2>() - S);
-      else last_disagree_A_.reset();
+      if (covered)
+        last_disagree_A_ = Eigen::Vector2d(v.position.head<2>() - S);
+      else
+        last_disagree_A_.reset();
       last_disagree_p_ = v.position;
       last_disagree_t_ = v.utime;
       if (disagree_run_ >= p_.override_frames) {
@@ -171,12 +181,22 @@ void PositionSwitch::switch_to(Source s, SwitchReason why, Utime t) {
   if (s == source_) return;
   ++c_.switches;
   switch (why) {
-    case SwitchReason::Lost: ++c_.to_ekf_lost; break;
-    case SwitchReason::Stale: ++c_.to_ekf_stale; break;
-    case SwitchReason::Rejected: ++c_.to_ekf_rejected; break;
-    case SwitchReason::Reacquired: ++c_.to_vision_reacquired; break;
-    case SwitchReason::EkfUnusable: break;
-    case SwitchReason::EkfUsable: break;
+    case SwitchReason::Lost:
+      ++c_.to_ekf_lost;
+      break;
+    case SwitchReason::Stale:
+      ++c_.to_ekf_stale;
+      break;
+    case SwitchReason::Rejected:
+      ++c_.to_ekf_rejected;
+      break;
+    case SwitchReason::Reacquired:
+      ++c_.to_vision_reacquired;
+      break;
+    case SwitchReason::EkfUnusable:
+      break;
+    case SwitchReason::EkfUsable:
+      break;
   }
   if (s == Source::None) ++c_.to_none;
   if (source_ == Source::None) ++c_.from_none;
@@ -189,8 +209,10 @@ void PositionSwitch::switch_to(Source s, SwitchReason why, Utime t) {
     offset_.setZero();
     if (source_ == Source::Vision && covered) {
       // freeze the vision-minus-EKF offset: E + O continues the vision output without a step
-      if (blend_start_ == 0 && A_lp_) offset_ = *A_lp_ - (E - S);
-      else offset_ = last_position_.head<2>() - E;  // mid-blend or vision alone: exactly continuous
+      if (blend_start_ == 0 && A_lp_)
+        offset_ = *A_lp_ - (E - S);
+      else
+        offset_ = last_position_.head<2>() - E;  // mid-blend or vision alone: exactly continuous
       have_offset_ = true;
     }
     blend_start_ = 0;
@@ -217,19 +239,23 @@ void PositionSwitch::decide(Utime t) {
   switch (source_) {
     case Source::Vision:
       if (!vision_ok) {
-        SwitchReason why = !last_result_detected_ ? SwitchReason::Lost
+        SwitchReason why = !last_result_detected_                                     ? SwitchReason::Lost
                            : to_seconds(t - last_result_utime_) > p_.vision_timeout_s ? SwitchReason::Stale
-                                                                                        : SwitchReason::Rejected;
+                                                                                      : SwitchReason::Rejected;
         switch_to(ekf_ok ? Source::Ekf : Source::None, why, t);
       }
       break;
     case Source::Ekf:
-      if (vision_ok && reacquired_) switch_to(Source::Vision, SwitchReason::Reacquired, t);
-      else if (!ekf_ok) switch_to(Source::None, SwitchReason::EkfUnusable, t);
+      if (vision_ok && reacquired_)
+        switch_to(Source::Vision, SwitchReason::Reacquired, t);
+      else if (!ekf_ok)
+        switch_to(Source::None, SwitchReason::EkfUnusable, t);
       break;
     case Source::None:
-      if (vision_ok && reacquired_) switch_to(Source::Vision, SwitchReason::Reacquired, t);
-      else if (ekf_ok) switch_to(Source::Ekf, SwitchReason::EkfUsable, t);
+      if (vision_ok && reacquired_)
+        switch_to(Source::Vision, SwitchReason::Reacquired, t);
+      else if (ekf_ok)
+        switch_to(Source::Ekf, SwitchReason::EkfUsable, t);
       break;
   }
 }

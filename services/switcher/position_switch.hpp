@@ -81,8 +81,7 @@ struct SwitchCounters {
   int64_t vision_overrides = 0;  // vision taken although the EKF disagreed (EKF wrong)
   int64_t offset_resets = 0;     // EKF reacquisitions: the offset no longer applies
   int64_t switches = 0;
-  int64_t to_ekf_lost = 0, to_ekf_stale = 0, to_ekf_rejected = 0, to_vision_reacquired = 0, to_none = 0,
-          from_none = 0;
+  int64_t to_ekf_lost = 0, to_ekf_stale = 0, to_ekf_rejected = 0, to_vision_reacquired = 0, to_none = 0, from_none = 0;
   int64_t outputs_without_ekf = 0;  // published on a detection or a tick while the EKF was silent
 };
 
@@ -127,34 +126,34 @@ class PositionSwitch {
 
   // EKF side
   std::deque<Sample> history_;
-  std::optional<EkfInput> ekf_;   // newest usable sample
-  Utime last_ekf_utime_ = 0;      // newest EKF_STATE of any status
-  Eigen::Vector2d S_{0, 0};       // smooth displacement at ekf_->utime
+  std::optional<EkfInput> ekf_;  // newest usable sample
+  Utime last_ekf_utime_ = 0;     // newest EKF_STATE of any status
+  Eigen::Vector2d S_{0, 0};      // smooth displacement at ekf_->utime
   int32_t reacquisitions_ = -1;
 
   // vision side
-  Utime last_result_utime_ = 0;   // newest MARKER_DETECTION of any kind
+  Utime last_result_utime_ = 0;  // newest MARKER_DETECTION of any kind
   bool last_result_detected_ = false;
-  bool rejecting_ = false;        // the newest detections disagree with the estimate
+  bool rejecting_ = false;  // the newest detections disagree with the estimate
   struct Anchor {
     Utime t;
-    Eigen::Vector3d p;            // the detection
+    Eigen::Vector3d p;                 // the detection
     std::optional<Eigen::Vector2d> A;  // p - S(t), when the EKF covered t
   };
   std::optional<Anchor> anchor_;  // newest accepted detection
   std::optional<Eigen::Vector2d> A_lp_;
   Eigen::Vector2d vision_velocity_{0, 0};
-  int good_run_ = 0;              // consecutive agreeing detections while not on vision
-  int disagree_run_ = 0;          // consecutive consistent detections that disagree
+  int good_run_ = 0;      // consecutive agreeing detections while not on vision
+  int disagree_run_ = 0;  // consecutive consistent detections that disagree
   std::optional<Eigen::Vector2d> last_disagree_A_;
   std::optional<Eigen::Vector3d> last_disagree_p_;
   Utime last_disagree_t_ = 0;
-  bool reacquired_ = false;       // N agreeing detections: back to vision at the next output
+  bool reacquired_ = false;  // N agreeing detections: back to vision at the next output
 
   // handover state
   Eigen::Vector2d offset_{0, 0};  // O, frozen at the handover to EKF, fading
   bool have_offset_ = false;
-  Utime blend_start_ = 0;         // > 0: blending from `blend_from_` towards vision
+  Utime blend_start_ = 0;             // > 0: blending from `blend_from_` towards vision
   Eigen::Vector2d blend_from_{0, 0};  // the EKF-side estimate at the switch, minus S there
   Eigen::Vector3d last_position_{0, 0, 0};
   std::optional<Eigen::Vector2d> last_S_;  // S at the previous output (if the EKF covered it)

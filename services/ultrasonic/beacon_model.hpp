@@ -21,16 +21,16 @@ struct Blackout {
 };
 
 struct BeaconModelParams {
-  std::array<Eigen::Vector3d, 4> beacons;  // m, stationary beacons in U
+  std::array<Eigen::Vector3d, 4> beacons;    // m, stationary beacons in U
   Eigen::Vector3d mobile_offset{0, 0, 0.2};  // m, mobile beacon in M
   double rate_hz = 3.65;
-  double period_jitter_s = 0.01;       // uniform ± on each period
-  double range_noise_sigma = 0.005;    // m
+  double period_jitter_s = 0.01;                                    // uniform ± on each period
+  double range_noise_sigma = 0.005;                                 // m
   std::array<double, 4> range_bias{0.002, -0.001, 0.0015, -0.002};  // m, per beacon
-  double sound_speed_error = 0.0005;   // relative range scale error
-  double outlier_probability = 0.01;   // per fix
-  double outlier_min_m = 0.2, outlier_max_m = 0.6;  // extra path length of a multipath range
-  double stale_probability = 0.03;     // per fix: the previous fix is delivered again
+  double sound_speed_error = 0.0005;                                // relative range scale error
+  double outlier_probability = 0.01;                                // per fix
+  double outlier_min_m = 0.2, outlier_max_m = 0.6;                  // extra path length of a multipath range
+  double stale_probability = 0.03;                                  // per fix: the previous fix is delivered again
   double latency_min_s = 0.1, latency_max_s = 0.2;
   std::vector<Blackout> blackouts;
   int32_t address = 9;
@@ -43,7 +43,7 @@ bool trilaterate(const std::array<Eigen::Vector3d, 4>& beacons, const std::array
                  Eigen::Vector2d& xy);
 
 struct ScheduledFix {
-  position_fix_t fix;   // receive_utime = delivery time
+  position_fix_t fix;  // receive_utime = delivery time
   Utime deliver_at;
 };
 

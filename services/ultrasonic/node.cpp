@@ -69,7 +69,8 @@ BeaconModelParams parse(const Config& c) {
   p.stale_probability = c.number("stale_probability", 0, 1);
   p.latency_min_s = c.number("latency_min_s", 0, 5);
   p.latency_max_s = c.number("latency_max_s", p.latency_min_s, 5);
-  for (const Config& k : c.sections("blackouts")) p.blackouts.push_back({k.number("start_s", 0, 1e6), k.number("duration_s", 0, 1e6)});
+  for (const Config& k : c.sections("blackouts"))
+    p.blackouts.push_back({k.number("start_s", 0, 1e6), k.number("duration_s", 0, 1e6)});
   p.address = static_cast<int32_t>(c.integer("address", 0, 255));
   p.seed = static_cast<uint64_t>(c.integer("seed", 0, INT64_MAX));
   return p;

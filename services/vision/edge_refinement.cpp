@@ -31,8 +31,10 @@ bool fit_line(const std::vector<cv::Point2d>& pts, cv::Vec3d& line) {
 
 }  // namespace
 
-bool refine_corners_by_edges(const cv::Mat& gray, std::array<cv::Point2f, 4>& corners, const cv::Mat& K, const cv::Mat& D) {
-  const cv::Point2d centre = (cv::Point2d(corners[0]) + cv::Point2d(corners[1]) + cv::Point2d(corners[2]) + cv::Point2d(corners[3])) / 4;
+bool refine_corners_by_edges(const cv::Mat& gray, std::array<cv::Point2f, 4>& corners, const cv::Mat& K,
+                             const cv::Mat& D) {
+  const cv::Point2d centre =
+      (cv::Point2d(corners[0]) + cv::Point2d(corners[1]) + cv::Point2d(corners[2]) + cv::Point2d(corners[3])) / 4;
   std::array<cv::Vec3d, 4> lines;
   const double fx = K.at<double>(0, 0), fy = K.at<double>(1, 1), cx = K.at<double>(0, 2), cy = K.at<double>(1, 2);
   for (int k = 0; k < 4; ++k) {

@@ -12,6 +12,7 @@
 namespace tandem::vision {
 
 // Returns false (corners unchanged) when an edge cannot be measured well enough.
-bool refine_corners_by_edges(const cv::Mat& gray, std::array<cv::Point2f, 4>& corners, const cv::Mat& K, const cv::Mat& D);
+bool refine_corners_by_edges(const cv::Mat& gray, std::array<cv::Point2f, 4>& corners, const cv::Mat& K,
+                             const cv::Mat& D);
 
 }  // namespace tandem::vision

@@ -13,12 +13,13 @@ std::vector<cv::Point3d> marker_object_points(double side) {
 
 namespace {
 
-double rms_of(const std::vector<cv::Point3d>& obj, const std::vector<cv::Point2d>& img, const cv::Mat& r, const cv::Mat& t,
-              const cv::Mat& K, const cv::Mat& D) {
+double rms_of(const std::vector<cv::Point3d>& obj, const std::vector<cv::Point2d>& img, const cv::Mat& r,
+              const cv::Mat& t, const cv::Mat& K, const cv::Mat& D) {
   std::vector<cv::Point2d> proj;
   cv::projectPoints(obj, r, t, K, D, proj);
   double s = 0;
-  for (size_t k = 0; k < proj.size(); ++k) s += (proj[k].x - img[k].x) * (proj[k].x - img[k].x) + (proj[k].y - img[k].y) * (proj[k].y - img[k].y);
+  for (size_t k = 0; k < proj.size(); ++k)
+    s += (proj[k].x - img[k].x) * (proj[k].x - img[k].x) + (proj[k].y - img[k].y) * (proj[k].y - img[k].y);
   return std::sqrt(s / static_cast<double>(proj.size()));
 }
 
@@ -49,12 +50,14 @@ std::vector<PoseCandidate> marker_pose_candidates(const std::array<cv::Point2f, 
   std::vector<cv::Mat> rvecs, tvecs;
   cv::solvePnPGeneric(obj, img, K, D, rvecs, tvecs, false, cv::SOLVEPNP_IPPE_SQUARE);
   std::vector<PoseCandidate> out;
-  for (size_t i = 0; i < rvecs.size(); ++i) out.push_back({to_isometry(rvecs[i], tvecs[i]), rms_of(obj, img, rvecs[i], tvecs[i], K, D)});
+  for (size_t i = 0; i < rvecs.size(); ++i)
+    out.push_back({to_isometry(rvecs[i], tvecs[i]), rms_of(obj, img, rvecs[i], tvecs[i], K, D)});
   std::sort(out.begin(), out.end(), [](const PoseCandidate& a, const PoseCandidate& b) { return a.rms_px < b.rms_px; });
   return out;
 }
 
-void refine_pose(PoseCandidate& c, const std::array<cv::Point2f, 4>& corners, double side, const cv::Mat& K, const cv::Mat& D) {
+void refine_pose(PoseCandidate& c, const std::array<cv::Point2f, 4>& corners, double side, const cv::Mat& K,
+                 const cv::Mat& D) {
   const std::vector<cv::Point3d> obj = marker_object_points(side);
   const std::vector<cv::Point2d> img(corners.begin(), corners.end());
   cv::Mat r, t;

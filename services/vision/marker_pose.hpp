@@ -20,7 +20,8 @@ struct PoseCandidate {
 std::vector<PoseCandidate> marker_pose_candidates(const std::array<cv::Point2f, 4>& corners, double side,
                                                   const cv::Mat& K, const cv::Mat& D);
 // Levenberg-Marquardt refinement of one candidate; updates its pose and error.
-void refine_pose(PoseCandidate& c, const std::array<cv::Point2f, 4>& corners, double side, const cv::Mat& K, const cv::Mat& D);
+void refine_pose(PoseCandidate& c, const std::array<cv::Point2f, 4>& corners, double side, const cv::Mat& K,
+                 const cv::Mat& D);
 std::vector<cv::Point3d> marker_object_points(double side);
 
 }  // namespace tandem::vision

@@ -41,7 +41,8 @@ MarkerTracker::MarkerTracker(const TrackerParams& p, const CellGeometry& cell)
 
 void MarkerTracker::hint(Utime t, const Eigen::Vector3d& robot_U) { hint_ = std::make_pair(t, robot_U); }
 
-bool MarkerTracker::detect(const cv::Mat& gray, const cv::Rect& roi, const cv::Ptr<cv::aruco::DetectorParameters>& params,
+bool MarkerTracker::detect(const cv::Mat& gray, const cv::Rect& roi,
+                           const cv::Ptr<cv::aruco::DetectorParameters>& params,
                            std::array<cv::Point2f, 4>& out) const {
   std::vector<std::vector<cv::Point2f>> corners;
   std::vector<int> ids;
@@ -63,13 +64,15 @@ bool MarkerTracker::detect(const cv::Mat& gray, const cv::Rect& roi, const cv::P
     const double area = cv::contourArea(corners[i]);
     if (area <= best_area) continue;
     best_area = area;
-    for (int k = 0; k < 4; ++k) out[k] = corners[i][k] + cv::Point2f(static_cast<float>(roi.x), static_cast<float>(roi.y));
+    for (int k = 0; k < 4; ++k)
+      out[k] = corners[i][k] + cv::Point2f(static_cast<float>(roi.x), static_cast<float>(roi.y));
     found = true;
   }
   return found;
 }
 
-std::optional<MarkerTracker::Roi> MarkerTracker::predicted_roi(Utime t, const Eigen::Isometry3d& T_U_C, const cv::Size& size) const {
+std::optional<MarkerTracker::Roi> MarkerTracker::predicted_roi(Utime t, const Eigen::Isometry3d& T_U_C,
+                                                               const cv::Size& size) const {
   std::vector<cv::Point2f> pts;
   double width_px = 0;
   if (last_ && to_seconds(t - last_->t) <= p_.track_timeout_s) {
@@ -88,7 +91,8 @@ std::optional<MarkerTracker::Roi> MarkerTracker::predicted_roi(Utime t, const Ei
     // the plate's outline (any yaw fits inside a square of its diagonal)
     std::vector<cv::Point3d> cam;
     const double r = h * std::sqrt(2.0);
-    for (const auto& c : {Eigen::Vector2d(-r, -r), Eigen::Vector2d(r, -r), Eigen::Vector2d(r, r), Eigen::Vector2d(-r, r)}) {
+    for (const auto& c :
+         {Eigen::Vector2d(-r, -r), Eigen::Vector2d(r, -r), Eigen::Vector2d(r, r), Eigen::Vector2d(-r, r)}) {
       const Eigen::Vector3d q = T_C_U * (hint_->second + cell_.T_M_A.translation() + Eigen::Vector3d(c.x(), c.y(), 0));
       if (q.z() <= 0) return std::nullopt;
       cam.emplace_back(q.x(), q.y(), q.z());
@@ -123,7 +127,8 @@ Detection MarkerTracker::process(const cv::Mat& gray, Utime t, const Eigen::Isom
       // threshold window matched to it (detectMarkers' defaults are made for a whole frame)
       const double dim = std::max(roi->box.width, roi->box.height);
       roi_params_->minMarkerPerimeterRate = std::min(3.9, 0.6 * 4 * roi->marker_px / dim);
-      roi_params_->maxMarkerPerimeterRate = std::max(roi_params_->minMarkerPerimeterRate + 0.1, 1.7 * 4 * roi->marker_px / dim);
+      roi_params_->maxMarkerPerimeterRate =
+          std::max(roi_params_->minMarkerPerimeterRate + 0.1, 1.7 * 4 * roi->marker_px / dim);
       const int win = (static_cast<int>(std::clamp(roi->marker_px / 3, 3.0, 23.0)) / 2) * 2 + 1;
       roi_params_->adaptiveThreshWinSizeMin = win;
       roi_params_->adaptiveThreshWinSizeMax = win;
@@ -150,7 +155,8 @@ Detection MarkerTracker::process(const cv::Mat& gray, Utime t, const Eigen::Isom
     d.reason = "no pose";
     return d;
   }
-  const double solutions_apart = cands.size() > 1 ? rotation_angle_deg(cands[0].T_C_A.linear(), cands[1].T_C_A.linear()) : 0;
+  const double solutions_apart =
+      cands.size() > 1 ? rotation_angle_deg(cands[0].T_C_A.linear(), cands[1].T_C_A.linear()) : 0;
   const bool ambiguous = cands.size() > 1 && cands[1].rms_px < p_.ambiguity_ratio * std::max(cands[0].rms_px, 0.05) &&
                          solutions_apart > p_.ambiguity_deg;
   // the marker lies flat on the robot: its normal points up in U
@@ -205,7 +211,8 @@ Detection MarkerTracker::process(const cv::Mat& gray, Utime t, const Eigen::Isom
     // the centre of a square maps to the crossing of the image diagonals under perspective
     std::vector<cv::Point2d> und;
     cv::undistortPoints(img, und, K_, D_);
-    const Eigen::Vector3d a0(und[0].x, und[0].y, 1), a2(und[2].x, und[2].y, 1), a1(und[1].x, und[1].y, 1), a3(und[3].x, und[3].y, 1);
+    const Eigen::Vector3d a0(und[0].x, und[0].y, 1), a2(und[2].x, und[2].y, 1), a1(und[1].x, und[1].y, 1),
+        a3(und[3].x, und[3].y, 1);
     const Eigen::Vector3d centre = a0.cross(a2).cross(a1.cross(a3));
     if (std::fabs(centre.z()) > 1e-12) {
       const Eigen::Vector3d ray_U = T_U_C.linear() * (centre / centre.z());

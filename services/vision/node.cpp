@@ -41,9 +41,10 @@ class VisionNode : public Node {
   void start(NodeContext& ctx) override {
     ctx.advertise(channel::kMarkerDetection);
     ctx.subscribe<arm_state_t>(channel::kArmState, [this, &ctx](const arm_state_t& m) {
-      if (!all_finite(m.ee_position) || !all_finite(m.ee_orientation)) return ctx.status().drop_bad_input("ARM_STATE: non-finite value");
-      push_checked(arm_, arm_gate_, m.utime, make_isometry(vec3(m.ee_position), quat_from_wxyz(m.ee_orientation)), ctx.now(),
-                   ctx.status());
+      if (!all_finite(m.ee_position) || !all_finite(m.ee_orientation))
+        return ctx.status().drop_bad_input("ARM_STATE: non-finite value");
+      push_checked(arm_, arm_gate_, m.utime, make_isometry(vec3(m.ee_position), quat_from_wxyz(m.ee_orientation)),
+                   ctx.now(), ctx.status());
     });
     ctx.subscribe<robot_position_t>(channel::kRobotPosition, [this, &ctx](const robot_position_t& m) {
       if (!all_finite(m.position) || !all_within(m.position, 1000.0))

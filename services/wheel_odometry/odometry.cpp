@@ -26,7 +26,8 @@ std::optional<pose_t> WheelOdometry::on_ticks(const wheel_ticks_t& t) {
   const double per_tick = 2 * M_PI * p_.wheel_radius_m / p_.ticks_per_rev;
   const double dl = dl_ticks * per_tick, dr = dr_ticks * per_tick;
   last_ = t;
-  if (std::fabs(dl) > p_.max_wheel_speed_mps * dt + per_tick || std::fabs(dr) > p_.max_wheel_speed_mps * dt + per_tick) {
+  if (std::fabs(dl) > p_.max_wheel_speed_mps * dt + per_tick ||
+      std::fabs(dr) > p_.max_wheel_speed_mps * dt + per_tick) {
     ++rejected_;
     return std::nullopt;
   }

@@ -64,7 +64,8 @@ void BM_Ur10e_Inverse(benchmark::State& state) {
 }
 
 void BM_Ur10e_Nearest(benchmark::State& state) {
-  run(state, "nearest_per_s", [](const Poses& p, size_t i) { benchmark::DoNotOptimize(p.arm->nearest(p.T[i], p.seed[i])); });
+  run(state, "nearest_per_s",
+      [](const Poses& p, size_t i) { benchmark::DoNotOptimize(p.arm->nearest(p.T[i], p.seed[i])); });
 }
 
 }  // namespace

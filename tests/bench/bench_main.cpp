@@ -66,7 +66,8 @@ uint64_t pick_seed() {
   for (uint64_t seed = 1; seed <= 50; ++seed) {
     const ef::ScenarioSpec sp = ef::draw_spec(seed);
     bool dark_late = false;
-    for (const auto& b : sp.blackouts) dark_late = dark_late || b.start_s + b.duration_s + 3 > sp.duration_s - kScoreWindowS;
+    for (const auto& b : sp.blackouts)
+      dark_late = dark_late || b.start_s + b.duration_s + 3 > sp.duration_s - kScoreWindowS;
     if (sp.latency_s > 0.1 && sp.latency_s * sp.speed_mps <= 0.02 && sp.kidnaps.empty() && !dark_late) return seed;
   }
   return 1;
@@ -143,9 +144,11 @@ void run_passes(benchmark::State& state, const std::string& name, double max_rms
     rmse = score.rmse();
     if (accepted == 0 || !(rmse <= max_rmse)) {
       char why[200];
-      std::snprintf(why, sizeof why, "%s did not track seed %llu: RMSE over the last %.0f s %.1f mm (limit %.0f mm), "
-                    "%d fixes accepted", name.c_str(), static_cast<unsigned long long>(sc.spec.seed), kScoreWindowS,
-                    1e3 * rmse, 1e3 * max_rmse, accepted);
+      std::snprintf(why, sizeof why,
+                    "%s did not track seed %llu: RMSE over the last %.0f s %.1f mm (limit %.0f mm), "
+                    "%d fixes accepted",
+                    name.c_str(), static_cast<unsigned long long>(sc.spec.seed), kScoreWindowS, 1e3 * rmse,
+                    1e3 * max_rmse, accepted);
       state.SkipWithError(why);
       return;
     }
@@ -163,8 +166,9 @@ void run_ekf(benchmark::State& state, const std::string& name, bool latency_comp
   p.latency_compensation = latency_compensation;
   run_passes(state, name, 0.03, [&](const ef::Scenario& sc, Score& score) {
     ekf::EkfFilter f(p);
-    feed(sc, f, score, [](const ekf::EkfFilter& e) { return e.phase() != ekf::Phase::Calibrating; },
-         [](const ekf::EkfFilter& e) { return Eigen::Vector2d(e.state().head<2>()); });
+    feed(
+        sc, f, score, [](const ekf::EkfFilter& e) { return e.phase() != ekf::Phase::Calibrating; },
+        [](const ekf::EkfFilter& e) { return Eigen::Vector2d(e.state().head<2>()); });
     benchmark::DoNotOptimize(f.state());
     return static_cast<int>(f.counters().accepted);
   });
@@ -237,9 +241,9 @@ class PlainEigenKf {
 
  private:
   static constexpr double kGravity = 9.80665, kChi2 = 13.82;
-  static constexpr double kBiasWalk = 0.001, kYawWalk = 0.003;  // /sqrt(s)
+  static constexpr double kBiasWalk = 0.001, kYawWalk = 0.003;       // /sqrt(s)
   static constexpr double kSigmaAMin = 0.05, kBiasSigmaMin = 0.003;  // m/s^2
-  static constexpr double kRSigma = 0.007, kRSigmaMin = 0.003;        // m
+  static constexpr double kRSigma = 0.007, kRSigmaMin = 0.003;       // m
 
   static double median(std::vector<double> v) {
     std::sort(v.begin(), v.end());
@@ -319,8 +323,9 @@ void BM_PlainEigenKf(benchmark::State& state) {
   run_passes(state, "BM_PlainEigenKf", 0.05, [](const ef::Scenario& sc, Score& score) {
     // calibration: the first 2 s, or the stationary start if shorter
     PlainEigenKf f(sc.start + from_seconds(std::min(2.0, sc.motion_start_s)));
-    feed(sc, f, score, [](const PlainEigenKf& k) { return k.running(); },
-         [](const PlainEigenKf& k) { return k.position(); });
+    feed(
+        sc, f, score, [](const PlainEigenKf& k) { return k.running(); },
+        [](const PlainEigenKf& k) { return k.position(); });
     benchmark::DoNotOptimize(f.position());
     return f.accepted();
   });

@@ -34,7 +34,8 @@ const Stream& stream() {
       while (next_image + 8000 <= t) {
         const bool covered = static_cast<int64_t>(to_seconds(next_image - t0)) % 10 >= 8;
         const double xi = 0.3 + 0.1 * to_seconds(next_image - t0);
-        arrived.push_back({next_image, !covered, Eigen::Vector3d(xi + rng.normal(0.0003), -0.5 + rng.normal(0.0003), 0)});
+        arrived.push_back(
+            {next_image, !covered, Eigen::Vector3d(xi + rng.normal(0.0003), -0.5 + rng.normal(0.0003), 0)});
         next_image += 33333;
       }
       st.det.push_back(arrived);

@@ -21,7 +21,7 @@ Bounds chi2_mean_bounds(int dof, int n);
 struct ScenarioResult {
   ScenarioSpec spec;
   double ekf_rmse = 0, ref_rmse = 0, raw_rmse = 0;  // m, nominal part
-  double coverage = 0;          // share of nominal IMU instants with an EKF position
+  double coverage = 0;                              // share of nominal IMU instants with an EKF position
   int big_outliers = 0, big_outliers_rejected = 0;  // outliers >= 0.1 m reaching the running filter
   int good_fixes = 0, good_accepted = 0;            // inliers in the nominal part
   double kidnap_error_after_2s = 0;                 // m, worst error from 2 s after a kidnap on (0: none)
@@ -40,8 +40,8 @@ ScenarioResult run_scenario(const Scenario& sc, const ekf::EkfParams& ekf_params
 
 struct FamilySummary {
   int scenarios = 0;
-  double ratio_raw_median = 0, ratio_raw_worst_decile = 0;  // EKF RMSE / raw ultrasonic RMSE
-  double ratio_ref_median = 0, ratio_ref_worst_decile = 0;  // EKF RMSE / reference KF RMSE
+  double ratio_raw_median = 0, ratio_raw_worst_decile = 0;               // EKF RMSE / raw ultrasonic RMSE
+  double ratio_ref_median = 0, ratio_ref_worst_decile = 0;               // EKF RMSE / reference KF RMSE
   double ekf_rmse_median = 0, raw_rmse_median = 0, ref_rmse_median = 0;  // m
   double acceptance_median = 0, acceptance_worst_decile = 0;
   int big_outliers = 0, big_outliers_rejected = 0;

@@ -78,8 +78,9 @@ void write_log(const Scenario& sc, const std::string& path) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"The backup EKF over a drawn family of scenarios (paths, IMU and ultrasonic errors, outliers, "
-               "repeats, latency, blackouts, kidnaps), beside raw ultrasonic and a reference Kalman filter"};
+  CLI::App app{
+      "The backup EKF over a drawn family of scenarios (paths, IMU and ultrasonic errors, outliers, "
+      "repeats, latency, blackouts, kidnaps), beside raw ultrasonic and a reference Kalman filter"};
   uint64_t first = 1;
   int count = 200;
   std::string config = std::string(TANDEM_SOURCE_DIR) + "/deploy/profiles/sim.yaml", csv_path, log_path;
@@ -131,12 +132,13 @@ int main(int argc, char** argv) {
       results.push_back(run_scenario(generate(spec), params));
       const ScenarioResult& r = results.back();
       if (verbose)
-        std::printf("%4llu %-13s ekf %5.2f raw %5.2f ref %5.2f mm  acc %5.1f %%  out %d/%d  kid %5.1f mm  "
-                    "nees %5.2f [%4.2f %4.2f] nis %5.2f [%4.2f %4.2f] cov %.3f\n",
-                    static_cast<unsigned long long>(seed), path_name(r.spec.path), 1e3 * r.ekf_rmse, 1e3 * r.raw_rmse,
-                    1e3 * r.ref_rmse, 100 * r.good_acceptance(), r.big_outliers_rejected, r.big_outliers,
-                    1e3 * r.kidnap_error_after_2s, r.nees, r.nees_bounds.lo, r.nees_bounds.hi, r.nis, r.nis_bounds.lo,
-                    r.nis_bounds.hi, r.coverage);
+        std::printf(
+            "%4llu %-13s ekf %5.2f raw %5.2f ref %5.2f mm  acc %5.1f %%  out %d/%d  kid %5.1f mm  "
+            "nees %5.2f [%4.2f %4.2f] nis %5.2f [%4.2f %4.2f] cov %.3f\n",
+            static_cast<unsigned long long>(seed), path_name(r.spec.path), 1e3 * r.ekf_rmse, 1e3 * r.raw_rmse,
+            1e3 * r.ref_rmse, 100 * r.good_acceptance(), r.big_outliers_rejected, r.big_outliers,
+            1e3 * r.kidnap_error_after_2s, r.nees, r.nees_bounds.lo, r.nees_bounds.hi, r.nis, r.nis_bounds.lo,
+            r.nis_bounds.hi, r.coverage);
     }
     std::cout << summarise(results).table();
     if (!csv_path.empty()) {

@@ -23,7 +23,8 @@ void ReferenceKf::start() {
     for (const auto& z : still_z_) mean += z;
     mean /= static_cast<double>(still_z_.size());
     for (const auto& z : still_z_) sq += (z - mean).cwiseAbs2();
-    const Eigen::Vector2d var = (sq / static_cast<double>(still_z_.size() - 1)).cwiseMax(p_.r_sigma_min * p_.r_sigma_min);
+    const Eigen::Vector2d var =
+        (sq / static_cast<double>(still_z_.size() - 1)).cwiseMax(p_.r_sigma_min * p_.r_sigma_min);
     R_ = var.asDiagonal();
     z0 = mean;
   } else {

@@ -14,11 +14,11 @@ namespace tandem::ekf_family {
 
 struct ReferenceParams {
   double gravity = 9.80665;
-  double sigma_a_min = 0.03;    // m/s^2, floor of the calibrated process noise
-  double r_sigma_min = 0.002;   // m, floor of the calibrated R
+  double sigma_a_min = 0.03;       // m/s^2, floor of the calibrated process noise
+  double r_sigma_min = 0.002;      // m, floor of the calibrated R
   double r_sigma_default = 0.007;  // m, with fewer than 5 stationary fixes
-  double chi2 = 13.82;          // 2 dof, p = 0.999
-  int restart_after = 5;        // consecutive rejections
+  double chi2 = 13.82;             // 2 dof, p = 0.999
+  int restart_after = 5;           // consecutive rejections
   double history_s = 1.0;
 };
 

@@ -35,9 +35,9 @@ double soft_step(double s, double b, double w) { return std::clamp((s - b) / w +
 double speed_at(const ScenarioSpec& sp, double t) {
   const double T = M_PI * sp.speed_mps / (2 * sp.accel_mps2);  // peak acceleration = accel_mps2
   double v = sp.speed_mps * ramp(t, sp.stationary_s, T);
-  if (sp.path == PathKind::RandomSmooth) v *= 1 + 0.25 * std::sin(2 * M_PI * t / 13.0 + static_cast<double>(sp.seed % 7));
-  for (const auto& s : sp.stops)
-    v *= (1 - ramp(t, s.start_s - T, T)) + ramp(t, s.start_s + s.duration_s, T);
+  if (sp.path == PathKind::RandomSmooth)
+    v *= 1 + 0.25 * std::sin(2 * M_PI * t / 13.0 + static_cast<double>(sp.seed % 7));
+  for (const auto& s : sp.stops) v *= (1 - ramp(t, s.start_s - T, T)) + ramp(t, s.start_s + s.duration_s, T);
   return std::min(v, 0.2);
 }
 
@@ -120,9 +120,12 @@ bool overlaps(const std::vector<Interval>& v, double a, double b, double margin)
 
 const char* path_name(PathKind k) {
   switch (k) {
-    case PathKind::LinesUturns: return "lines_uturns";
-    case PathKind::FigureEight: return "figure_eight";
-    case PathKind::RandomSmooth: return "random_smooth";
+    case PathKind::LinesUturns:
+      return "lines_uturns";
+    case PathKind::FigureEight:
+      return "figure_eight";
+    case PathKind::RandomSmooth:
+      return "random_smooth";
   }
   return "?";
 }
@@ -153,8 +156,12 @@ ScenarioSpec draw_spec(uint64_t seed) {
       s.size_m = r.uniform(0.1, 0.3);
       s.straight_m = r.uniform(0.3, 0.8);
       break;
-    case PathKind::FigureEight: s.size_m = r.uniform(0.18, 0.32); break;
-    case PathKind::RandomSmooth: s.size_m = r.uniform(0.25, 0.5); break;
+    case PathKind::FigureEight:
+      s.size_m = r.uniform(0.18, 0.32);
+      break;
+    case PathKind::RandomSmooth:
+      s.size_m = r.uniform(0.25, 0.5);
+      break;
   }
   std::vector<Interval> events;  // stops, blackouts and kidnaps kept apart
   auto place = [&](double dur, double margin) -> std::optional<double> {
@@ -225,8 +232,12 @@ Scenario generate(const ScenarioSpec& sp) {
       st.p = kCentre - sp.size_m * n0;
       st.s = 0.5 * sp.straight_m;
       break;
-    case PathKind::FigureEight: st.p = kCentre; break;
-    case PathKind::RandomSmooth: st.p = kCentre + Eigen::Vector2d(rng.uniform(-0.15, 0.15), rng.uniform(-0.15, 0.15)); break;
+    case PathKind::FigureEight:
+      st.p = kCentre;
+      break;
+    case PathKind::RandomSmooth:
+      st.p = kCentre + Eigen::Vector2d(rng.uniform(-0.15, 0.15), rng.uniform(-0.15, 0.15));
+      break;
   }
   st.psi = sp.heading0;
   const int steps = static_cast<int>(std::round(sp.duration_s / kStep));
@@ -262,7 +273,8 @@ Scenario generate(const ScenarioSpec& sp) {
 
   // -- IMU
   const Eigen::Matrix3d tilt =
-      Eigen::AngleAxisd(sp.tilt_rad, Eigen::Vector3d(std::cos(sp.tilt_axis), std::sin(sp.tilt_axis), 0)).toRotationMatrix();
+      Eigen::AngleAxisd(sp.tilt_rad, Eigen::Vector3d(std::cos(sp.tilt_axis), std::sin(sp.tilt_axis), 0))
+          .toRotationMatrix();
   const double gravity = 9.80665;
   Eigen::Vector3d bias = sp.accel_bias;
   const double dt_imu = 1.0 / sp.imu_rate_hz;
@@ -271,20 +283,23 @@ Scenario generate(const ScenarioSpec& sp) {
     const Grid& x = g[static_cast<size_t>(i)];
     const double t = i * kStep;
     const Eigen::Matrix3d Rz = Eigen::AngleAxisd(x.psi, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-    const Eigen::Vector3d f_body = tilt.transpose() * (Rz.transpose() * Eigen::Vector3d(x.a.x(), x.a.y(), 0) +
-                                                       Eigen::Vector3d(0, 0, gravity));
+    const Eigen::Vector3d f_body =
+        tilt.transpose() * (Rz.transpose() * Eigen::Vector3d(x.a.x(), x.a.y(), 0) + Eigen::Vector3d(0, 0, gravity));
     for (int k = 0; k < 3; ++k) bias[k] += sp.accel_bias_walk * std::sqrt(dt_imu) * rng.normal(1.0);
     ekf::ImuSample s;
     s.utime = sc.start + from_seconds(t);
-    s.accel_body = f_body + bias + Eigen::Vector3d(rng.normal(sp.accel_noise), rng.normal(sp.accel_noise), rng.normal(sp.accel_noise));
-    s.gyro_body = Eigen::Vector3d(rng.normal(sp.gyro_noise), rng.normal(sp.gyro_noise), x.rate + sp.gyro_bias + rng.normal(sp.gyro_noise));
+    s.accel_body = f_body + bias +
+                   Eigen::Vector3d(rng.normal(sp.accel_noise), rng.normal(sp.accel_noise), rng.normal(sp.accel_noise));
+    s.gyro_body = Eigen::Vector3d(rng.normal(sp.gyro_noise), rng.normal(sp.gyro_noise),
+                                  x.rate + sp.gyro_bias + rng.normal(sp.gyro_noise));
     if (sp.has_orientation) s.orientation = quat_from_yaw(x.psi + sp.yaw_drift * t + rng.normal(sp.yaw_noise));
     sc.imu.push_back(s);
     sc.truth.push_back({s.utime, x.p, x.v});
   }
 
   // -- ultrasonic fixes
-  GaussMarkov scale(sp.scale_sigma, sp.scale_tau_s, rng), bx(sp.bias_sigma, sp.bias_tau_s, rng), by(sp.bias_sigma, sp.bias_tau_s, rng);
+  GaussMarkov scale(sp.scale_sigma, sp.scale_tau_s, rng), bx(sp.bias_sigma, sp.bias_tau_s, rng),
+      by(sp.bias_sigma, sp.bias_tau_s, rng);
   const double period = 1.0 / sp.fix_rate_hz;
   std::optional<DeliveredFix> last;
   for (double t = 0.2 + rng.uniform(0, period); t < sp.duration_s - 0.5; t += period * (1 + rng.uniform(-0.05, 0.05))) {
@@ -304,7 +319,8 @@ Scenario generate(const ScenarioSpec& sp) {
     xy += Eigen::Vector2d(bx.x, by.x);
     DeliveredFix d;
     d.fix.utime = sc.start + from_seconds(t);
-    d.deliver = d.fix.utime + from_seconds(std::max(0.0, sp.latency_s + rng.uniform(-sp.latency_jitter_s, sp.latency_jitter_s)));
+    d.deliver = d.fix.utime +
+                from_seconds(std::max(0.0, sp.latency_s + rng.uniform(-sp.latency_jitter_s, sp.latency_jitter_s)));
     if (last && rng.chance(sp.stale_rate)) {
       // the system hands out its previous reading again
       const bool fresh = rng.chance(sp.stale_fresh_share);

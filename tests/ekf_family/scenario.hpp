@@ -37,28 +37,28 @@ struct ScenarioSpec {
   // path
   PathKind path = PathKind::LinesUturns;
   double speed_mps = 0.1;
-  double accel_mps2 = 0.2;       // speed ramps
-  double stationary_s = 4;       // at the start
-  std::vector<Interval> stops;   // the robot stands still
-  double size_m = 0.3;           // U-turn radius, lobe radius or wander radius
-  double straight_m = 0.6;       // lines + U-turns: length of the straight
-  double heading0 = 0;           // rad
+  double accel_mps2 = 0.2;      // speed ramps
+  double stationary_s = 4;      // at the start
+  std::vector<Interval> stops;  // the robot stands still
+  double size_m = 0.3;          // U-turn radius, lobe radius or wander radius
+  double straight_m = 0.6;      // lines + U-turns: length of the straight
+  double heading0 = 0;          // rad
   // IMU
   double imu_rate_hz = 200;
-  Eigen::Vector3d accel_bias{0, 0, 0};  // m/s^2, body, at the start
-  double accel_noise = 0.02;             // m/s^2 per sample
-  double accel_bias_walk = 0;            // m/s^2 / sqrt(s), bias instability
-  double tilt_rad = 0;                   // mounting tilt (about a random horizontal axis)
-  double tilt_axis = 0;                  // rad
+  Eigen::Vector3d accel_bias{0, 0, 0};           // m/s^2, body, at the start
+  double accel_noise = 0.02;                     // m/s^2 per sample
+  double accel_bias_walk = 0;                    // m/s^2 / sqrt(s), bias instability
+  double tilt_rad = 0;                           // mounting tilt (about a random horizontal axis)
+  double tilt_axis = 0;                          // rad
   double gyro_bias = 0.002, gyro_noise = 0.002;  // rad/s
   bool has_orientation = true;
   double yaw_noise = 0.002, yaw_drift = 0.0005;  // rad per sample, rad/s
   // ultrasonic
   double fix_rate_hz = 3.65;
-  double range_noise = 0.005;               // m
-  Eigen::Vector4d range_bias{0, 0, 0, 0};   // m, per beacon
-  double scale_sigma = 0, scale_tau_s = 60;       // relative, speed-of-sound drift
-  double bias_sigma = 0, bias_tau_s = 20;         // m, coloured position bias per axis
+  double range_noise = 0.005;                // m
+  Eigen::Vector4d range_bias{0, 0, 0, 0};    // m, per beacon
+  double scale_sigma = 0, scale_tau_s = 60;  // relative, speed-of-sound drift
+  double bias_sigma = 0, bias_tau_s = 20;    // m, coloured position bias per axis
   double outlier_rate = 0.0, outlier_min_m = 0.05, outlier_max_m = 0.5;
   double stale_rate = 0.0, stale_fresh_share = 0.5;  // repeats, and the share with a fresh stamp
   double latency_s = 0.15, latency_jitter_s = 0.01;
@@ -74,10 +74,10 @@ ScenarioSpec draw_spec(uint64_t seed);
 enum class FixKind { Good, Outlier, StaleOldStamp, StaleFreshStamp };
 
 struct DeliveredFix {
-  ekf::Fix fix;         // utime = the stamp it carries (measurement time, or fresh for a repeat)
-  Utime deliver = 0;    // when it reaches the filter
+  ekf::Fix fix;       // utime = the stamp it carries (measurement time, or fresh for a repeat)
+  Utime deliver = 0;  // when it reaches the filter
   FixKind kind = FixKind::Good;
-  double error_m = 0;   // distance from the truth at its stamp
+  double error_m = 0;  // distance from the truth at its stamp
 };
 
 struct TruthSample {
@@ -89,7 +89,7 @@ struct Scenario {
   ScenarioSpec spec;
   Utime start = 0;  // utime of t = 0
   std::vector<ekf::ImuSample> imu;
-  std::vector<TruthSample> truth;  // at the IMU sample times, same index
+  std::vector<TruthSample> truth;   // at the IMU sample times, same index
   std::vector<DeliveredFix> fixes;  // in delivery order
   double motion_start_s = 0;        // first instant the robot moves
 };

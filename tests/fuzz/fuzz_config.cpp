@@ -16,20 +16,30 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       tandem::Config s = c.section(section);
       for (const char* key : {"lcm_url", "r_sigma", "rate_hz", "samples", "beacons", "estimate"}) {
         if (!s.has(key)) continue;
-        try { s.number(key, -1e9, 1e9); } catch (const tandem::ConfigError&) {}
-        try { s.integer(key, -1000000, 1000000); } catch (const tandem::ConfigError&) {}
-        try { s.boolean(key); } catch (const tandem::ConfigError&) {}
-        try { s.string(key); } catch (const tandem::ConfigError&) {}
-        try { s.numbers(key, 0, -1e9, 1e9); } catch (const tandem::ConfigError&) {}
+        try {
+          s.number(key, -1e9, 1e9);
+        } catch (const tandem::ConfigError&) {}
+        try {
+          s.integer(key, -1000000, 1000000);
+        } catch (const tandem::ConfigError&) {}
+        try {
+          s.boolean(key);
+        } catch (const tandem::ConfigError&) {}
+        try {
+          s.string(key);
+        } catch (const tandem::ConfigError&) {}
+        try {
+          s.numbers(key, 0, -1e9, 1e9);
+        } catch (const tandem::ConfigError&) {}
       }
-      try { s.finish(); } catch (const tandem::ConfigError&) {}
+      try {
+        s.finish();
+      } catch (const tandem::ConfigError&) {}
     }
     // overrides take the same path as --set
     try {
       tandem::Config::load_string(text, "fuzz.yaml");
-    } catch (const tandem::ConfigError&) {
-    }
-  } catch (const tandem::ConfigError&) {
-  }
+    } catch (const tandem::ConfigError&) {}
+  } catch (const tandem::ConfigError&) {}
   return 0;
 }

@@ -37,19 +37,45 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const uint8_t* d = data + 1;
   const size_t n = size - 1;
   switch (data[0] % 13) {
-    case 0: one<tandem::arm_command_t>(d, n); break;
-    case 1: one<tandem::arm_state_t>(d, n); break;
-    case 2: one<tandem::ekf_state_t>(d, n); break;
-    case 3: one<tandem::image_t>(d, n); break;
-    case 4: one<tandem::imu_t>(d, n); break;
-    case 5: one<tandem::interaction_t>(d, n); break;
-    case 6: one<tandem::marker_detection_t>(d, n); break;
-    case 7: one<tandem::mobile_command_t>(d, n); break;
-    case 8: one<tandem::pose_t>(d, n); break;
-    case 9: one<tandem::position_fix_t>(d, n); break;
-    case 10: one<tandem::robot_position_t>(d, n); break;
-    case 11: one<tandem::status_t>(d, n); break;
-    case 12: one<tandem::wheel_ticks_t>(d, n); break;
+    case 0:
+      one<tandem::arm_command_t>(d, n);
+      break;
+    case 1:
+      one<tandem::arm_state_t>(d, n);
+      break;
+    case 2:
+      one<tandem::ekf_state_t>(d, n);
+      break;
+    case 3:
+      one<tandem::image_t>(d, n);
+      break;
+    case 4:
+      one<tandem::imu_t>(d, n);
+      break;
+    case 5:
+      one<tandem::interaction_t>(d, n);
+      break;
+    case 6:
+      one<tandem::marker_detection_t>(d, n);
+      break;
+    case 7:
+      one<tandem::mobile_command_t>(d, n);
+      break;
+    case 8:
+      one<tandem::pose_t>(d, n);
+      break;
+    case 9:
+      one<tandem::position_fix_t>(d, n);
+      break;
+    case 10:
+      one<tandem::robot_position_t>(d, n);
+      break;
+    case 11:
+      one<tandem::status_t>(d, n);
+      break;
+    case 12:
+      one<tandem::wheel_ticks_t>(d, n);
+      break;
   }
   return 0;
 }

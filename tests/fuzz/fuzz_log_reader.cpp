@@ -14,9 +14,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   size_t claimed = 0;
   try {
     tandem::LogReadStats st;
-    tandem::read_log_bytes(buf, [&](const tandem::LogEvent& e) { claimed += e.channel.size() + e.data.size(); }, &st);
+    tandem::read_log_bytes(
+        buf, [&](const tandem::LogEvent& e) { claimed += e.channel.size() + e.data.size(); }, &st);
     if (claimed > size || st.bytes_skipped > static_cast<int64_t>(size)) std::abort();
-  } catch (const std::runtime_error&) {
-  }
+  } catch (const std::runtime_error&) {}
   return 0;
 }

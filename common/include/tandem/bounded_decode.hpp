@@ -27,7 +27,8 @@ constexpr int64_t kMaxImageBytes = 64LL << 20;  // 4096 x 4096 x 4
 namespace detail {
 inline bool read_i32(const uint8_t* d, size_t n, size_t at, int32_t* v) {
   if (at + 4 > n) return false;
-  *v = static_cast<int32_t>((uint32_t{d[at]} << 24) | (uint32_t{d[at + 1]} << 16) | (uint32_t{d[at + 2]} << 8) | d[at + 3]);
+  *v = static_cast<int32_t>((uint32_t{d[at]} << 24) | (uint32_t{d[at + 1]} << 16) | (uint32_t{d[at + 2]} << 8) |
+                            d[at + 3]);
   return true;
 }
 // A length field n_elems of elem_bytes each, followed by `after` fixed bytes, must fit in n.
@@ -72,11 +73,11 @@ inline bool lengths_plausible<interaction_t>(const uint8_t* d, size_t n) {
 }
 template <>
 inline bool lengths_plausible<status_t>(const uint8_t* d, size_t n) {
-  size_t at = 16;  // after fingerprint and utime
+  size_t at = 16;                                     // after fingerprint and utime
   if (!detail::skip_string(d, n, &at)) return false;  // service
-  at += 1;                                             // state
+  at += 1;                                            // state
   if (!detail::skip_string(d, n, &at)) return false;  // message
-  at += 3 * 8;                                         // in, out, dropped
+  at += 3 * 8;                                        // in, out, dropped
   int32_t k = 0;
   // each counter needs at least a 5-byte string and an int64
   if (!detail::read_i32(d, n, at, &k) || k > kMaxStatusCounters || !detail::fits(at + 4, k, 5 + 8, 0, n)) return false;

@@ -13,18 +13,18 @@ namespace tandem {
 
 struct MarkerSpec {
   std::string dictionary_name = "DICT_4X4_50";
-  int dictionary = 0;        // cv::aruco::PREDEFINED_DICTIONARY_NAME
+  int dictionary = 0;  // cv::aruco::PREDEFINED_DICTIONARY_NAME
   int id = 1;
-  double side_m = 0.10;      // black square
+  double side_m = 0.10;  // black square
   double plate_side_m = 0.14;
 };
 
 struct CellGeometry {
   CameraIntrinsics camera;
-  bool camera_on_arm = false;                                   // true: T_U_C = T_U_E(ARM_STATE) * T_E_C
-  Eigen::Isometry3d T_U_C = Eigen::Isometry3d::Identity();      // fixed camera
-  Eigen::Isometry3d T_E_C = Eigen::Isometry3d::Identity();      // hand-eye
-  Eigen::Isometry3d T_M_A = Eigen::Isometry3d::Identity();      // marker on the robot
+  bool camera_on_arm = false;                               // true: T_U_C = T_U_E(ARM_STATE) * T_E_C
+  Eigen::Isometry3d T_U_C = Eigen::Isometry3d::Identity();  // fixed camera
+  Eigen::Isometry3d T_E_C = Eigen::Isometry3d::Identity();  // hand-eye
+  Eigen::Isometry3d T_M_A = Eigen::Isometry3d::Identity();  // marker on the robot
   MarkerSpec marker;
 };
 

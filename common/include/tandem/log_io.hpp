@@ -29,9 +29,9 @@ bool message_utime(const std::vector<uint8_t>& data, Utime* out);
 // What reading a log found: events delivered and the damage skipped on the way.
 struct LogReadStats {
   int64_t events = 0;
-  int64_t bytes_skipped = 0;    // bytes that were not part of a plausible event
-  int64_t damaged_regions = 0;  // runs of such bytes (each a damaged event, or garbage)
-  int64_t repaired_headers = 0; // events read although their magic word had one damaged byte
+  int64_t bytes_skipped = 0;     // bytes that were not part of a plausible event
+  int64_t damaged_regions = 0;   // runs of such bytes (each a damaged event, or garbage)
+  int64_t repaired_headers = 0;  // events read although their magic word had one damaged byte
   bool damaged() const { return bytes_skipped > 0 || repaired_headers > 0; }
 };
 

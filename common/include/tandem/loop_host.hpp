@@ -50,9 +50,7 @@ class LoopHost {
     std::function<void()> fn;
   };
   struct Later {
-    bool operator()(const Event& a, const Event& b) const {
-      return a.time != b.time ? a.time > b.time : a.seq > b.seq;
-    }
+    bool operator()(const Event& a, const Event& b) const { return a.time != b.time ? a.time > b.time : a.seq > b.seq; }
   };
   void schedule(Utime time, std::function<void()> fn);
   void deliver(const std::string& channel, const std::vector<uint8_t>& bytes);

@@ -4,15 +4,15 @@
 // live (LCM, wall clock), in replay (events from a log, time from their utime) and in
 // simulated time (virtual clock), unchanged.
 #include <tandem/bounded_decode.hpp>
-#include <tandem/config.hpp>
 #include <tandem/channels.hpp>
+#include <tandem/config.hpp>
 #include <tandem/status.hpp>
 #include <tandem/time.hpp>
 
 #include <cstdint>
+#include <exception>
 #include <functional>
 #include <memory>
-#include <exception>
 #include <string>
 #include <vector>
 

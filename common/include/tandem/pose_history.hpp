@@ -13,7 +13,8 @@ namespace tandem {
 
 class PoseHistory;
 // Adds a timed pose to `h` through `gate`; a re-anchored stream starts the history anew.
-bool push_checked(PoseHistory& h, UtimeGate& gate, Utime t, const Eigen::Isometry3d& T, Utime now, StatusCounters& status);
+bool push_checked(PoseHistory& h, UtimeGate& gate, Utime t, const Eigen::Isometry3d& T, Utime now,
+                  StatusCounters& status);
 
 class PoseHistory {
  public:

@@ -40,18 +40,20 @@ struct Options {
   std::string ekf, arm_control;  // --chain
   std::string log_dir = "/tmp";
   int rounds = 3;
-  double seconds = 10.0;        // measured per round, after the warm-up
+  double seconds = 10.0;                                      // measured per round, after the warm-up
   double ekf_hz = 200.0, marker_hz = 30.0, camera_hz = 30.0;  // ekf_hz: the IMU rate with --chain
-  double warmup_s = 1.0;        // after the first answer, before measuring
+  double warmup_s = 1.0;                                      // after the first answer, before measuring
   double startup_timeout_s = 10.0;
-  bool stand_in = false;        // the relay plays the switcher: checks the harness itself
-  bool paired = false;          // both processes at once, EKF_STATE ticks alternating between them
-  bool chain = false;           // IMU -> ekf -> switcher -> arm_control beside three relays
-  bool no_markers = false;      // --chain without MARKER_DETECTION: the switcher answers from the EKF
+  bool stand_in = false;                  // the relay plays the switcher: checks the harness itself
+  bool paired = false;                    // both processes at once, EKF_STATE ticks alternating between them
+  bool chain = false;                     // IMU -> ekf -> switcher -> arm_control beside three relays
+  bool no_markers = false;                // --chain without MARKER_DETECTION: the switcher answers from the EKF
   int pin_harness = -1, pin_target = -1;  // --pin H:T; -1: where the scheduler puts them
 };
 
-inline Clock::duration seconds(double s) { return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s)); }
+inline Clock::duration seconds(double s) {
+  return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
+}
 
 // argv behind `taskset -c CPU` (taskset execs: same pid), or unchanged for cpu < 0.
 inline std::vector<std::string> pinned(std::vector<std::string> argv, int cpu) {

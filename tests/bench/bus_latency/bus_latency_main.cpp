@@ -71,7 +71,8 @@ class Ledger {
   }
   void answered(Utime utime, Clock::time_point t) {
     std::lock_guard<std::mutex> lock(m_);
-    auto it = std::lower_bound(samples_.begin(), samples_.end(), utime, [](const Sample& s, Utime u) { return s.utime < u; });
+    auto it =
+        std::lower_bound(samples_.begin(), samples_.end(), utime, [](const Sample& s, Utime u) { return s.utime < u; });
     if (it == samples_.end() || it->utime != utime) {
       ++unmatched_;
     } else if (it->has_answer) {
@@ -252,8 +253,9 @@ int main(int argc, char** argv) {
   o.relay = bin_dir + "/tandem_bus_relay";
   o.ekf = bin_dir + "/tandem_ekf";
   o.arm_control = bin_dir + "/tandem_arm_control";
-  CLI::App app{"live-bus latency: EKF_STATE -> ROBOT_POSITION through the switcher, beside a do-nothing relay; "
-               "--chain: IMU -> ekf -> switcher -> arm_control -> ARM_COMMAND, beside three relays"};
+  CLI::App app{
+      "live-bus latency: EKF_STATE -> ROBOT_POSITION through the switcher, beside a do-nothing relay; "
+      "--chain: IMU -> ekf -> switcher -> arm_control -> ARM_COMMAND, beside three relays"};
   app.add_option("--lcm-url", o.url, "LCM URL");
   app.add_option("--switcher", o.switcher, "tandem_switcher executable");
   app.add_option("--config", o.config, "profile for the services under test");
@@ -270,14 +272,16 @@ int main(int argc, char** argv) {
   app.add_option("--ekf-hz", o.ekf_hz, "EKF_STATE rate (--chain: the IMU rate)")->check(CLI::Range(1.0, 2000.0));
   app.add_option("--camera-hz", o.camera_hz, "CAMERA_IMAGE rate")->check(CLI::Range(1.0, 120.0));
   app.add_option("--log-dir", o.log_dir, "where the processes under test write stdout/stderr");
-  app.add_flag("--paired", o.paired,
-               "run both at once, EKF_STATE (--chain: IMU) ticks alternating (relay on RELAY_IN): cancels the machine's drift");
+  app.add_flag(
+      "--paired", o.paired,
+      "run both at once, EKF_STATE (--chain: IMU) ticks alternating (relay on RELAY_IN): cancels the machine's drift");
   std::string pin;
-  app.add_option("--pin", pin, "H:T: harness on CPU H, processes under test on CPU T (placement decides the latency on a VM)")
+  app.add_option("--pin", pin,
+                 "H:T: harness on CPU H, processes under test on CPU T (placement decides the latency on a VM)")
       ->check([&o](const std::string& v) {
         char end = 0;
-        const bool ok = std::sscanf(v.c_str(), "%d:%d%c", &o.pin_harness, &o.pin_target, &end) == 2 && o.pin_harness >= 0 &&
-                        o.pin_target >= 0;
+        const bool ok = std::sscanf(v.c_str(), "%d:%d%c", &o.pin_harness, &o.pin_target, &end) == 2 &&
+                        o.pin_harness >= 0 && o.pin_target >= 0;
         return ok ? std::string() : std::string("expected H:T with CPU numbers, e.g. 0:1");
       });
   app.add_flag("--stand-in", o.stand_in,
@@ -300,24 +304,36 @@ int main(int argc, char** argv) {
   sigaction(SIGINT, &sa, nullptr);
 
   if (access(o.relay.c_str(), X_OK) != 0) {
-    std::fprintf(stderr, "tandem_bus_latency: relay not found at %s (build target tandem_bus_relay)\n", o.relay.c_str());
+    std::fprintf(stderr, "tandem_bus_latency: relay not found at %s (build target tandem_bus_relay)\n",
+                 o.relay.c_str());
     return 2;
   }
   if (o.chain) return run_chain(o);
   // paired: the switcher owns EKF_STATE, so the relay listens on RELAY_IN (same bytes)
   const std::string relay_in = o.paired ? "RELAY_IN" : tandem::channel::kEkfState;
-  Mode relay{"relay", {o.relay, "--lcm-url", o.url, "--in", relay_in, "--out", "RELAY_OUT"}, relay_in, "RELAY_OUT",
+  Mode relay{"relay",
+             {o.relay, "--lcm-url", o.url, "--in", relay_in, "--out", "RELAY_OUT"},
+             relay_in,
+             "RELAY_OUT",
              read_utime<tandem::ekf_state_t>};
-  Mode switcher{"switcher", {o.switcher, "--config", o.config, "--lcm-url", o.url}, tandem::channel::kEkfState,
-                tandem::channel::kRobotPosition, read_utime<tandem::robot_position_t>};
+  Mode switcher{"switcher",
+                {o.switcher, "--config", o.config, "--lcm-url", o.url},
+                tandem::channel::kEkfState,
+                tandem::channel::kRobotPosition,
+                read_utime<tandem::robot_position_t>};
   if (o.stand_in) {
-    switcher = {"stand-in", {o.relay, "--lcm-url", o.url, "--in", tandem::channel::kEkfState, "--out", tandem::channel::kRobotPosition},
-                tandem::channel::kEkfState, tandem::channel::kRobotPosition, read_utime<tandem::ekf_state_t>};
+    switcher = {
+        "stand-in",
+        {o.relay, "--lcm-url", o.url, "--in", tandem::channel::kEkfState, "--out", tandem::channel::kRobotPosition},
+        tandem::channel::kEkfState,
+        tandem::channel::kRobotPosition,
+        read_utime<tandem::ekf_state_t>};
   } else if (access(o.switcher.c_str(), X_OK) != 0) {
-    std::fprintf(stderr,
-                 "tandem_bus_latency: switcher not found at %s (not built yet?). Pass --switcher PATH, or --stand-in to "
-                 "check the harness with the relay in its place.\n",
-                 o.switcher.c_str());
+    std::fprintf(
+        stderr,
+        "tandem_bus_latency: switcher not found at %s (not built yet?). Pass --switcher PATH, or --stand-in to "
+        "check the harness with the relay in its place.\n",
+        o.switcher.c_str());
     return 2;
   }
 
@@ -326,18 +342,21 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "tandem_bus_latency: cannot open LCM at %s\n", o.url.c_str());
     return 1;
   }
-  std::printf("EKF_STATE -> %s vs RELAY_OUT; EKF_STATE %.0f Hz, MARKER_DETECTION %.0f Hz, CAMERA_IMAGE %.0f Hz 640x480 GRAY8 "
-              "(307200 B)\nbus %s; %d rounds x %.1f s per mode, %s; %s\n\n",
-              switcher.answer_channel.c_str(), o.ekf_hz, o.marker_hz, o.camera_hz, o.url.c_str(), o.rounds, o.seconds,
-              o.paired ? "paired (both at once, ticks alternating)" : "alternating rounds",
-              o.pin_harness < 0 ? "not pinned"
-                                : ("harness on CPU " + std::to_string(o.pin_harness) + ", processes on CPU " + std::to_string(o.pin_target)).c_str());
-  std::printf("%-9s %5s %6s %9s %8s %8s %8s %8s %6s %6s\n", "mode", "round", "sent", "delivered", "p50_us", "p90_us", "p99_us",
-              "max_us", "frames", "exit");
+  std::printf(
+      "EKF_STATE -> %s vs RELAY_OUT; EKF_STATE %.0f Hz, MARKER_DETECTION %.0f Hz, CAMERA_IMAGE %.0f Hz 640x480 GRAY8 "
+      "(307200 B)\nbus %s; %d rounds x %.1f s per mode, %s; %s\n\n",
+      switcher.answer_channel.c_str(), o.ekf_hz, o.marker_hz, o.camera_hz, o.url.c_str(), o.rounds, o.seconds,
+      o.paired ? "paired (both at once, ticks alternating)" : "alternating rounds",
+      o.pin_harness < 0
+          ? "not pinned"
+          : ("harness on CPU " + std::to_string(o.pin_harness) + ", processes on CPU " + std::to_string(o.pin_target))
+                .c_str());
+  std::printf("%-9s %5s %6s %9s %8s %8s %8s %8s %6s %6s\n", "mode", "round", "sent", "delivered", "p50_us", "p90_us",
+              "p99_us", "max_us", "frames", "exit");
   std::vector<Round> rounds;
   const auto print = [](const Round& r) {
-    std::printf("%-9s %5d %6zu %9zu %8.0f %8.0f %8.0f %8.0f %6zu %6d", r.mode.c_str(), r.index, r.stats.sent, r.stats.delivered,
-                r.stats.p50, r.stats.p90, r.stats.p99, r.stats.max, r.frames, r.exit_status);
+    std::printf("%-9s %5d %6zu %9zu %8.0f %8.0f %8.0f %8.0f %6zu %6d", r.mode.c_str(), r.index, r.stats.sent,
+                r.stats.delivered, r.stats.p50, r.stats.p90, r.stats.p99, r.stats.max, r.frames, r.exit_status);
     if (r.unmatched || r.duplicates || r.undecodable)
       std::printf("  unmatched=%zu duplicates=%zu undecodable=%zu", r.unmatched, r.duplicates, r.undecodable);
     std::printf("\n");
@@ -363,9 +382,10 @@ int main(int argc, char** argv) {
   if (g_stop) return 130;
 
   // Per mode: the median of the round figures, so one disturbed round does not decide.
-  std::printf("\nmedian of the %d rounds' figures; pool_*: percentiles of all their samples together\n"
-              "%-9s %17s %8s %8s %8s %8s %8s %8s\n",
-              o.rounds, "mode", "delivered/sent", "p50_us", "p90_us", "p99_us", "max_us", "pool_p50", "pool_p99");
+  std::printf(
+      "\nmedian of the %d rounds' figures; pool_*: percentiles of all their samples together\n"
+      "%-9s %17s %8s %8s %8s %8s %8s %8s\n",
+      o.rounds, "mode", "delivered/sent", "p50_us", "p90_us", "p99_us", "max_us", "pool_p50", "pool_p99");
   double p50[2], p99[2], pooled50[2], pooled99[2];
   int k = 0;
   for (const Mode* m : {&relay, &switcher}) {
@@ -381,13 +401,14 @@ int main(int argc, char** argv) {
     std::sort(all.begin(), all.end());
     p50[k] = median(a), p99[k] = median(c);
     pooled50[k] = all.empty() ? NAN : percentile(all, 0.50), pooled99[k] = all.empty() ? NAN : percentile(all, 0.99);
-    std::printf("%-9s %8zu/%-8zu %8.0f %8.0f %8.0f %8.0f %8.0f %8.0f\n", m->name.c_str(), delivered, sent, median(a), median(b),
-                median(c), median(d), pooled50[k], pooled99[k]);
+    std::printf("%-9s %8zu/%-8zu %8.0f %8.0f %8.0f %8.0f %8.0f %8.0f\n", m->name.c_str(), delivered, sent, median(a),
+                median(b), median(c), median(d), pooled50[k], pooled99[k]);
     ++k;
   }
   const double r50 = p50[1] / p50[0], r99 = p99[1] / p99[0];
-  std::printf("\n%s/relay: p50 %.2fx, p99 %.2fx (target <= 1.10x: %s); pooled: p50 %.2fx, p99 %.2fx\n", switcher.name.c_str(), r50,
-              r99, r50 <= 1.10 && r99 <= 1.10 ? "met" : "NOT met", pooled50[1] / pooled50[0], pooled99[1] / pooled99[0]);
+  std::printf("\n%s/relay: p50 %.2fx, p99 %.2fx (target <= 1.10x: %s); pooled: p50 %.2fx, p99 %.2fx\n",
+              switcher.name.c_str(), r50, r99, r50 <= 1.10 && r99 <= 1.10 ? "met" : "NOT met",
+              pooled50[1] / pooled50[0], pooled99[1] / pooled99[0]);
   if (o.stand_in) std::printf("(stand-in: the relay answered on ROBOT_POSITION in place of the switcher)\n");
   return 0;
 }

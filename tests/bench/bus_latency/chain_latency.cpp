@@ -46,8 +46,8 @@
 namespace tandem::bench {
 namespace {
 
-constexpr double kFixHz = 3.65;            // ULTRASONIC, as the simulated Marvelmind system
-constexpr Utime kFixLatencyUs = 100000;    // fix delivered 0.1 s after its measurement (latency compensation runs)
+constexpr double kFixHz = 3.65;          // ULTRASONIC, as the simulated Marvelmind system
+constexpr Utime kFixLatencyUs = 100000;  // fix delivered 0.1 s after its measurement (latency compensation runs)
 constexpr double kRobotX = 0.8, kRobotY = -0.5;  // the robot stands here: in arm_control's scope
 
 // What a tap reads from a message: the utime it carries, whether its stage is in steady operation
@@ -94,7 +94,7 @@ struct ChainMode {
   std::string name;
   std::vector<Stage> stages;
   std::string input;
-  std::array<std::string, 3> taps;   // hop 1, hop 2, end
+  std::array<std::string, 3> taps;  // hop 1, hop 2, end
   std::array<Reader, 3> readers;
   // true: the end message's utime is its publisher's cycle instant (ARM_COMMAND), matched through
   // the hop-2 arrivals; false: it carries the newest sample's own utime (the timed relay)
@@ -262,7 +262,7 @@ struct ChainStats {
   size_t sent = 0;
   std::array<std::vector<double>, kSeries> us;  // sorted
   std::array<double, kSeries> p50{NAN, NAN, NAN, NAN}, p99{NAN, NAN, NAN, NAN};
-  std::array<size_t, 3> sources{};  // NONE, VISION, EKF of the measured samples' ROBOT_POSITION
+  std::array<size_t, 3> sources{};          // NONE, VISION, EKF of the measured samples' ROBOT_POSITION
   size_t rule_checked = 0, rule_wrong = 0;  // samples the cycle rule answered by another message than kEnd
 };
 ChainStats chain_stats(const std::vector<ChainSample>& samples) {
@@ -320,15 +320,16 @@ struct ChainLane {
   std::string stop() {
     std::string out;
     for (size_t i = 0; i < children.size(); ++i)
-      if (const int rc = children[i]->stop(); rc != 0) out += (out.empty() ? "" : ",") + mode.stages[i].name + "=" + std::to_string(rc);
+      if (const int rc = children[i]->stop(); rc != 0)
+        out += (out.empty() ? "" : ",") + mode.stages[i].name + "=" + std::to_string(rc);
     return out.empty() ? "0" : out;
   }
 };
 
 // One round: start the chains, feed them until each answers end to end (the EKF calibrates for
 // 2 s first), warm up, measure, stop. With two lanes (--paired) IMU tick k goes to lane k % 2.
-std::vector<ChainRound> run_chain_round(const std::vector<const ChainMode*>& modes, int index, const Options& o, lcm::LCM& pub,
-                                        const arm_state_t& arm_state, double arm_hz) {
+std::vector<ChainRound> run_chain_round(const std::vector<const ChainMode*>& modes, int index, const Options& o,
+                                        lcm::LCM& pub, const arm_state_t& arm_state, double arm_hz) {
   CameraLoad camera(o.url, o.camera_hz);
   PeriodicPublisher<arm_state_t> arm(o.url, channel::kArmState, arm_hz, arm_state);
   std::vector<std::unique_ptr<ChainLane>> lanes;
@@ -399,11 +400,12 @@ std::vector<ChainRound> run_chain_round(const std::vector<const ChainMode*>& mod
     }
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // late answers still count
-  receiver.reset();  // the routes are still from here on
+  receiver.reset();                                             // the routes are still from here on
   std::vector<ChainRound> rounds;
   for (auto& l : lanes)
     rounds.push_back({l->mode.name, index, chain_stats(l->ledger.samples()), l->ledger.unmatched(),
-                      l->ledger.duplicates(), l->route.undecodable(), camera.frames(), l->stop(), l->mode.end_is_cycle});
+                      l->ledger.duplicates(), l->route.undecodable(), camera.frames(), l->stop(),
+                      l->mode.end_is_cycle});
   return rounds;
 }
 
@@ -431,10 +433,11 @@ int run_chain(const Options& o) {
   if (!o.stand_in) {
     for (const std::string* exe : {&o.ekf, &o.switcher, &o.arm_control}) {
       if (access(exe->c_str(), X_OK) == 0) continue;
-      std::fprintf(stderr,
-                   "tandem_bus_latency: %s not found (build targets tandem_ekf tandem_switcher tandem_arm_control, or pass "
-                   "--ekf/--switcher/--arm-control PATH; --stand-in checks the harness with relays in their place)\n",
-                   exe->c_str());
+      std::fprintf(
+          stderr,
+          "tandem_bus_latency: %s not found (build targets tandem_ekf tandem_switcher tandem_arm_control, or pass "
+          "--ekf/--switcher/--arm-control PATH; --stand-in checks the harness with relays in their place)\n",
+          exe->c_str());
       return 2;
     }
   }
@@ -479,7 +482,8 @@ int run_chain(const Options& o) {
                   true};
   if (o.stand_in) {  // the relays on the services' channels: both lanes alike, the noise floor
     chain = {"stand-in",
-             {relay("r1", channel::kImu, channel::kEkfState, false), relay("r2", channel::kEkfState, channel::kRobotPosition, false),
+             {relay("r1", channel::kImu, channel::kEkfState, false),
+              relay("r2", channel::kEkfState, channel::kRobotPosition, false),
               relay("r3", channel::kRobotPosition, channel::kArmCommand, true)},
              channel::kImu,
              {channel::kEkfState, channel::kRobotPosition, channel::kArmCommand},
@@ -491,28 +495,33 @@ int run_chain(const Options& o) {
     std::fprintf(stderr, "tandem_bus_latency: cannot open LCM at %s\n", o.url.c_str());
     return 1;
   }
-  std::printf("IMU -> EKF_STATE -> ROBOT_POSITION -> ARM_COMMAND (%s) vs IMU -> RELAY_X1 -> RELAY_X2 -> RELAY_ARM_COMMAND\n"
-              "(three relays, the third republishing the newest every %.1f ms: arm_control's cycle)\n"
-              "IMU %.0f Hz (+0-1 ms dither), ULTRASONIC %.2f Hz, MARKER_DETECTION %.0f Hz, ARM_STATE %.0f Hz, CAMERA_IMAGE %.0f Hz "
-              "640x480 GRAY8\nbus %s; %d rounds x %.1f s per mode, %s; %s\n\n",
-              o.stand_in ? "stand-in: three relays" : "tandem_ekf, tandem_switcher, tandem_arm_control", period_ms, o.ekf_hz, kFixHz,
-              o.no_markers ? 0.0 : o.marker_hz, arm_hz, o.camera_hz, o.url.c_str(), o.rounds, o.seconds,
-              o.paired ? "paired (both at once, ticks alternating)" : "alternating rounds",
-              o.pin_harness < 0 ? "not pinned"
-                                : ("harness on CPU " + std::to_string(o.pin_harness) + ", processes on CPU " + std::to_string(o.pin_target)).c_str());
-  std::printf("latencies in us from the IMU publish; hop1: EKF_STATE | RELAY_X1; (a): ROBOT_POSITION | RELAY_X2; "
-              "(b): ARM_COMMAND | RELAY_ARM_COMMAND; wait: (b)-(a) per sample\n");
-  std::printf("%-8s %5s %6s %8s %8s %8s %8s %8s %8s %8s %8s %6s %6s\n", "mode", "round", "sent", "hop1_p50", "hop1_p99", "a_p50",
-              "a_p99", "b_p50", "b_p99", "wait_p50", "b_deliv", "frames", "exit");
+  std::printf(
+      "IMU -> EKF_STATE -> ROBOT_POSITION -> ARM_COMMAND (%s) vs IMU -> RELAY_X1 -> RELAY_X2 -> RELAY_ARM_COMMAND\n"
+      "(three relays, the third republishing the newest every %.1f ms: arm_control's cycle)\n"
+      "IMU %.0f Hz (+0-1 ms dither), ULTRASONIC %.2f Hz, MARKER_DETECTION %.0f Hz, ARM_STATE %.0f Hz, CAMERA_IMAGE "
+      "%.0f Hz "
+      "640x480 GRAY8\nbus %s; %d rounds x %.1f s per mode, %s; %s\n\n",
+      o.stand_in ? "stand-in: three relays" : "tandem_ekf, tandem_switcher, tandem_arm_control", period_ms, o.ekf_hz,
+      kFixHz, o.no_markers ? 0.0 : o.marker_hz, arm_hz, o.camera_hz, o.url.c_str(), o.rounds, o.seconds,
+      o.paired ? "paired (both at once, ticks alternating)" : "alternating rounds",
+      o.pin_harness < 0
+          ? "not pinned"
+          : ("harness on CPU " + std::to_string(o.pin_harness) + ", processes on CPU " + std::to_string(o.pin_target))
+                .c_str());
+  std::printf(
+      "latencies in us from the IMU publish; hop1: EKF_STATE | RELAY_X1; (a): ROBOT_POSITION | RELAY_X2; "
+      "(b): ARM_COMMAND | RELAY_ARM_COMMAND; wait: (b)-(a) per sample\n");
+  std::printf("%-8s %5s %6s %8s %8s %8s %8s %8s %8s %8s %8s %6s %6s\n", "mode", "round", "sent", "hop1_p50", "hop1_p99",
+              "a_p50", "a_p99", "b_p50", "b_p99", "wait_p50", "b_deliv", "frames", "exit");
   const auto print = [](const ChainRound& r) {
     const ChainStats& s = r.stats;
-    std::printf("%-8s %5d %6zu %8.0f %8.0f %8.0f %8.0f %8.0f %8.0f %8.0f %8zu %6zu %6s", r.mode.c_str(), r.index, s.sent, s.p50[kS1],
-                s.p99[kS1], s.p50[kSa], s.p99[kSa], s.p50[kSb], s.p99[kSb], s.p50[kSwait], s.us[kSb].size(), r.frames, r.exits.c_str());
+    std::printf("%-8s %5d %6zu %8.0f %8.0f %8.0f %8.0f %8.0f %8.0f %8.0f %8zu %6zu %6s", r.mode.c_str(), r.index,
+                s.sent, s.p50[kS1], s.p99[kS1], s.p50[kSa], s.p99[kSa], s.p50[kSb], s.p99[kSb], s.p50[kSwait],
+                s.us[kSb].size(), r.frames, r.exits.c_str());
     if (s.sources[1] || s.sources[2] || s.sources[0])
-      std::printf("  source VISION/EKF/NONE %zu/%zu/%zu", s.sources[robot_position_t::VISION], s.sources[robot_position_t::EKF],
-                  s.sources[robot_position_t::NONE]);
-    if (!r.end_is_cycle && s.rule_checked)
-      std::printf("  rule check: %zu/%zu wrong", s.rule_wrong, s.rule_checked);
+      std::printf("  source VISION/EKF/NONE %zu/%zu/%zu", s.sources[robot_position_t::VISION],
+                  s.sources[robot_position_t::EKF], s.sources[robot_position_t::NONE]);
+    if (!r.end_is_cycle && s.rule_checked) std::printf("  rule check: %zu/%zu wrong", s.rule_wrong, s.rule_checked);
     if (r.unmatched || r.duplicates || r.undecodable)
       std::printf("  unmatched=%zu duplicates=%zu undecodable=%zu", r.unmatched, r.duplicates, r.undecodable);
     std::printf("\n");
@@ -563,32 +572,37 @@ int run_chain(const Options& o) {
     return s;
   };
   const Summary base = summarize(relays.name), test = summarize(chain.name);
-  std::printf("\nmedian of the %d rounds' figures, us; pool: percentiles of all their samples together\n"
-              "%-44s %8s %8s %8s %8s %7s %7s %9s %9s\n",
-              o.rounds, "stage (chain | relays)", "rel_p50", "rel_p99", "p50", "p99", "x_p50", "x_p99", "pool_x50", "pool_x99");
+  std::printf(
+      "\nmedian of the %d rounds' figures, us; pool: percentiles of all their samples together\n"
+      "%-44s %8s %8s %8s %8s %7s %7s %9s %9s\n",
+      o.rounds, "stage (chain | relays)", "rel_p50", "rel_p99", "p50", "p99", "x_p50", "x_p99", "pool_x50", "pool_x99");
   const char* label[kSeries] = {"hop1 IMU->EKF_STATE | ->RELAY_X1", "(a) IMU->ROBOT_POSITION | ->RELAY_X2",
                                 "(b) IMU->ARM_COMMAND | ->RELAY_ARM_COMMAND", "wait (b)-(a): next cycle + last hop"};
   for (int k = 0; k < kSeries; ++k)
-    std::printf("%-44s %8.0f %8.0f %8.0f %8.0f %6.2fx %6.2fx %8.2fx %8.2fx\n", label[k], base.p50[k], base.p99[k], test.p50[k],
-                test.p99[k], test.p50[k] / base.p50[k], test.p99[k] / base.p99[k], test.pool50[k] / base.pool50[k],
-                test.pool99[k] / base.pool99[k]);
-  std::printf("(b) delivered/sent: %s %zu/%zu, %s %zu/%zu\n", relays.name.c_str(), base.delivered, base.sent, chain.name.c_str(),
-              test.delivered, test.sent);
+    std::printf("%-44s %8.0f %8.0f %8.0f %8.0f %6.2fx %6.2fx %8.2fx %8.2fx\n", label[k], base.p50[k], base.p99[k],
+                test.p50[k], test.p99[k], test.p50[k] / base.p50[k], test.p99[k] / base.p99[k],
+                test.pool50[k] / base.pool50[k], test.pool99[k] / base.pool99[k]);
+  std::printf("(b) delivered/sent: %s %zu/%zu, %s %zu/%zu\n", relays.name.c_str(), base.delivered, base.sent,
+              chain.name.c_str(), test.delivered, test.sent);
   size_t checked = 0, wrong = 0;
   for (const auto& r : rounds)
     if (!r.end_is_cycle) checked += r.stats.rule_checked, wrong += r.stats.rule_wrong;
-  std::printf("cycle rule (ARM_COMMAND's cycle instant vs ROBOT_POSITION's arrival) checked on the relays, where the exact "
-              "answer is known: %zu of %zu samples (%.2f %%) given another command\n",
-              wrong, checked, checked ? 100.0 * static_cast<double>(wrong) / static_cast<double>(checked) : 0.0);
+  std::printf(
+      "cycle rule (ARM_COMMAND's cycle instant vs ROBOT_POSITION's arrival) checked on the relays, where the exact "
+      "answer is known: %zu of %zu samples (%.2f %%) given another command\n",
+      wrong, checked, checked ? 100.0 * static_cast<double>(wrong) / static_cast<double>(checked) : 0.0);
   const auto verdict = [](double r50, double r99) { return r50 <= 1.10 && r99 <= 1.10 ? "met" : "NOT met"; };
-  std::printf("\n(a) %s/relays, the two event-driven hops: p50 %.2fx, p99 %.2fx (target <= 1.10x: %s)\n", chain.name.c_str(),
-              test.p50[kSa] / base.p50[kSa], test.p99[kSa] / base.p99[kSa],
+  std::printf("\n(a) %s/relays, the two event-driven hops: p50 %.2fx, p99 %.2fx (target <= 1.10x: %s)\n",
+              chain.name.c_str(), test.p50[kSa] / base.p50[kSa], test.p99[kSa] / base.p99[kSa],
               verdict(test.p50[kSa] / base.p50[kSa], test.p99[kSa] / base.p99[kSa]));
-  std::printf("(b) %s/relays, end to end: p50 %.2fx, p99 %.2fx (%s within 1.10x; the same 0-%.0f ms cycle wait in both "
-              "dilutes this ratio, so the target is (a))\n",
-              chain.name.c_str(), test.p50[kSb] / base.p50[kSb], test.p99[kSb] / base.p99[kSb],
-              verdict(test.p50[kSb] / base.p50[kSb], test.p99[kSb] / base.p99[kSb]), period_ms);
-  if (o.stand_in) std::printf("(stand-in: three relays on IMU -> EKF_STATE -> ROBOT_POSITION -> ARM_COMMAND in place of the services)\n");
+  std::printf(
+      "(b) %s/relays, end to end: p50 %.2fx, p99 %.2fx (%s within 1.10x; the same 0-%.0f ms cycle wait in both "
+      "dilutes this ratio, so the target is (a))\n",
+      chain.name.c_str(), test.p50[kSb] / base.p50[kSb], test.p99[kSb] / base.p99[kSb],
+      verdict(test.p50[kSb] / base.p50[kSb], test.p99[kSb] / base.p99[kSb]), period_ms);
+  if (o.stand_in)
+    std::printf(
+        "(stand-in: three relays on IMU -> EKF_STATE -> ROBOT_POSITION -> ARM_COMMAND in place of the services)\n");
   return 0;
 }
 

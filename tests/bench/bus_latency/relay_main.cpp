@@ -61,7 +61,8 @@ int main(int argc, char** argv) {
   app.add_option("--lcm-url", url, "LCM URL (empty: LCM's default)");
   app.add_option("--in", in, "channel to subscribe");
   app.add_option("--out", out, "channel to republish on");
-  app.add_option("--period-ms", period_ms, "0: republish each message on arrival; > 0: republish the newest every period")
+  app.add_option("--period-ms", period_ms,
+                 "0: republish each message on arrival; > 0: republish the newest every period")
       ->check(CLI::Range(0.0, 10000.0));
   CLI11_PARSE(app, argc, argv);
   if (in == out) {

@@ -43,6 +43,14 @@ add_test(NAME bus_services_on_lcm_in_netns
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh $<TARGET_FILE:tandem_bus_tests>)
 set_tests_properties(bus_services_on_lcm_in_netns PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
 
+# the hardening findings, each message that once froze, crashed or stalled a service, on the bus
+tandem_test_executable(tandem_bus_hardening_tests test_bus_hardening.cpp)
+add_dependencies(tandem_bus_hardening_tests tandem_ekf tandem_imu tandem_ultrasonic tandem_sim_world
+  tandem_wheel_odometry tandem_camera tandem_vision tandem_arm_control tandem_status)
+add_test(NAME bus_hardening_findings_in_netns
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh $<TARGET_FILE:tandem_bus_hardening_tests>)
+set_tests_properties(bus_hardening_findings_in_netns PROPERTIES TIMEOUT 180 RUN_SERIAL TRUE)
+
 # the whole cell under supervisord on the live bus: vision killed, the switch to the EKF and back
 tandem_test_executable(tandem_supervised_cell_tests test_supervised_cell.cpp)
 add_dependencies(tandem_supervised_cell_tests tandem_ekf tandem_imu tandem_ultrasonic tandem_sim_world

@@ -24,11 +24,14 @@ inline const char* kBusUrl = "udpm://239.255.76.67:7667?ttl=0";
 
 class Process {
  public:
-  explicit Process(std::vector<std::string> argv, const std::string& stderr_file = "") {
+  explicit Process(std::vector<std::string> argv, const std::string& stderr_file = "",
+                   const std::string& stdout_file = "") {
     posix_spawn_file_actions_t fa;
     posix_spawn_file_actions_init(&fa);
     if (!stderr_file.empty())
       posix_spawn_file_actions_addopen(&fa, 2, stderr_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (!stdout_file.empty())
+      posix_spawn_file_actions_addopen(&fa, 1, stdout_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     std::vector<char*> args;
     for (auto& a : argv) args.push_back(a.data());
     args.push_back(nullptr);
@@ -37,6 +40,7 @@ class Process {
     posix_spawn_file_actions_destroy(&fa);
   }
   ~Process() { stop(); }
+  pid_t pid() const { return pid_; }
   // SIGTERM, then wait; returns the exit status.
   int stop() {
     if (pid_ <= 0) return status_;

@@ -16,17 +16,10 @@
 #include <chrono>
 
 using namespace tandem;
+using tandem::test::encode_message;
+using tandem::test::put_be32;
 
 namespace {
-template <class T>
-std::vector<uint8_t> encode(const T& m) {
-  std::vector<uint8_t> b(static_cast<size_t>(m.getEncodedSize()));
-  m.encode(b.data(), 0, static_cast<int>(b.size()));
-  return b;
-}
-void put_i32(std::vector<uint8_t>& b, size_t at, uint32_t v) {
-  for (int i = 0; i < 4; ++i) b[at + i] = static_cast<uint8_t>(v >> (24 - 8 * i));
-}
 arm_state_t six_joints() {
   arm_state_t a{};
   a.utime = 123;
@@ -50,13 +43,13 @@ status_t a_status() {
 
 TEST_CASE("bounded decode: real messages of every variable-length type decode") {
   arm_state_t a;
-  auto b = encode(six_joints());
+  auto b = encode_message(six_joints());
   CHECK(decode_bounded(a, b.data(), b.size()));
   CHECK(a.num_joints == 6);
   arm_command_t c{};
   c.num_joints = 6;
   c.joint_position.assign(6, 1.0);
-  b = encode(c);
+  b = encode_message(c);
   arm_command_t c2;
   CHECK(decode_bounded(c2, b.data(), b.size()));
   image_t img{};
@@ -64,10 +57,10 @@ TEST_CASE("bounded decode: real messages of every variable-length type decode") 
   img.height = 2;
   img.size = 8;
   img.data.assign(8, 7);
-  b = encode(img);
+  b = encode_message(img);
   image_t img2;
   CHECK(decode_bounded(img2, b.data(), b.size()));
-  b = encode(a_status());
+  b = encode_message(a_status());
   status_t s;
   CHECK(decode_bounded(s, b.data(), b.size()));
   CHECK(s.counter_names[1] == "bb");
@@ -78,27 +71,27 @@ TEST_CASE(
     "once") {
   arm_state_t none{};
   none.num_joints = 0;
-  auto b = encode(none);
+  auto b = encode_message(none);
   REQUIRE(b.size() == 76);
-  put_i32(b, 16, 1u << 28);
+  put_be32(b, 16, 1u << 28);
   arm_state_t a;
   const auto t0 = std::chrono::steady_clock::now();
   CHECK(!decode_bounded(a, b.data(), b.size()));
-  put_i32(b, 16, 17);  // more joints than any arm has, and more than the bytes hold
+  put_be32(b, 16, 17);  // more joints than any arm has, and more than the bytes hold
   CHECK(!decode_bounded(a, b.data(), b.size()));
-  put_i32(b, 16, 0xFFFFFFFFu);  // negative
+  put_be32(b, 16, 0xFFFFFFFFu);  // negative
   CHECK(!decode_bounded(a, b.data(), b.size()));
 
   image_t img{};
-  auto bi = encode(img);
-  put_i32(bi, 32, 0x7FFFFFFFu);
+  auto bi = encode_message(img);
+  put_be32(bi, 32, 0x7FFFFFFFu);
   image_t img2;
   CHECK(!decode_bounded(img2, bi.data(), bi.size()));
 
-  auto bs = encode(a_status());
+  auto bs = encode_message(a_status());
   // num_counters sits after fingerprint, utime, "ekf", state, "running" and three int64
   const size_t at = 8 + 8 + (4 + 4) + 1 + (4 + 8) + 24;
-  put_i32(bs, at, 1u << 26);
+  put_be32(bs, at, 1u << 26);
   status_t s;
   CHECK(!decode_bounded(s, bs.data(), bs.size()));
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -107,7 +100,7 @@ TEST_CASE(
 
 TEST_CASE("bounded decode: every truncation and 20 000 random corruptions of the length-carrying types never crash") {
   Rng rng(17);
-  const std::vector<std::vector<uint8_t>> good = {encode(six_joints()), encode(a_status())};
+  const std::vector<std::vector<uint8_t>> good = {encode_message(six_joints()), encode_message(a_status())};
   int refused = 0, decoded = 0;
   for (const auto& g : good) {
     for (size_t n = 0; n < g.size(); ++n) {
@@ -142,8 +135,8 @@ TEST_CASE("bounded decode in the nodes: vision, camera and arm_control count the
   host.start(1000000);
   arm_state_t none{};
   none.utime = 1100000;
-  auto b = encode(none);
-  put_i32(b, 16, 1u << 28);
+  auto b = encode_message(none);
+  put_be32(b, 16, 1u << 28);
   host.push(channel::kArmState, b, 1100000);
   host.run_until(2500000);
   for (const char* n : {"vision", "camera", "arm_control"}) {
@@ -159,9 +152,9 @@ TEST_CASE(
   interaction_t in{};
   in.utime = 1;
   in.reason = "approach";
-  std::vector<uint8_t> b = encode(in);
+  std::vector<uint8_t> b = encode_message(in);
   const size_t at = 8 + 8 + 1 + 8;  // fingerprint, utime, mode, relative_distance: the reason's length
-  put_i32(b, at, 0x80000000u);
+  put_be32(b, at, 0x80000000u);
   interaction_t out{};
   CHECK_FALSE(decode_bounded(out, b.data(), b.size()));
 
@@ -171,9 +164,9 @@ TEST_CASE(
   st.num_counters = 1;
   st.counter_names = {"fixes"};
   st.counter_values = {3};
-  std::vector<uint8_t> s = encode(st);
+  std::vector<uint8_t> s = encode_message(st);
   const size_t name = s.size() - 8 - (4 + 6);  // before the value: the name's length field
-  put_i32(s, name, 0x80000000u);
+  put_be32(s, name, 0x80000000u);
   status_t back{};
   CHECK_FALSE(decode_bounded(back, s.data(), s.size()));
 }

@@ -3,6 +3,7 @@
 #include "evaluation.hpp"
 #include "offline.hpp"
 
+#include <cstdint>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -36,6 +37,18 @@ inline ChannelMetrics metrics(const EvalReport& r, const std::string& ch) {
   const ChannelMetrics* m = r.find(ch);
   if (!m) throw std::runtime_error("no " + ch + " in report");
   return *m;
+}
+
+// An lcm-gen message's bytes, to corrupt a field before publishing or pushing them.
+template <class T>
+std::vector<uint8_t> encode_message(const T& m) {
+  std::vector<uint8_t> b(static_cast<size_t>(m.getEncodedSize()));
+  m.encode(b.data(), 0, static_cast<int>(b.size()));
+  return b;
+}
+// Overwrites a big-endian 32-bit field (LCM's byte order) at a byte offset.
+inline void put_be32(std::vector<uint8_t>& b, size_t at, uint32_t v) {
+  for (int i = 0; i < 4; ++i) b[at + i] = static_cast<uint8_t>(v >> (24 - 8 * i));
 }
 
 }  // namespace tandem::test

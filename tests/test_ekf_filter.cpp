@@ -434,3 +434,27 @@ TEST_CASE("a restart while the robot drives: RUNNING only once fixes agree, and 
   CHECK(running > 200 * 4);
   CHECK(worst_running < 0.02);
 }
+
+TEST_CASE("propagate_covariance: the structured F P F' equals the dense product to 1e-12") {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-1, 1);
+  double worst = 0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    Eigen::Matrix<double, 7, 7> L;
+    for (int i = 0; i < 49; ++i) L(i) = u(rng);
+    Eigen::Matrix<double, 7, 7> P = L * L.transpose();  // symmetric positive semi-definite, like a covariance
+    const double dt = 0.001 + 0.05 * std::fabs(u(rng));
+    Eigen::Matrix<double, 4, 3> G;
+    for (int i = 0; i < 12; ++i) G(i) = u(rng);
+    if (trial % 3 == 0) G.leftCols<2>().setZero();  // bias not estimated
+    if (trial % 5 == 0) G.col(2).setZero();         // yaw error not estimated
+    Eigen::Matrix<double, 7, 7> F = Eigen::Matrix<double, 7, 7>::Identity();
+    F(0, 2) = F(1, 3) = dt;
+    F.block<4, 3>(0, 4) = G;
+    const Eigen::Matrix<double, 7, 7> dense = F * P * F.transpose();
+    propagate_covariance(P, dt, G);
+    worst = std::max(worst, (P - dense).cwiseAbs().maxCoeff() / dense.cwiseAbs().maxCoeff());
+  }
+  INFO("largest difference, relative to the largest element: " << worst);
+  CHECK(worst < 1e-12);
+}

@@ -36,7 +36,19 @@ Eigen::Vector2d robust_sigma(const std::vector<Fix>& fixes) {
   return 1.4826 * Eigen::Vector2d(median(dx), median(dy));
 }
 
+void propagate_covariance(Eigen::Matrix<double, 7, 7>& P, double dt, const Eigen::Matrix<double, 4, 3>& G) {
+  // A = F P: rows 0-3 gain G times rows 4-6 and dt times rows 2-3 (of P as it was)
+  Eigen::Matrix<double, 7, 7> A = P;
+  A.topRows<4>().noalias() += G * P.bottomRows<3>();
+  A.topRows<2>() += dt * P.middleRows<2>(2);
+  // P = A F': the same on the columns
+  P = A;
+  P.leftCols<4>().noalias() += A.rightCols<3>() * G.transpose();
+  P.leftCols<2>() += dt * A.middleCols<2>(2);
+}
+
 EkfFilter::EkfFilter(const EkfParams& p) : p_(p), reacq_(p.gate) {
+  yaw_offset_q_ = quat_from_yaw(-p_.yaw_offset);
   R_ = R0_ = Eigen::Matrix2d::Identity() * p_.r_sigma * p_.r_sigma;
   bias_var0_ = p_.bias_sigma_fallback * p_.bias_sigma_fallback;
   P_.setZero();
@@ -51,7 +63,7 @@ Phase EkfFilter::phase() const {
 }
 
 Eigen::Quaterniond EkfFilter::orientation_of(const ImuSample& s, double dt) {
-  if (s.orientation) return quat_from_yaw(-p_.yaw_offset) * (*s.orientation);
+  if (s.orientation) return yaw_offset_q_ * (*s.orientation);
   // no orientation from the IMU: integrate the bias-corrected gyro about z
   if (calibrated_) yaw_ = wrap_angle(yaw_ + (s.gyro_body.z() - gyro_bias_.z()) * dt);
   return quat_from_yaw(yaw_ - p_.yaw_offset);
@@ -69,20 +81,18 @@ void EkfFilter::predict(VecN& x, MatN& P, double dt, const Eigen::Vector2d& c, c
   x[1] += x[3] * dt + h * a.y();
   x[2] += a.x() * dt;
   x[3] += a.y() * dt;
-  MatN F = MatN::Identity();
-  F(0, 2) = dt;
-  F(1, 3) = dt;
+  Eigen::Matrix<double, 4, 3> G = Eigen::Matrix<double, 4, 3>::Zero();  // F's rows 0-3, columns 4-6
   if (p_.estimate_bias) {
     const Eigen::Matrix2d RM = Rz * M;
-    F.block<2, 2>(0, 4) = -h * RM;
-    F.block<2, 2>(2, 4) = -dt * RM;
+    G.block<2, 2>(0, 0) = -h * RM;
+    G.block<2, 2>(2, 0) = -dt * RM;
   }
   if (p_.estimate_yaw) {
     const Eigen::Vector2d da(-a.y(), a.x());  // d a / d dpsi
-    F.block<2, 1>(0, 6) = h * da;
-    F.block<2, 1>(2, 6) = dt * da;
+    G.block<2, 1>(0, 2) = h * da;
+    G.block<2, 1>(2, 2) = dt * da;
   }
-  P = F * P * F.transpose();
+  propagate_covariance(P, dt, G);
   P.block<2, 2>(0, 0) += h * h * Q_;
   P.block<2, 2>(0, 2) += h * dt * Q_;
   P.block<2, 2>(2, 0) += h * dt * Q_;
@@ -313,7 +323,12 @@ bool EkfFilter::on_imu(const ImuSample& s) {
   }
   if (!was_running) return true;  // calibrated, waiting for a first fix
   // a = (q (f - b))_xy - g_xy = c - M b_xy, with the z bias (from calibration) inside c
-  const Eigen::Matrix3d Rq = q.toRotationMatrix();
+  // the rotation into U: rebuilt only when the IMU's orientation changed
+  if (q.coeffs() != last_orientation_) {
+    last_orientation_ = q.coeffs();
+    last_R_U_B_ = q.toRotationMatrix();
+  }
+  const Eigen::Matrix3d& Rq = last_R_U_B_;
   Eigen::Vector2d c = (Rq * (s.accel_body - Eigen::Vector3d(0, 0, bias_z_))).head<2>();
   Eigen::Matrix2d M = Rq.topLeftCorner<2, 2>();
   if (dt > p_.max_imu_gap_s) {

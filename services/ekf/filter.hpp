@@ -25,6 +25,11 @@
 
 namespace tandem::ekf {
 
+// P <- F P F' for the EKF's transition F = I + dt at (0,2) and (1,3) + G in rows 0-3, columns
+// 4-6 (bias and yaw error into position and velocity). Rows and columns that F leaves alone are
+// not multiplied: a quarter of the dense product's work, the same result to rounding.
+void propagate_covariance(Eigen::Matrix<double, 7, 7>& P, double dt, const Eigen::Matrix<double, 4, 3>& G);
+
 struct EkfParams {
   // start-up calibration (eq. 7, 9)
   int calibration_samples = 400;  // stationary IMU samples for bias and sigma_a
@@ -191,6 +196,11 @@ class EkfFilter {
   Eigen::Quaterniond orientation_of(const ImuSample& s, double dt);
   void predict(VecN& x, MatN& P, double dt, const Eigen::Vector2d& c, const Eigen::Matrix2d& M) const;
   void correct(VecN& x, MatN& P, const Eigen::Vector2d& z) const;
+  // the IMU's yaw reference -> U, fixed by the configured offset; and the newest orientation with
+  // its rotation into U, reused while the IMU reports the same orientation
+  Eigen::Quaterniond yaw_offset_q_ = Eigen::Quaterniond::Identity();
+  Eigen::Vector4d last_orientation_ = Eigen::Vector4d::Zero();
+  Eigen::Matrix3d last_R_U_B_ = Eigen::Matrix3d::Identity();
   bool gate(const VecN& x, const MatN& P, const Fix& f);
   void adapt_noise(const Innovation& in);
   void note_gate(bool accepted);

@@ -20,6 +20,7 @@
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -47,6 +48,7 @@ struct Options {
   bool stand_in = false;                  // the relay plays the switcher: checks the harness itself
   bool paired = false;                    // both processes at once, EKF_STATE ticks alternating between them
   bool chain = false;                     // IMU -> ekf -> switcher -> arm_control beside three relays
+  bool no_images = false;                 // no CAMERA_IMAGE load on the bus
   bool no_markers = false;                // --chain without MARKER_DETECTION: the switcher answers from the EKF
   int pin_harness = -1, pin_target = -1;  // --pin H:T; -1: where the scheduler puts them
 };
@@ -174,11 +176,14 @@ inline tandem::image_t camera_frame() {
 // 30 fps camera frames on the bus.
 class CameraLoad {
  public:
-  CameraLoad(const std::string& url, double hz) : pub_(url, tandem::channel::kCameraImage, hz, camera_frame()) {}
-  size_t frames() const { return pub_.published(); }
+  // hz 0: no images (the benchmark's quiet-bus case)
+  CameraLoad(const std::string& url, double hz) {
+    if (hz > 0) pub_.emplace(url, tandem::channel::kCameraImage, hz, camera_frame());
+  }
+  size_t frames() const { return pub_ ? pub_->published() : 0; }
 
  private:
-  PeriodicPublisher<tandem::image_t> pub_;
+  std::optional<PeriodicPublisher<tandem::image_t>> pub_;
 };
 
 inline double percentile(const std::vector<double>& sorted, double p) {  // nearest rank

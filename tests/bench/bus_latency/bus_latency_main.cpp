@@ -186,7 +186,7 @@ struct Lane {
       : mode(m), log(o.log_dir + "/tandem_bus_latency_" + m.name + ".log"), child(pinned(m.argv, o.pin_target), log) {}
 };
 std::vector<Round> run_round(const std::vector<const Mode*>& modes, int index, const Options& o, lcm::LCM& pub) {
-  CameraLoad camera(o.url, o.camera_hz);
+  CameraLoad camera(o.url, o.no_images ? 0.0 : o.camera_hz);
   std::vector<std::unique_ptr<Lane>> lanes;
   std::vector<std::pair<std::string, Route*>> routes;
   for (const Mode* m : modes) {
@@ -271,6 +271,7 @@ int main(int argc, char** argv) {
   app.add_option("--seconds", o.seconds, "measured seconds per round")->check(CLI::Range(0.5, 3600.0));
   app.add_option("--ekf-hz", o.ekf_hz, "EKF_STATE rate (--chain: the IMU rate)")->check(CLI::Range(1.0, 2000.0));
   app.add_option("--camera-hz", o.camera_hz, "CAMERA_IMAGE rate")->check(CLI::Range(1.0, 120.0));
+  app.add_flag("--no-images", o.no_images, "no CAMERA_IMAGE load on the bus");
   app.add_option("--log-dir", o.log_dir, "where the processes under test write stdout/stderr");
   app.add_flag(
       "--paired", o.paired,
@@ -345,8 +346,8 @@ int main(int argc, char** argv) {
   std::printf(
       "EKF_STATE -> %s vs RELAY_OUT; EKF_STATE %.0f Hz, MARKER_DETECTION %.0f Hz, CAMERA_IMAGE %.0f Hz 640x480 GRAY8 "
       "(307200 B)\nbus %s; %d rounds x %.1f s per mode, %s; %s\n\n",
-      switcher.answer_channel.c_str(), o.ekf_hz, o.marker_hz, o.camera_hz, o.url.c_str(), o.rounds, o.seconds,
-      o.paired ? "paired (both at once, ticks alternating)" : "alternating rounds",
+      switcher.answer_channel.c_str(), o.ekf_hz, o.marker_hz, o.no_images ? 0.0 : o.camera_hz, o.url.c_str(), o.rounds,
+      o.seconds, o.paired ? "paired (both at once, ticks alternating)" : "alternating rounds",
       o.pin_harness < 0
           ? "not pinned"
           : ("harness on CPU " + std::to_string(o.pin_harness) + ", processes on CPU " + std::to_string(o.pin_target))

@@ -330,7 +330,7 @@ struct ChainLane {
 // 2 s first), warm up, measure, stop. With two lanes (--paired) IMU tick k goes to lane k % 2.
 std::vector<ChainRound> run_chain_round(const std::vector<const ChainMode*>& modes, int index, const Options& o,
                                         lcm::LCM& pub, const arm_state_t& arm_state, double arm_hz) {
-  CameraLoad camera(o.url, o.camera_hz);
+  CameraLoad camera(o.url, o.no_images ? 0.0 : o.camera_hz);
   PeriodicPublisher<arm_state_t> arm(o.url, channel::kArmState, arm_hz, arm_state);
   std::vector<std::unique_ptr<ChainLane>> lanes;
   for (const ChainMode* m : modes) lanes.push_back(std::make_unique<ChainLane>(*m, o));
@@ -502,8 +502,8 @@ int run_chain(const Options& o) {
       "%.0f Hz "
       "640x480 GRAY8\nbus %s; %d rounds x %.1f s per mode, %s; %s\n\n",
       o.stand_in ? "stand-in: three relays" : "tandem_ekf, tandem_switcher, tandem_arm_control", period_ms, o.ekf_hz,
-      kFixHz, o.no_markers ? 0.0 : o.marker_hz, arm_hz, o.camera_hz, o.url.c_str(), o.rounds, o.seconds,
-      o.paired ? "paired (both at once, ticks alternating)" : "alternating rounds",
+      kFixHz, o.no_markers ? 0.0 : o.marker_hz, arm_hz, o.no_images ? 0.0 : o.camera_hz, o.url.c_str(), o.rounds,
+      o.seconds, o.paired ? "paired (both at once, ticks alternating)" : "alternating rounds",
       o.pin_harness < 0
           ? "not pinned"
           : ("harness on CPU " + std::to_string(o.pin_harness) + ", processes on CPU " + std::to_string(o.pin_target))

@@ -25,6 +25,7 @@ ekf::EkfParams profile_params(const std::vector<std::string>& sets = {}) {
 
 std::vector<ScenarioResult> run_family(const ekf::EkfParams& p, uint64_t first, int count) {
   std::vector<ScenarioResult> out;
+  out.reserve(static_cast<size_t>(count));
   for (int i = 0; i < count; ++i) out.push_back(run_scenario(generate(draw_spec(first + static_cast<uint64_t>(i))), p));
   return out;
 }

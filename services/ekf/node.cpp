@@ -116,7 +116,7 @@ std::optional<Calibration> read_calibration(const std::string& path, std::string
   try {
     const YAML::Node n = YAML::LoadFile(path);
     auto vec = [&](const char* key, size_t len) {
-      const auto v = n[key].as<std::vector<double>>();
+      auto v = n[key].as<std::vector<double>>();
       if (v.size() != len) throw std::runtime_error(std::string(key) + " has the wrong length");
       for (double x : v)
         if (!std::isfinite(x)) throw std::runtime_error(std::string(key) + " is not finite");

@@ -53,12 +53,12 @@ inline bool lengths_plausible(const uint8_t*, size_t) {
 template <>
 inline bool lengths_plausible<arm_state_t>(const uint8_t* d, size_t n) {
   int32_t j = 0;  // after fingerprint and utime
-  return detail::read_i32(d, n, 16, &j) && j <= kMaxJoints && detail::fits(20, j, 16, 7 * 8, n);
+  return detail::read_i32(d, n, 16, &j) && j <= kMaxJoints && detail::fits(20, j, 16, 7 * int64_t{8}, n);
 }
 template <>
 inline bool lengths_plausible<arm_command_t>(const uint8_t* d, size_t n) {
   int32_t j = 0;
-  return detail::read_i32(d, n, 16, &j) && j <= kMaxJoints && detail::fits(20, j, 8, 3 * 8, n);
+  return detail::read_i32(d, n, 16, &j) && j <= kMaxJoints && detail::fits(20, j, 8, 3 * int64_t{8}, n);
 }
 template <>
 inline bool lengths_plausible<image_t>(const uint8_t* d, size_t n) {
@@ -77,7 +77,7 @@ inline bool lengths_plausible<status_t>(const uint8_t* d, size_t n) {
   if (!detail::skip_string(d, n, &at)) return false;  // service
   at += 1;                                            // state
   if (!detail::skip_string(d, n, &at)) return false;  // message
-  at += 3 * 8;                                        // in, out, dropped
+  at += size_t{3} * 8;                                // in, out, dropped
   int32_t k = 0;
   // each counter needs at least a 5-byte string and an int64
   if (!detail::read_i32(d, n, at, &k) || k > kMaxStatusCounters || !detail::fits(at + 4, k, 5 + 8, 0, n)) return false;

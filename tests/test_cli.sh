@@ -63,6 +63,16 @@ expect_usage_error eval "$ROOT/logs/dynamic_live.lcm" --from 30 --to 10
 run frobnicate
 [ "$rc" -eq 2 ] && grep -q "unknown command 'frobnicate'" <<<"$err" || fail "unknown command: exit $rc, $err"
 
+# experiments: help, usage errors, a report that is never written over
+expect_help experiment --help
+expect_usage_error experiment
+expect_usage_error experiment frobnicate --out "$work/exp"
+expect_usage_error experiment convergence --seed 0 --out "$work/exp"
+run experiment convergence --out "$work/exp"
+[ "$rc" -eq 0 ] && [ -s "$work/exp/convergence/report.md" ] && [ -s "$work/exp/convergence/convergence.png" ] ||
+  fail "experiment convergence: exit $rc, $err"
+expect_failure experiment convergence --out "$work/exp"
+
 # outputs never overwrite inputs; empty or failed results are errors
 cp "$ROOT/logs/dynamic_live.lcm" "$work/in.lcm"
 expect_failure replay --in "$work/in.lcm" --out "$work/in.lcm"

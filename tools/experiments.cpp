@@ -1,0 +1,551 @@
+#include "experiments.hpp"
+
+#include "evaluation.hpp"
+#include "offline.hpp"
+
+#include <tandem/bounded_decode.hpp>
+#include <tandem/channels.hpp>
+#include <tandem/ekf_state_t.hpp>
+#include <tandem/log_io.hpp>
+#include <tandem/pose_t.hpp>
+#include <tandem/position_fix_t.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <deque>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <sstream>
+#include <stdexcept>
+
+namespace tandem {
+namespace {
+
+namespace fs = std::filesystem;
+
+const char* kBackupNodes = "sim_world,imu,ultrasonic,wheel_odometry,ekf";
+
+// ---------------------------------------------------------------------------------------------
+// What a report needs beyond evaluate_log: the EKF's 1-sigma from its covariance and the EKF's
+// verdict on every fix (read from its counters in the first EKF_STATE after the fix).
+
+enum class Verdict { Accepted = 0, Outlier = 1, Stale = 2, Late = 3, NotRunning = 4 };
+
+struct FixRow {
+  double t_s, x, y, error;
+  Verdict verdict;
+};
+
+struct Extras {
+  std::vector<FixRow> fixes;
+  int64_t ekf_rows = 0;
+};
+
+Extras write_extras(const std::string& log, const std::string& dir) {
+  struct Truth {
+    Utime t;
+    double x, y;
+  };
+  std::vector<Truth> truth;
+  std::ofstream sigma(dir + "/EKF_SIGMA.csv");
+  sigma << "t_s,x,y,sigma_x,sigma_y,status\n";
+  Extras out;
+  ekf_state_t last{};
+  bool have_last = false;
+  std::vector<position_fix_t> pending;
+  std::vector<position_fix_t> all_fixes;
+  std::vector<Verdict> verdicts;
+  Utime t0 = 0;
+  read_log(log, [&](const LogEvent& e) {
+    const uint8_t* d = e.data.data();
+    const size_t n = e.data.size();
+    if (e.channel == channel::kGroundTruth) {
+      pose_t g{};
+      if (!decode_bounded(g, d, n)) return;
+      if (truth.empty()) t0 = g.utime;
+      truth.push_back({g.utime, g.position[0], g.position[1]});
+    } else if (e.channel == channel::kUltrasonic) {
+      position_fix_t f{};
+      if (decode_bounded(f, d, n) && !(f.flags & position_fix_t::FLAG_NOT_AVAILABLE)) pending.push_back(f);
+    } else if (e.channel == channel::kEkfState) {
+      ekf_state_t m{};
+      if (!decode_bounded(m, d, n) || truth.empty()) return;
+      if (m.status != ekf_state_t::CALIBRATING) {
+        sigma << to_seconds(m.utime - t0) << ',' << m.state[0] << ',' << m.state[1] << ','
+              << std::sqrt(std::max(0.0, m.covariance[0])) << ',' << std::sqrt(std::max(0.0, m.covariance[5])) << ','
+              << int(m.status) << '\n';
+        ++out.ekf_rows;
+      }
+      for (const auto& f : pending) {
+        Verdict v = Verdict::NotRunning;
+        if (have_last && last.status != ekf_state_t::CALIBRATING) {
+          if (m.fixes_accepted > last.fixes_accepted || m.reacquisitions > last.reacquisitions)
+            v = Verdict::Accepted;
+          else if (m.fixes_rejected_outlier > last.fixes_rejected_outlier)
+            v = Verdict::Outlier;
+          else if (m.fixes_rejected_stale > last.fixes_rejected_stale)
+            v = Verdict::Stale;
+          else if (m.fixes_rejected_late > last.fixes_rejected_late)
+            v = Verdict::Late;
+        }
+        all_fixes.push_back(f);
+        verdicts.push_back(v);
+      }
+      pending.clear();
+      last = m;
+      have_last = true;
+    }
+  });
+  std::ofstream fixes(dir + "/FIX_VERDICTS.csv");
+  fixes << "t_s,x,y,error,verdict\n";
+  for (size_t k = 0; k < all_fixes.size(); ++k) {
+    const auto& f = all_fixes[k];
+    auto it = std::lower_bound(truth.begin(), truth.end(), f.utime, [](const Truth& a, Utime t) { return a.t < t; });
+    if (it == truth.end() || it == truth.begin()) continue;
+    const auto& b = *it;
+    const auto& a = *(it - 1);
+    const double w = b.t == a.t ? 0 : static_cast<double>(f.utime - a.t) / static_cast<double>(b.t - a.t);
+    const double gx = a.x + w * (b.x - a.x), gy = a.y + w * (b.y - a.y);
+    FixRow r{to_seconds(f.utime - t0), f.position[0], f.position[1], std::hypot(f.position[0] - gx, f.position[1] - gy),
+             verdicts[k]};
+    out.fixes.push_back(r);
+    fixes << r.t_s << ',' << r.x << ',' << r.y << ',' << r.error << ',' << int(r.verdict) << '\n';
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Runs, plots, numbers.
+
+struct Run {
+  std::string name;  // file stem: <name>.lcm, csv/<name>/
+  std::string log;
+  std::string csv_dir;
+  EvalReport report;
+  Extras extras;
+};
+
+class Experiment {
+ public:
+  Experiment(const ExperimentOptions& o, const std::string& dir) : o_(o), dir_(dir) {}
+
+  // The simulated cell for `seconds` with the experiment's overrides.
+  Run& simulate(const std::string& name, std::vector<std::string> overrides, double seconds, const char* nodes,
+                const EvalWindow& window = {}) {
+    SimOptions s;
+    s.config = o_.config;
+    s.overrides = seed_overrides(o_.seed);
+    s.overrides.insert(s.overrides.end(), overrides.begin(), overrides.end());
+    s.nodes = nodes;
+    s.duration_s = seconds;
+    s.out = dir_ + "/" + name + ".lcm";
+    run_simulation(s);
+    return evaluate(name, s.out, window);
+  }
+  // The same recorded sensors through the EKF again, with other settings.
+  Run& replay(const std::string& name, const Run& from, std::vector<std::string> overrides,
+              const EvalWindow& window = {}) {
+    ReplayOptions r;
+    r.in = from.log;
+    r.out = dir_ + "/" + name + ".lcm";
+    r.config = o_.config;
+    r.overrides = seed_overrides(o_.seed);
+    r.overrides.insert(r.overrides.end(), overrides.begin(), overrides.end());
+    r.nodes = "ekf";
+    replay_log(r);
+    return evaluate(name, r.out, window);
+  }
+  const ChannelMetrics& metrics(const Run& r, const std::string& ch) const {
+    const ChannelMetrics* m = r.report.find(ch);
+    if (!m || m->count == 0) throw std::runtime_error(r.name + ": no " + ch + " to evaluate");
+    return *m;
+  }
+  // A target of the issues: recorded in the report, and in failed_targets when missed.
+  void target(const std::string& what, bool met) {
+    targets_.push_back({what, met});
+    if (!met) outcome_.failed_targets.push_back(what);
+  }
+  // gnuplot script -> PNG and SVG of the same picture.
+  void plot(const std::string& stem, const std::string& body, int w = 1100, int h = 650) {
+    for (const char* kind : {"png", "svg"}) {
+      const std::string script = dir_ + "/" + stem + "." + kind + ".gp";
+      std::ofstream gp(script);
+      if (std::string(kind) == "png")
+        gp << "set terminal pngcairo size " << w << "," << h << " font 'DejaVu Sans,11'\n";
+      else
+        gp << "set terminal svg size " << w << "," << h << " font 'DejaVu Sans,11' dynamic\n";
+      gp << "set output '" << dir_ << "/" << stem << ".tmp." << kind << "'\n"
+         << "set encoding utf8\nset datafile separator ','\nset grid\n"
+         << body << "\nunset output\n";
+      gp.close();
+      const std::string cmd = "gnuplot '" + script + "' 2> '" + dir_ + "/" + stem + ".gnuplot.log'";
+      if (std::system(cmd.c_str()) != 0)
+        throw std::runtime_error("gnuplot failed on " + script + " (see " + stem + ".gnuplot.log)");
+      fs::rename(dir_ + "/" + stem + ".tmp." + kind, dir_ + "/" + stem + "." + kind);
+      fs::remove(script);
+      fs::remove(dir_ + "/" + stem + ".gnuplot.log");
+    }
+    outcome_.plots.push_back(dir_ + "/" + stem + ".png");
+    md_ << "\n![" << stem << "](" << stem << ".png)\n";
+  }
+  std::ostringstream& md() { return md_; }
+  std::ostringstream& json() { return json_; }
+  std::string csv(const Run& r, const std::string& file) const { return r.csv_dir + "/" + file; }
+
+  ExperimentOutcome finish(const std::string& title, const std::string& intro) {
+    std::ofstream rep(dir_ + "/report.md");
+    rep << "# " << title << "\n\n" << intro << "\n\nSeed " << o_.seed << "; profile `" << o_.config << "`.\n\n";
+    rep << "## Targets\n\n| target | met |\n|---|---|\n";
+    for (const auto& [what, met] : targets_) rep << "| " << what << " | " << (met ? "yes" : "**no**") << " |\n";
+    rep << md_.str();
+    rep << "\n## Files\n\nLogs (lcm-logger format): ";
+    for (const auto& r : runs_) rep << '`' << fs::path(r.log).filename().string() << "` ";
+    rep << "\nCSVs per run under `csv/<run>/` (t_s from the first GROUND_TRUTH); `metrics.json` holds every "
+           "figure.\n";
+    std::ofstream js(dir_ + "/metrics.json");
+    js << "{\"experiment\": \"" << o_.name << "\", \"seed\": " << o_.seed << ", \"runs\": {";
+    for (size_t k = 0; k < runs_.size(); ++k)
+      js << (k ? ", " : "") << '"' << runs_[k].name << "\": " << to_json(runs_[k].report);
+    js << "}, \"targets\": {";
+    for (size_t k = 0; k < targets_.size(); ++k)
+      js << (k ? ", " : "") << '"' << targets_[k].first << "\": " << (targets_[k].second ? "true" : "false");
+    js << "}" << json_.str() << "}\n";
+    outcome_.dir = dir_;
+    outcome_.report = dir_ + "/report.md";
+    return outcome_;
+  }
+
+ private:
+  Run& evaluate(const std::string& name, const std::string& log, EvalWindow window) {
+    Run r;
+    r.name = name;
+    r.log = log;
+    r.csv_dir = dir_ + "/csv/" + name;
+    fs::create_directories(r.csv_dir);
+    window.csv_dir = r.csv_dir;
+    r.report = evaluate_log(log, window);
+    r.extras = write_extras(log, r.csv_dir);
+    runs_.push_back(std::move(r));
+    return runs_.back();
+  }
+  ExperimentOptions o_;
+  std::string dir_;
+  std::deque<Run> runs_;  // references handed out stay valid as runs are added
+  std::vector<std::pair<std::string, bool>> targets_;
+  std::ostringstream md_, json_;
+  ExperimentOutcome outcome_;
+};
+
+std::string m4(double m) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.4f", m);
+  return b;
+}
+std::string f1(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.1f", v);
+  return b;
+}
+
+// Error CDF lines of CSV files (their 6th column): gnuplot's smooth cnormal.
+std::string cdf_plot(const std::vector<std::pair<std::string, std::string>>& files_titles, bool log_x) {
+  std::ostringstream g;
+  g << "set xlabel 'x-y error against ground truth [m]'\nset ylabel 'share of samples'\nset yrange [0:1]\n"
+    << "set key bottom right\n";
+  if (log_x) g << "set logscale x\nset format x '%g'\n";
+  g << "plot ";
+  for (size_t k = 0; k < files_titles.size(); ++k)
+    g << (k ? ", " : "") << "'" << files_titles[k].first << "' using ($6 > 1e-5 ? $6 : 1e-5):(1.0) skip 1 smooth cnormal lw 2 title '"
+      << files_titles[k].second << "'";
+  return g.str();
+}
+
+// Max EKF error in the U-turn windows of the dynamic path (s after start).
+double uturn_max(const Run& r) {
+  double m = 0;
+  for (auto w : {std::pair<double, double>{14, 23}, {32, 41}}) {
+    EvalWindow win;
+    win.from_s = w.first;
+    win.to_s = w.second;
+    const EvalReport e = evaluate_log(r.log, win);
+    if (const ChannelMetrics* c = e.find(channel::kEkfState)) m = std::max(m, c->max);
+  }
+  return m;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+ExperimentOutcome static_points(const ExperimentOptions& o, const std::string& dir) {
+  Experiment x(o, dir);
+  struct Point {
+    const char* name;
+    const char* pose;
+    double paper[6];  // EKF p50 p95 STD, ultrasonic p50 p95 STD (Table 1)
+  };
+  const Point points[] = {{"P1", "[0.009, -0.75, 0.0]", {0.037, 0.043, 0.0033, 0.036, 0.039, 0.0018}},
+                          {"P2", "[0.775, -1.49, 0.0]", {0.024, 0.026, 0.0025, 0.027, 0.027, 0.0012}},
+                          {"P3", "[1.55, -0.75, 0.0]", {0.017, 0.016, 0.0027, 0.020, 0.020, 0.0026}},
+                          {"P4", "[0.92, -0.065, 0.0]", {0.03, 0.03, 0.0013, 0.033, 0.033, 0.0016}}};
+  // the paper's calibration: 10 000 stationary IMU samples (50 s at 200 Hz), then the measurement
+  const double calib_s = 50, measure_s = 30;
+  EvalWindow w;
+  w.from_s = calib_s + 5;
+  auto& md = x.md();
+  md << "\n## Table 1: static positioning at P1–P4\n\n"
+     << "| point | estimator | p50 [m] | p95 [m] | STD [m] | paper p50 | paper p95 | paper STD | rate [Hz] |\n"
+     << "|---|---|---|---|---|---|---|---|---|\n";
+  std::vector<std::pair<std::string, std::string>> cdf;
+  for (const Point& p : points) {
+    const Run& r = x.simulate(std::string("static_") + p.name,
+                              {"sim_world.script=static", std::string("sim_world.start_pose=") + p.pose,
+                               "ekf.calibration.samples=10000", "ekf.calibration.timeout_s=60"},
+                              calib_s + measure_s, kBackupNodes, w);
+    const auto& e = x.metrics(r, channel::kEkfState);
+    const auto& u = x.metrics(r, channel::kUltrasonic);
+    md << "| " << p.name << " | EKF | " << m4(e.p50) << " | " << m4(e.p95) << " | " << m4(e.std) << " | " << p.paper[0]
+       << " | " << p.paper[1] << " | " << p.paper[2] << " | " << f1(e.rate_hz) << " |\n";
+    md << "| | ultrasonic | " << m4(u.p50) << " | " << m4(u.p95) << " | " << m4(u.std) << " | " << p.paper[3] << " | "
+       << p.paper[4] << " | " << p.paper[5] << " | " << f1(u.rate_hz) << " |\n";
+    x.target(std::string(p.name) + ": EKF STD <= ultrasonic STD", e.std <= u.std);
+    x.target(std::string(p.name) + ": EKF p95 <= 0.043 m (the paper's worst)", e.p95 <= 0.043);
+    cdf.push_back({x.csv(r, "EKF_STATE.csv"), std::string(p.name) + " EKF"});
+    cdf.push_back({x.csv(r, "ULTRASONIC.csv"), std::string(p.name) + " ultrasonic"});
+  }
+  md << "\nThe paper's p50 of 17–37 mm is mostly the offset between its ultrasonic frame and OptiTrack's; "
+        "the simulated beacons have millimetre biases, so tandem's p50 is smaller. The STD is what the "
+        "filter changes. Output rates: the paper 181.9 Hz (EKF) vs 3.65 Hz (ultrasonic).\n";
+  x.plot("static_cdf", "set title 'Fig. 10: position error CDF at P1-P4 (from " + f1(calib_s + 5) +
+                           " s, after the 10 000-sample calibration)'\n" + cdf_plot(cdf, true));
+  return x.finish("Static positioning (Sect. 5.2, Table 1, Fig. 10)",
+                  "The robot stands at each of the paper's four points; the EKF calibrates on 10 000 stationary "
+                  "IMU samples, then fuses IMU and ultrasonic for 30 s.");
+}
+
+ExperimentOutcome dynamic_path(const ExperimentOptions& o, const std::string& dir) {
+  Experiment x(o, dir);
+  const double seconds = 52;
+  const Run& r = x.simulate("dynamic", {}, seconds, kBackupNodes);
+  const Run& paper_gate = x.replay("dynamic_paper_gate", r, {"ekf.gate.kind=paper"});
+  const Run& no_latency = x.replay("dynamic_no_latency_compensation", r, {"ekf.latency_compensation=false"});
+  const auto& e = x.metrics(r, channel::kEkfState);
+  const auto& u = x.metrics(r, channel::kUltrasonic);
+  const auto& w = x.metrics(r, channel::kWheelOdometry);
+  auto& md = x.md();
+  md << "\n## Dynamic path: lines and U-turns at ~0.1 m/s (Figs. 13–16)\n\n"
+     << "| estimator | RMSE [m] | p95 [m] | max [m] | rate [Hz] | paper RMSE [m] |\n|---|---|---|---|---|---|\n"
+     << "| wheel encoder | " << m4(w.rmse) << " | " << m4(w.p95) << " | " << m4(w.max) << " | " << f1(w.rate_hz)
+     << " | 0.0608 |\n"
+     << "| ultrasonic | " << m4(u.rmse) << " | " << m4(u.p95) << " | " << m4(u.max) << " | " << f1(u.rate_hz)
+     << " | 0.0095 |\n"
+     << "| EKF | " << m4(e.rmse) << " | " << m4(e.p95) << " | " << m4(e.max) << " | " << f1(e.rate_hz)
+     << " | 0.0057 |\n";
+  const auto& eg = x.metrics(paper_gate, channel::kEkfState);
+  const auto& el = x.metrics(no_latency, channel::kEkfState);
+  const double u_on = uturn_max(r), u_off = uturn_max(no_latency), u_paper = uturn_max(paper_gate);
+  md << "\n### Variants on the same recorded sensors\n\n| EKF variant | RMSE [m] | max at the U-turns [m] |\n"
+     << "|---|---|---|\n"
+     << "| Mahalanobis gate, latency compensation (tandem) | " << m4(e.rmse) << " | " << m4(u_on) << " |\n"
+     << "| paper gate (eq. 18) | " << m4(eg.rmse) << " | " << m4(u_paper) << " |\n"
+     << "| latency compensation off | " << m4(el.rmse) << " | " << m4(u_off) << " |\n"
+     << "\nThe paper reports an EKF deviation of up to 0.05 m at the U-turn.\n";
+  x.target("EKF RMSE <= 0.0057 m (the paper)", e.rmse <= 0.0057);
+  x.target("EKF RMSE <= 0.6x raw ultrasonic", e.rmse <= 0.6 * u.rmse);
+  x.target("wheel odometry RMSE >= 3x EKF", w.rmse >= 3 * e.rmse);
+  x.target("EKF U-turn max < 0.05 m (the paper's deviation)", u_on < 0.05);
+  x.target("latency compensation lowers the U-turn max", u_on < u_off);
+  x.json() << ", \"uturn_max_m\": {\"tandem\": " << u_on << ", \"paper_gate\": " << u_paper
+           << ", \"no_latency_compensation\": " << u_off << "}";
+  const std::string gt = x.csv(r, "GROUND_TRUTH.csv"), ekf = x.csv(r, "EKF_STATE.csv"), us = x.csv(r, "ULTRASONIC.csv"),
+                    odo = x.csv(r, "WHEEL_ODOMETRY.csv"), sig = x.csv(r, "EKF_SIGMA.csv");
+  x.plot("dynamic_trajectory",
+         "set title 'Fig. 13: trajectories in U'\nset xlabel 'x [m]'\nset ylabel 'y [m]'\nset size ratio -1\n"
+         "set key outside right\nplot '" +
+             gt + "' using 2:3 skip 1 with lines lw 3 lc rgb '#d62728' title 'ground truth', '" + us +
+             "' using 2:3 skip 1 with points pt 7 ps 0.4 lc rgb '#2ca02c' title 'ultrasonic', '" + odo +
+             "' using 2:3 skip 1 with lines dt 2 lw 2 lc rgb '#1f77b4' title 'wheel encoder', '" + ekf +
+             "' using 2:3 skip 1 with lines lw 1.5 lc rgb '#9467bd' title 'EKF'",
+         1000, 800);
+  for (const auto& [axis, col, fig] : {std::tuple<const char*, int, const char*>{"x", 2, "14"}, {"y", 3, "15"}}) {
+    const std::string c = std::to_string(col), s = std::to_string(col + 2);
+    x.plot(std::string("dynamic_") + axis + "_time",
+           std::string("set title 'Fig. ") + fig + ": " + axis + " against time, with the EKF 2-sigma band'\n" +
+               "set xlabel 't [s]'\nset ylabel '" + axis + " [m]'\nset key outside right\nplot '" + sig +
+               "' using 1:($" + c + "-2*$" + s + "):($" + c + "+2*$" + s +
+               ") skip 1 with filledcurves fc rgb '#d8c8e8' title 'EKF ±2σ', '" + gt + "' using 1:" + c +
+               " skip 1 with lines lw 2 lc rgb '#d62728' title 'ground truth', '" + us + "' using 1:" + c +
+               " skip 1 with points pt 7 ps 0.4 lc rgb '#2ca02c' title 'ultrasonic', '" + odo + "' using 1:" + c +
+               " skip 1 with lines dt 2 lc rgb '#1f77b4' title 'wheel encoder', '" + ekf + "' using 1:" + c +
+               " skip 1 with lines lc rgb '#9467bd' title 'EKF'");
+  }
+  // running RMSE (Fig. 16): sqrt of the running mean of error^2
+  auto running = [](const std::string& f, const std::string& title, const std::string& style) {
+    return "'" + f + "' using 1:(s=s+$6**2, n=n+1, sqrt(s/n)) skip 1 with lines " + style + " title '" + title + "'";
+  };
+  x.plot("dynamic_rmse_time",
+         "set title 'Fig. 16: RMSE against time (running)'\nset xlabel 't [s]'\n"
+         "set ylabel 'RMSE [m]'\nset logscale y\nset key outside right\ns=0; n=0\nplot " +
+             running(odo, "wheel encoder", "dt 2 lw 2 lc rgb '#1f77b4'") + ", s=0, n=0, " +
+             running(us, "ultrasonic", "lw 2 lc rgb '#2ca02c'") + ", s=0, n=0, " +
+             running(ekf, "EKF", "lw 2 lc rgb '#9467bd'"));
+  x.plot("dynamic_cdf", "set title 'Fig. 10 (dynamic): error CDF per estimator'\n" +
+                            cdf_plot({{odo, "wheel encoder"},
+                                      {us, "ultrasonic"},
+                                      {ekf, "EKF"},
+                                      {x.csv(paper_gate, "EKF_STATE.csv"), "EKF, paper gate"},
+                                      {x.csv(no_latency, "EKF_STATE.csv"), "EKF, no latency compensation"}},
+                                     true));
+  return x.finish("Dynamic path (Sect. 5.3, Figs. 13–16)",
+                  "The robot drives the paper's lines and U-turns; wheel odometry, raw ultrasonic and the EKF "
+                  "against ground truth, and the EKF's variants replayed over the same recorded sensors.");
+}
+
+ExperimentOutcome outliers(const ExperimentOptions& o, const std::string& dir) {
+  Experiment x(o, dir);
+  const std::vector<std::string> scene = {"ultrasonic.outlier_probability=0.1",
+                                          "ultrasonic.outlier_min_m=0.2",
+                                          "ultrasonic.outlier_max_m=0.6",
+                                          "ultrasonic.stale_probability=0",
+                                          "sim_world.script=figure_eight",
+                                          "sim_world.start_pose=[0.8, -0.8, 0.0]",
+                                          "sim_world.loop=true"};
+  const Run& r = x.simulate("outliers", scene, 60, kBackupNodes);
+  const Run& p = x.replay("outliers_paper_gate", r, {"ekf.gate.kind=paper"});
+  auto& md = x.md();
+  md << "\n## Outlier rejection (Fig. 12): 10 % of fixes 0.2–0.6 m off, figure-eight\n\n"
+     << "| gate | outliers >= 0.1 m | rejected | good fixes | accepted | EKF RMSE [m] |\n|---|---|---|---|---|---|\n";
+  for (const Run* run : {&r, &p}) {
+    int big = 0, big_rej = 0, good = 0, good_acc = 0;
+    for (const FixRow& f : run->extras.fixes) {
+      if (f.verdict == Verdict::NotRunning || f.verdict == Verdict::Stale || f.verdict == Verdict::Late) continue;
+      if (f.error >= 0.1) {
+        ++big;
+        big_rej += f.verdict == Verdict::Outlier;
+      } else {
+        ++good;
+        good_acc += f.verdict == Verdict::Accepted;
+      }
+    }
+    const bool mahal = run == &r;
+    md << "| " << (mahal ? "Mahalanobis (tandem)" : "paper (eq. 18)") << " | " << big << " | " << big_rej << " | "
+       << good << " | " << good_acc << " | " << m4(x.metrics(*run, channel::kEkfState).rmse) << " |\n";
+    const std::string g = mahal ? "Mahalanobis gate" : "paper gate";
+    x.target(g + ": every outlier >= 0.1 m rejected", big > 0 && big_rej == big);
+    x.target(g + ": >= 98 % of good fixes accepted", good > 0 && good_acc >= 0.98 * good);
+  }
+  const std::string f = x.csv(r, "FIX_VERDICTS.csv"), gt = x.csv(r, "GROUND_TRUTH.csv"),
+                    ekf = x.csv(r, "EKF_STATE.csv");
+  x.plot(
+      "outliers_fixes",
+      "set title 'Fig. 12: raw fixes, the outliers the EKF rejected, and the EKF'\nset xlabel 't [s]'\n"
+      "set ylabel 'x [m]'\nset key outside right\nplot '" +
+          gt + "' using 1:2 skip 1 with lines lw 2 lc rgb '#d62728' title 'ground truth', '" + f +
+          "' using 1:($5==0 ? $2 : NaN) skip 1 with points pt 7 ps 0.5 lc rgb '#2ca02c' title 'fix accepted', '" + f +
+          "' using 1:($5==1 ? $2 : NaN) skip 1 with points pt 2 ps 1.2 lw 2 lc rgb '#000000' title 'fix rejected', '" +
+          ekf + "' using 1:2 skip 1 with lines lc rgb '#9467bd' title 'EKF'");
+  x.plot("outliers_cdf",
+         "set title 'error CDF with 10 % outliers'\n" + cdf_plot({{x.csv(r, "ULTRASONIC.csv"), "raw ultrasonic"},
+                                                                  {ekf, "EKF, Mahalanobis gate"},
+                                                                  {x.csv(p, "EKF_STATE.csv"), "EKF, paper gate"}},
+                                                                 true));
+  return x.finish("Outlier rejection (Sect. 4.1.2, Fig. 12)",
+                  "Multipath-like outliers in 10 % of the ultrasonic fixes, on a figure-eight; both gates on the "
+                  "same recorded fixes.");
+}
+
+ExperimentOutcome convergence(const ExperimentOptions& o, const std::string& dir) {
+  Experiment x(o, dir);
+  // the robot stands; at 10 s it is moved 5 cm at once (a kidnap), so the EKF starts from a 5 cm
+  // error as in the paper's Matlab simulation, with the real sensors and gate
+  const double kidnap_s = 10;
+  const Run& r = x.simulate("convergence",
+                            {"sim_world.script=static", "sim_world.start_pose=[0.8, -0.8, 0.0]",
+                             "sim_world.kidnaps=[{time_s: 10.0, dx: 0.05, dy: 0.0}]"},
+                            20, kBackupNodes);
+  // time from the kidnap until the error stays below 1 cm
+  std::ifstream in(x.csv(r, "EKF_STATE.csv"));
+  std::string line;
+  std::getline(in, line);
+  double last_bad = kidnap_s, peak = 0;
+  while (std::getline(in, line)) {
+    double t, xx, yy, gx, gy, err;
+    if (std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf,%lf,%lf", &t, &xx, &yy, &gx, &gy, &err) != 6 || t < kidnap_s)
+      continue;
+    peak = std::max(peak, err);
+    if (err >= 0.01) last_bad = t;
+  }
+  const double conv = last_bad - kidnap_s;
+  x.md() << "\n## Convergence from a 5 cm error (Fig. 11)\n\n| | tandem | paper |\n|---|---|---|\n"
+         << "| time until the error stays < 1 cm [s] | " << m4(conv) << " | ~0.5 |\n"
+         << "| largest error after the jump [m] | " << m4(peak) << " | 0.05 |\n"
+         << "\nA 5 cm jump is beyond the gate, so the first fixes after it are rejected until three agree on "
+            "the new place (re-acquisition); the paper's Matlab run had no gate.\n";
+  x.target("converges within 2 s of a 5 cm error", conv <= 2.0);
+  x.json() << ", \"convergence_s\": " << conv << ", \"peak_error_m\": " << peak;
+  const std::string range = "set xrange [" + f1(kidnap_s - 2) + ":" + f1(kidnap_s + conv + 2) + "]\n";
+  x.plot("convergence",
+         "set title 'Fig. 11: EKF from a 5 cm error at t = 10 s'\nset xlabel 't [s]'\n"
+         "set ylabel 'x [m]'\n" +
+             range + "set key outside right\nplot '" + x.csv(r, "EKF_SIGMA.csv") +
+             "' using 1:($2-2*$4):($2+2*$4) skip 1 with filledcurves fc rgb '#d8c8e8' "
+             "title 'EKF ±2σ', '" +
+             x.csv(r, "GROUND_TRUTH.csv") +
+             "' using 1:2 skip 1 with lines lw 2 lc rgb '#d62728' title 'ground truth', '" +
+             x.csv(r, "FIX_VERDICTS.csv") +
+             "' using 1:2 skip 1 with points pt 7 ps 0.8 lc rgb '#2ca02c' title 'ultrasonic', '" +
+             x.csv(r, "EKF_STATE.csv") + "' using 1:2 skip 1 with lines lw 2 lc rgb '#9467bd' title 'EKF'");
+  return x.finish("Convergence (Sect. 5.2, Fig. 11)", "The EKF's way back from a 5 cm position error.");
+}
+
+using Runner = std::function<ExperimentOutcome(const ExperimentOptions&, const std::string&)>;
+const std::vector<std::tuple<std::string, std::string, Runner>>& table() {
+  static const std::vector<std::tuple<std::string, std::string, Runner>> t = {
+      {"static", "P1-P4 standing, 10 000-sample calibration: Table 1, Fig. 10", static_points},
+      {"convergence", "from a 5 cm error: Fig. 11", convergence},
+      {"outliers", "10 % outliers on a figure-eight, both gates: Fig. 12", outliers},
+      {"dynamic", "lines and U-turns; gates and latency compensation compared: Figs. 13-16", dynamic_path},
+  };
+  return t;
+}
+
+}  // namespace
+
+const std::vector<std::string>& experiment_names() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> n;
+    for (const auto& e : table()) n.push_back(std::get<0>(e));
+    return n;
+  }();
+  return names;
+}
+
+std::string describe_experiments() {
+  std::ostringstream o;
+  for (const auto& e : table())
+    o << "  " << std::get<0>(e) << std::string(14 - std::get<0>(e).size(), ' ') << std::get<1>(e) << "\n";
+  return o.str();
+}
+
+std::vector<std::string> seed_overrides(uint64_t seed) {
+  if (seed == 1) return {};
+  return {"imu.seed=" + std::to_string(seed * 1000 + 11), "ultrasonic.seed=" + std::to_string(seed * 1000 + 22),
+          "camera.render.seed=" + std::to_string(seed * 1000 + 33)};
+}
+
+ExperimentOutcome run_experiment(const ExperimentOptions& o) {
+  for (const auto& e : table()) {
+    if (std::get<0>(e) != o.name) continue;
+    const std::string dir = (fs::path(o.out_dir) / o.name).string();
+    if (fs::exists(dir) && !fs::is_empty(dir))
+      throw std::runtime_error(dir + " exists and is not empty: not overwritten (choose another --out)");
+    fs::create_directories(dir);
+    return std::get<2>(e)(o, dir);
+  }
+  std::string known;
+  for (const auto& n : experiment_names()) known += " " + n;
+  throw std::runtime_error("unknown experiment '" + o.name + "' (known:" + known + ")");
+}
+
+}  // namespace tandem

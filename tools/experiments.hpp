@@ -1,0 +1,36 @@
+#pragma once
+// The paper's experiments (Sect. 5) on the simulated cell in simulated time: each runs the real
+// service nodes, writes an lcm-logger log and a report folder (metrics.json, CSVs, gnuplot plots
+// as PNG and SVG, report.md with tandem's figures beside the paper's). Variants of one
+// experiment (gates, latency compensation) are replays of the same recorded sensor data.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace tandem {
+
+struct ExperimentOptions {
+  std::string name;     // one of experiment_names()
+  std::string config;   // the profile (deploy/profiles/sim.yaml)
+  std::string out_dir;  // the report folder is out_dir/name; refused if it exists and is not empty
+  uint64_t seed = 1;    // 1: the profile's own seeds (the figures the tests check); others shift them
+};
+
+struct ExperimentOutcome {
+  std::string dir;     // the report folder
+  std::string report;  // report.md's path
+  std::vector<std::string> plots;
+  std::vector<std::string> failed_targets;  // targets of the issues that this run misses (empty: all met)
+};
+
+const std::vector<std::string>& experiment_names();
+// One line per experiment, for --help.
+std::string describe_experiments();
+
+// Throws std::runtime_error (unknown name, folder not empty, gnuplot failing) or ConfigError.
+ExperimentOutcome run_experiment(const ExperimentOptions& o);
+
+// The seed overrides for a run: empty for seed 1, otherwise every simulated sensor's seed shifted.
+std::vector<std::string> seed_overrides(uint64_t seed);
+
+}  // namespace tandem

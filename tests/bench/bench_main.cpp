@@ -376,7 +376,7 @@ int main(int argc, char** argv) {
   // a console run gets the ratio on stdout; another --benchmark_format keeps stdout to itself
   bool console = true;
   for (int i = 1; i < argc; ++i)
-    if (!std::strncmp(argv[i], "--benchmark_format=", 19) && std::strcmp(argv[i] + 19, "console")) console = false;
+    if (!std::strncmp(argv[i], "--benchmark_format=", 19) && std::strcmp(argv[i] + 19, "console") != 0) console = false;
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();
   // EKF core against the plain Eigen KF on the same scenario: samples/s, wall clock of the passes

@@ -77,6 +77,8 @@ void write_log(const Scenario& sc, const std::string& path) {
 
 }  // namespace
 
+// NOLINTNEXTLINE(bugprone-exception-escape): only CLI11's option set-up is outside the try, and it
+// throws on a programming error (a duplicate option), not on input
 int main(int argc, char** argv) {
   CLI::App app{
       "The backup EKF over a drawn family of scenarios (paths, IMU and ultrasonic errors, outliers, "

@@ -2,10 +2,8 @@
 // before anything starts.
 #include "node_registry.hpp"
 
-#include <tandem/config.hpp>
-#include <tandem/service_main.hpp>
-
 #include <tandem/cli.hpp>
+#include <tandem/config.hpp>
 
 #include <CLI/CLI.hpp>
 
@@ -18,18 +16,7 @@ int main(int argc, char** argv) {
   app.add_option("--nodes", nodes, "comma-separated nodes")->capture_default_str();
   tandem::cli::parse(app, argc, argv);
   try {
-    tandem::Config profile = tandem::Config::load_file(config);
-    profile.refuse_unknown(tandem::profile_sections());
-    tandem::bus_url(profile);
-    for (const auto& spec : tandem::node_specs(nodes)) {
-      tandem::Config section = profile.section(spec.name);
-      spec.make(section, profile);
-      section.finish();
-    }
-    // sections of services not checked here, and the shared `cell`, are not typos
-    for (const auto& spec : tandem::all_node_specs()) profile.skip(spec.name);
-    profile.skip("cell");
-    profile.finish();
+    tandem::check_profile(config, {}, nodes);
   } catch (const tandem::ConfigError& e) {
     std::cerr << "config error: " << e.what() << "\n";
     return 2;

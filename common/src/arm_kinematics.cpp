@@ -386,10 +386,10 @@ std::unique_ptr<ArmKinematics> make_two_link_arm(double l1, double l2, const Joi
 
 // ---------------------------------------------------------------------------------------------
 Eigen::Isometry3d parse_isometry(const Config& c) {
-  const auto p = c.numbers("position", 3, -100, 100);
-  const auto q = c.numbers("orientation", 4, -1, 1);
+  auto p = c.numbers("position", 3, -100, 100, {"m", "translation x y z"});
+  auto q = c.numbers("orientation", 4, -1, 1, {"1", "rotation as a unit quaternion w x y z"});
   const double n = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
-  if (std::fabs(n - 1) > 1e-3) c.fail("orientation", "must be a unit quaternion w, x, y, z");
+  c.check(std::fabs(n - 1) <= 1e-3, "orientation", "must be a unit quaternion w, x, y, z");
   const double wxyz[4] = {q[0], q[1], q[2], q[3]};
   return make_isometry(Eigen::Vector3d(p[0], p[1], p[2]), quat_from_wxyz(wxyz));
 }
@@ -400,23 +400,32 @@ ArmModel parse_arm_model(const Config& s) {
   };
   auto arr6 = [](const std::vector<double>& v) { return std::array<double, 6>{v[0], v[1], v[2], v[3], v[4], v[5]}; };
   ArmModel m;
-  const std::string model = s.choice("model", {"ur10e", "two_link"});
-  m.T_U_B = parse_isometry(s.section("T_U_B"));
+  const std::string model =
+      s.choice("model", {"ur10e", "two_link"}, "the kinematics: UR10e (standard DH) or the paper's two-link arm");
+  m.T_U_B = parse_isometry(s.section("T_U_B", "Arm base pose in U."));
   // both model sections are read and range-checked, so a typo in the unused one is caught too
-  const Config ur = s.section("ur10e");
-  const auto d = ur.numbers("d", 6, -5, 5), a = ur.numbers("a", 6, -5, 5), alpha = ur.numbers("alpha", 6, -M_PI, M_PI);
-  const Config tl = s.section("two_link");
-  const double l1 = tl.number("l1_m", 0.001, 10), l2 = tl.number("l2_m", 0.001, 10);
+  const Config ur = s.section("ur10e", "Standard DH table of a six-joint UR arm (model: ur10e).");
+  const auto d = ur.numbers("d", 6, -5, 5, {"m", "DH link offsets d"},
+                            std::vector<double>{0.1807, 0, 0, 0.17415, 0.11985, 0.11655});
+  const auto a =
+      ur.numbers("a", 6, -5, 5, {"m", "DH link lengths a"}, std::vector<double>{0, -0.6127, -0.57155, 0, 0, 0});
+  const auto alpha = ur.numbers("alpha", 6, -M_PI, M_PI, {"rad", "DH link twists alpha"},
+                                std::vector<double>{M_PI / 2, 0, 0, M_PI / 2, -M_PI / 2, 0});
+  const Config tl = s.section("two_link", "The planar two-link arm (model: two_link).");
+  const double l1 = tl.number("l1_m", 0.001, 10, {"m", "first link length"}, 0.6),
+               l2 = tl.number("l2_m", 0.001, 10, {"m", "second link length"}, 0.5);
   const size_t n = model == "ur10e" ? 6 : 2;
   const double range = kTwoPi + 1e-3;  // UR joints turn +-360 deg; the margin admits rounded values
   JointLimits L;
-  L.lower = vec(s.numbers("joint_lower", n, -range, range));
-  L.upper = vec(s.numbers("joint_upper", n, -range, range));
-  L.max_speed = vec(s.numbers("max_joint_speed", n, 1e-6, 10));
-  L.max_accel = vec(s.numbers("max_joint_accel", n, 1e-6, 1000));
+  L.lower = vec(s.numbers("joint_lower", n, -range, range, {"rad", "lower joint limits, one per joint"},
+                          std::vector<double>(n, -kTwoPi)));
+  L.upper = vec(s.numbers("joint_upper", n, -range, range, {"rad", "upper joint limits, one per joint"},
+                          std::vector<double>(n, kTwoPi)));
+  L.max_speed = vec(s.numbers("max_joint_speed", n, 1e-6, 10, {"rad/s", "joint speed limits, one per joint"}));
+  L.max_accel =
+      vec(s.numbers("max_joint_accel", n, 1e-6, 1000, {"rad/s^2", "joint acceleration limits, one per joint"}));
   for (size_t j = 0; j < n; ++j)
-    if (!(L.upper[j] > L.lower[j]))
-      s.fail("joint_upper", "element " + std::to_string(j) + " must be above joint_lower's");
+    s.check(L.upper[j] > L.lower[j], "joint_upper", "element " + std::to_string(j) + " must be above joint_lower's");
   try {
     m.kinematics =
         model == "ur10e" ? make_ur_arm(arr6(d), arr6(a), arr6(alpha), L, "ur10e") : make_two_link_arm(l1, l2, L);

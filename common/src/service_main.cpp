@@ -28,8 +28,8 @@ bool is_lcm_url(const std::string& url) {
 
 std::string bus_url(const Config& profile) {
   Config bus = profile.section("bus");
-  std::string url = bus.string("lcm_url");
-  if (!is_lcm_url(url)) bus.fail("lcm_url", "must be an LCM URL (udpm://…)");
+  std::string url = bus.string("lcm_url", "LCM URL of the bus (udpm://group:port?ttl=0 keeps it on this host)");
+  bus.check(is_lcm_url(url), "lcm_url", "must be an LCM URL (udpm://…)");
   bus.finish();
   return url;
 }

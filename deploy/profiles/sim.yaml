@@ -1,5 +1,6 @@
-# tandem profile "sim": the simulated cell (Sect. 5.1 of the paper). Every key is required;
-# an unknown, missing, mistyped or out-of-range key stops the service at start-up.
+# tandem profile "sim": the simulated cell (Sect. 5.1 of the paper). It spells out every key; a
+# key with a default may be left out (docs/config.md lists them all). An unknown, mistyped or
+# out-of-range key, or a missing one without a default, stops the service at start-up.
 bus:
   # ttl=0: nothing leaves this host; a 4 MB receive buffer holds several raw camera frames
   lcm_url: "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"

@@ -16,14 +16,16 @@ namespace {
 
 HoverParams parse_hover(const Config& c, const Config& profile) {
   HoverParams p;
-  auto home = c.numbers("home", 3, -100, 100);
+  auto home = c.numbers("home", 3, -100, 100, {"m", "end-effector position in U before any robot position"},
+                        std::vector<double>{0.8, -0.8, 0.7});
   p.home = Eigen::Vector3d(home[0], home[1], home[2]);
-  p.height_m = c.number("height_m", 0.05, 5);
-  p.lead_s = c.number("lead_s", 0, 5);
-  p.gain = c.number("gain", 0.01, 100);
-  p.max_speed_mps = c.number("max_speed_mps", 0.001, 10);
-  p.max_accel_mps2 = c.number("max_accel_mps2", 0.001, 100);
-  p.target_timeout_s = c.number("target_timeout_s", 0.01, 60);
+  p.height_m = c.number("height_m", 0.05, 5, {"m", "camera above the marker"}, 0.45);
+  p.lead_s = c.number("lead_s", 0, 5, {"s", "aim ahead by the robot's velocity times this"}, 0.3);
+  p.gain = c.number("gain", 0.01, 100, {"1/s", "position error -> velocity"}, 3.0);
+  p.max_speed_mps = c.number("max_speed_mps", 0.001, 10, {"m/s", "end-effector speed limit"}, 0.5);
+  p.max_accel_mps2 = c.number("max_accel_mps2", 0.001, 100, {"m/s^2", "end-effector acceleration limit"}, 1.5);
+  p.target_timeout_s =
+      c.number("target_timeout_s", 0.01, 60, {"s", "an older ROBOT_POSITION is no target: hold still"}, 0.5);
   const CellGeometry cell = parse_cell(profile.section("cell"));
   p.T_E_C = cell.T_E_C;
   p.marker_height_m = cell.T_M_A.translation().z();
@@ -33,23 +35,30 @@ HoverParams parse_hover(const Config& c, const Config& profile) {
 class ArmNode : public Node {
  public:
   ArmNode(const Config& c, const Config& profile) {
-    source_ = c.choice("source", {"sim", "hover"});
-    period_ = from_seconds(1.0 / c.number("rate_hz", 1, 1000));
-    if (source_ == "hover") {
-      hover_.emplace(parse_hover(c.section("hover"), profile));
-      c.skip("sim");
-      return;
+    source_ = c.choice("source", {"sim", "hover"},
+                       "sim: joints track ARM_COMMAND on arm_model; hover: a Cartesian stand-in above the robot");
+    period_ = from_seconds(1.0 / c.number("rate_hz", 1, 1000, {"Hz", "ARM_STATE rate"}, 125));
+    // describe() reads both sources' keys
+    if (source_ == "hover" || c.describing()) {
+      hover_.emplace(parse_hover(c.section("hover", "The hover source's motion."), profile));
+      if (!c.describing()) {
+        c.skip("sim");
+        return;
+      }
     }
     c.skip("hover");
     model_ = parse_arm_model(profile.section("arm_model"));
-    Config s = c.section("sim");
+    Config s = c.section("sim", "The joint simulator (source: sim).");
     JointArmParams jp;
-    jp.gain = s.number("gain", 0.1, 1000);
-    jp.command_timeout_s = s.number("command_timeout_s", 0.001, 10);
+    jp.gain =
+        s.number("gain", 0.1, 1000, {"1/s", "joint position error -> velocity, on top of the command's rate"}, 20.0);
+    jp.command_timeout_s =
+        s.number("command_timeout_s", 0.001, 10, {"s", "no ARM_COMMAND for this long: brake and hold"}, 0.1);
     const int dof = model_.kinematics->dof();
-    const auto q0 = s.numbers("initial_joints", static_cast<size_t>(dof), -20, 20);
+    const auto q0 = s.numbers("initial_joints", static_cast<size_t>(dof), -20, 20,
+                              {"rad", "joint positions at start, one per joint of arm_model"});
     const Eigen::VectorXd q = Eigen::Map<const Eigen::VectorXd>(q0.data(), dof);
-    if (!model_.kinematics->within_limits(q)) s.fail("initial_joints", "outside arm_model's joint limits");
+    s.check(model_.kinematics->within_limits(q), "initial_joints", "outside arm_model's joint limits");
     s.finish();
     sim_params_ = jp;
     q0_ = q;

@@ -14,30 +14,41 @@ namespace tandem::arm_control {
 
 InteractionParams parse_interaction_params(const Config& c) {
   InteractionParams p;
-  p.feeding = c.choice("feeding", {"stop", "non_stop"}) == "stop" ? Feeding::Stop : Feeding::NonStop;
-  p.grasp_point_z_m = c.number("grasp_point_z_m", -1, 2);
-  p.hover_height_m = c.number("hover_height_m", 0, 3);
-  p.align_m = c.number("align_m", 0.001, 1);
-  p.descend_speed_mps = c.number("descend_speed_mps", 0.001, 2);
-  p.d_stop_m = c.number("d_stop_m", 0.001, 3);
-  p.stop_band_m = c.number("stop_band_m", 0, 1);
-  p.grasp_height_m = c.number("grasp_height_m", 0, 3);
-  p.grasp_dwell_s = c.number("grasp_dwell_s", 0, 600);
-  p.cooldown_s = c.number("cooldown_s", 0, 3600);
-  p.scope_radius_m = c.number("scope_radius_m", 0.01, 10);
-  p.scope_min_radius_m = c.number("scope_min_radius_m", 0, 10);
-  p.scope_band_m = c.number("scope_band_m", 0, 1);
-  p.setpoint_min_radius_m = c.number("setpoint_min_radius_m", 0, 10);
-  p.lead_s = c.number("lead_s", 0, 5);
-  p.gain = c.number("gain", 0.01, 100);
-  p.max_speed_mps = c.number("max_speed_mps", 0.001, 10);
-  p.max_accel_mps2 = c.number("max_accel_mps2", 0.001, 100);
-  p.robot_decel_mps2 = c.number("robot_decel_mps2", 0.01, 100);
-  p.position_timeout_s = c.number("position_timeout_s", 0.005, 60);
-  p.failsafe_min_s = c.number("failsafe_min_s", 0, 60);
-  p.yaw = c.number("yaw", -M_PI, M_PI);
-  if (p.scope_min_radius_m >= p.scope_radius_m) c.fail("scope_min_radius_m", "must be below scope_radius_m");
-  if (p.grasp_height_m > p.hover_height_m) c.fail("grasp_height_m", "must not be above hover_height_m");
+  p.feeding = c.choice("feeding", {"stop", "non_stop"},
+                       "stop: both stop for the grasp (the paper); non_stop: the arm rides along",
+                       std::string("stop")) == "stop"
+                  ? Feeding::Stop
+                  : Feeding::NonStop;
+  p.grasp_point_z_m = c.number("grasp_point_z_m", -1, 2, {"m", "the part on the robot, above the robot origin"}, 0.19);
+  p.hover_height_m =
+      c.number("hover_height_m", 0, 3, {"m", "end-effector above the grasp point while following"}, 0.50);
+  p.align_m = c.number("align_m", 0.001, 1, {"m", "horizontal error under which the arm descends"}, 0.03);
+  p.descend_speed_mps = c.number("descend_speed_mps", 0.001, 2, {"m/s", "speed of the descent"}, 0.08);
+  p.d_stop_m = c.number("d_stop_m", 0.001, 3, {"m", "both stop at d_rel <= d_stop (eq. 1)"}, 0.35);
+  p.stop_band_m =
+      c.number("stop_band_m", 0, 1, {"m", "hysteresis: the stop is abandoned only above d_stop + band"}, 0.03);
+  p.grasp_height_m =
+      c.number("grasp_height_m", 0, 3, {"m", "non_stop: end-effector above the grasp point through the dwell"}, 0.30);
+  p.grasp_dwell_s = c.number("grasp_dwell_s", 0, 600, {"s", "time the grasp takes"}, 2.0);
+  p.cooldown_s = c.number("cooldown_s", 0, 3600, {"s", "after a grasp, before the next descent"}, 8.0);
+  p.scope_radius_m = c.number("scope_radius_m", 0.01, 10,
+                              {"m", "workspace: horizontal distance of the grasp point from the base axis"}, 1.0);
+  p.scope_min_radius_m = c.number("scope_min_radius_m", 0, 10,
+                                  {"m", "closer to the base axis is out of scope (the tool-down dead zone)"}, 0.15);
+  p.scope_band_m = c.number("scope_band_m", 0, 1, {"m", "hysteresis of both scope radii"}, 0.03);
+  p.setpoint_min_radius_m = c.number("setpoint_min_radius_m", 0, 10,
+                                     {"m", "the end-effector goes around the base axis, not through it"}, 0.13);
+  p.lead_s = c.number("lead_s", 0, 5, {"s", "aim ahead by the robot's velocity times this (the arm's lag)"}, 0.02);
+  p.gain = c.number("gain", 0.01, 100, {"1/s", "setpoint error -> velocity"}, 3.0);
+  p.max_speed_mps = c.number("max_speed_mps", 0.001, 10, {"m/s", "end-effector setpoint speed limit"}, 0.5);
+  p.max_accel_mps2 = c.number("max_accel_mps2", 0.001, 100, {"m/s^2", "end-effector setpoint acceleration limit"}, 1.0);
+  p.robot_decel_mps2 =
+      c.number("robot_decel_mps2", 0.01, 100, {"m/s^2", "the robot's braking (sim_world.accel_mps2)"}, 0.2);
+  p.position_timeout_s = c.number("position_timeout_s", 0.005, 60, {"s", "an older ROBOT_POSITION: fail-safe"}, 0.3);
+  p.failsafe_min_s = c.number("failsafe_min_s", 0, 60, {"s", "a fail-safe lasts at least this long (no chatter)"}, 0.5);
+  p.yaw = c.number("yaw", -M_PI, M_PI, {"rad", "end-effector yaw in U"}, 0.0);
+  c.check(p.scope_min_radius_m < p.scope_radius_m, "scope_min_radius_m", "must be below scope_radius_m");
+  c.check(p.grasp_height_m <= p.hover_height_m, "grasp_height_m", "must not be above hover_height_m");
   return p;
 }
 
@@ -67,8 +78,9 @@ class ArmControlNode : public Node {
   ArmControlNode(const Config& c, const Config& profile)
       : model_(parse_arm_model(profile.section("arm_model"))),
         core_(parse_interaction_params(c), *model_.kinematics, model_.T_U_B) {
-    period_ = from_seconds(1.0 / c.number("rate_hz", 1, 1000));
-    report_period_ = from_seconds(1.0 / c.number("report_hz", 0.1, 1000));
+    period_ = from_seconds(1.0 / c.number("rate_hz", 1, 1000, {"Hz", "ARM_COMMAND rate"}, 125));
+    report_period_ = from_seconds(
+        1.0 / c.number("report_hz", 0.1, 1000, {"Hz", "INTERACTION and MOBILE_COMMAND rate besides every change"}, 10));
   }
 
   void start(NodeContext& ctx) override {

@@ -30,34 +30,41 @@ struct Window {
 class CameraNode : public Node {
  public:
   CameraNode(const Config& c, const Config& profile) : cell_(parse_cell(profile.section("cell"))) {
-    source_ = c.choice("source", {"sim", "device", "file"});
-    device_ = c.string("device");
-    period_ = from_seconds(1.0 / c.number("rate_hz", 0.1, 1000));
-    format_ = c.choice("encoding", {"gray8", "mjpeg"}) == "mjpeg" ? int{image_t::MJPEG} : int{image_t::GRAY8};
-    jpeg_quality_ = static_cast<int>(c.integer("jpeg_quality", 1, 100));
-    Config r = c.section("render");
+    source_ = c.choice("source", {"sim", "device", "file"}, "sim: rendered; device: a V4L2 camera; file: a video");
+    device_ = c.string("device", "V4L2 device path or video file (source: device, file)", std::string("/dev/video0"));
+    period_ = from_seconds(1.0 / c.number("rate_hz", 0.1, 1000, {"Hz", "frame rate"}, 30));
+    format_ = c.choice("encoding", {"gray8", "mjpeg"}, "CAMERA_IMAGE pixel format", std::string("gray8")) == "mjpeg"
+                  ? int{image_t::MJPEG}
+                  : int{image_t::GRAY8};
+    jpeg_quality_ = static_cast<int>(c.integer("jpeg_quality", 1, 100, {"1", "JPEG quality (encoding: mjpeg)"}, 90));
+    Config r = c.section("render", "The simulated camera's image (source: sim).");
     SceneParams sp;
     sp.camera = cell_.camera;
     sp.dictionary = cell_.marker.dictionary;
     sp.marker_id = cell_.marker.id;
     sp.marker_side_m = cell_.marker.side_m;
     sp.plate_side_m = cell_.marker.plate_side_m;
-    sp.supersample = static_cast<int>(r.integer("supersample", 1, 4));
-    sp.exposure_s = r.number("exposure_s", 0, 0.1);
-    sp.read_noise_dn = r.number("read_noise_dn", 0, 50);
-    sp.shot_noise = r.number("shot_noise", 0, 5);
-    sp.vignetting = r.number("vignetting", 0, 0.9);
-    sp.gradient = r.number("gradient", -0.9, 0.9);
-    sp.ambient = r.number("ambient", 0.05, 2);
-    sp.seed = static_cast<uint64_t>(r.integer("seed", 0, INT64_MAX));
+    sp.supersample =
+        static_cast<int>(r.integer("supersample", 1, 4, {"1", "samples per pixel along each axis (anti-aliasing)"}, 2));
+    sp.exposure_s = r.number("exposure_s", 0, 0.1, {"s", "exposure time (motion blur)"}, 0.008);
+    sp.read_noise_dn = r.number("read_noise_dn", 0, 50, {"DN", "read noise sigma, in grey levels"}, 1.5);
+    sp.shot_noise = r.number("shot_noise", 0, 5, {"1", "shot noise: sigma = this * sqrt(intensity)"}, 0.04);
+    sp.vignetting = r.number("vignetting", 0, 0.9, {"1", "relative darkening at the image corner"}, 0.25);
+    sp.gradient = r.number("gradient", -0.9, 0.9, {"1", "relative left-to-right illumination change"}, 0.15);
+    sp.ambient = r.number("ambient", 0.05, 2, {"1", "overall gain"}, 1.0);
+    sp.seed = static_cast<uint64_t>(r.integer("seed", 0, INT64_MAX, {"1", "random seed of the noise"}, 33));
     r.finish();
-    for (const Config& o : c.sections("occlusions")) {
-      const auto kind = o.choice("kind", {"full", "corner"}) == "full" ? Occluder::Full : Occluder::Corner;
-      occlusions_.push_back({o.number("start_s", 0, 1e6), o.number("duration_s", 0, 1e6), kind});
+    for (const Config& o : c.sections("occlusions", "the marker covered, s after start (Sect. 5.3)")) {
+      const auto kind = o.choice("kind", {"full", "corner"}, "the whole marker or one corner covered") == "full"
+                            ? Occluder::Full
+                            : Occluder::Corner;
+      occlusions_.push_back({o.number("start_s", 0, 1e6, {"s", "start, after start"}),
+                             o.number("duration_s", 0, 1e6, {"s", "length of the cover"}), kind});
     }
     // the camera freezes: no frames at all (a stuck driver, an unplugged cable)
-    for (const Config& f : c.sections("freezes"))
-      freezes_.push_back({f.number("start_s", 0, 1e6), f.number("duration_s", 0, 1e6)});
+    for (const Config& f : c.sections("freezes", "windows without any frame, s after start"))
+      freezes_.push_back(
+          {f.number("start_s", 0, 1e6, {"s", "start, after start"}), f.number("duration_s", 0, 1e6, {"s", "length"})});
     if (source_ == "sim") renderer_.emplace(sp);
   }
 

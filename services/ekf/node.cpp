@@ -35,75 +35,109 @@ std::string check_fix(const position_fix_t& m) {
 
 EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
   EkfParams p;
-  Config cal = c.section("calibration");
-  p.calibration_samples = static_cast<int>(cal.integer("samples", 10, 1000000));
-  p.stationary_accel_std_max = cal.number("stationary_accel_std_max", 0.001, 10);
-  p.stationary_fix_sigma_max = cal.number("stationary_fix_sigma_max_m", 0.001, 100);
-  p.calibration_timeout_s = cal.number("timeout_s", 0.1, 3600);
-  auto fb = cal.numbers("fallback_bias", 3, -5, 5);
+  Config cal = c.section("calibration", "Bias, Q and R from stationary samples at start (eq. 7-9).");
+  p.calibration_samples = static_cast<int>(
+      cal.integer("samples", 10, 1000000, {"samples", "IMU samples of the stationary window (eq. 7, 9)"}, 400));
+  p.stationary_accel_std_max =
+      cal.number("stationary_accel_std_max", 0.001, 10,
+                 {"m/s^2", "largest accelerometer standard deviation of a window taken as stationary"}, 0.1);
+  p.stationary_fix_sigma_max =
+      cal.number("stationary_fix_sigma_max_m", 0.001, 100,
+                 {"m", "largest robust spread of the window's ultrasonic fixes taken as stationary"}, 0.02);
+  p.calibration_timeout_s =
+      cal.number("timeout_s", 0.1, 3600, {"s", "no stationary window within this: start from the fallback values"}, 30);
+  auto fb = cal.numbers("fallback_bias", 3, -5, 5, {"m/s^2", "accelerometer bias (body x, y, z) without a calibration"},
+                        std::vector<double>{0, 0, 0});
   p.fallback_bias = Eigen::Vector3d(fb[0], fb[1], fb[2]);
-  p.fallback_accel_sigma = cal.number("fallback_accel_sigma", 0.0001, 10);
-  p.r_from_calibration = cal.choice("r_source", {"calibration", "config"}) == "calibration";
-  p.min_calibration_fixes = static_cast<int>(cal.integer("min_fixes", 2, 100000));
-  p.calibration_min_samples = static_cast<int>(cal.integer("min_samples", 10, 1000000));
-  if (p.calibration_min_samples > p.calibration_samples)
-    cal.fail("min_samples", "must not exceed samples (" + std::to_string(p.calibration_samples) + ")");
+  p.fallback_accel_sigma = cal.number("fallback_accel_sigma", 0.0001, 10,
+                                      {"m/s^2", "accelerometer noise sigma without a calibration"}, 0.05);
+  p.r_from_calibration = cal.choice("r_source", {"calibration", "config"},
+                                    "where R comes from: the stationary fixes' spread (eq. 8) or r_sigma",
+                                    std::string("calibration")) == "calibration";
+  p.min_calibration_fixes = static_cast<int>(
+      cal.integer("min_fixes", 2, 100000, {"fixes", "ultrasonic fixes the stationary window needs for R"}, 5));
+  p.calibration_min_samples = static_cast<int>(cal.integer(
+      "min_samples", 10, 1000000,
+      {"samples", "the robot starting early: calibrate from this many still samples (at most samples)"}, 40));
+  cal.check(p.calibration_min_samples <= p.calibration_samples, "min_samples",
+            "must not exceed samples (" + std::to_string(p.calibration_samples) + ")");
   CalibrationStore s;
-  s.path = cal.string("state_file");
-  s.max_age_s = cal.number("state_max_age_s", 0, 1e9);
+  s.path = cal.string("state_file", "file keeping the calibration for a restart (\"\": nowhere)", std::string());
+  s.max_age_s = cal.number("state_max_age_s", 0, 1e9, {"s", "a stored calibration older than this is not used"}, 3600);
   if (store) *store = s;
   cal.finish();
-  p.gravity = c.number("gravity", 9.7, 9.9);
-  p.q_scale = c.number("q_scale", 0, 1000);
-  p.q_sigma_min = c.number("q_sigma_min", 0, 100);
-  p.r_sigma = c.number("r_sigma", 0.0001, 10);
-  p.r_sigma_min = c.number("r_sigma_min", 0.0001, 10);
-  if (p.r_sigma_min > p.r_sigma) c.fail("r_sigma_min", "must not exceed r_sigma (" + std::to_string(p.r_sigma) + ")");
-  p.initial_velocity_sigma = c.number("initial_velocity_sigma", 0.0001, 10);
-  Config b = c.section("bias");
-  p.estimate_bias = b.boolean("estimate");
-  p.bias_walk = b.number("walk", 0, 1);
-  p.bias_sigma_min = b.number("sigma_min", 0, 1);
-  p.bias_sigma_fallback = b.number("sigma_fallback", 0.0001, 10);
+  p.gravity = c.number("gravity", 9.7, 9.9, {"m/s^2", "local gravity, removed from the accelerometer's z"}, 9.80665);
+  p.q_scale = c.number("q_scale", 0, 1000, {"1", "factor on the process noise Q from the calibration"}, 1.0);
+  p.q_sigma_min = c.number("q_sigma_min", 0, 100, {"m/s^2", "floor of the acceleration noise sigma_a in Q"}, 0.01);
+  p.r_sigma = c.number("r_sigma", 0.0001, 10,
+                       {"m", "ultrasonic position noise sigma (R) before or without a calibration"}, 0.007);
+  p.r_sigma_min = c.number("r_sigma_min", 0.0001, 10, {"m", "floor of the R sigma (at most r_sigma)"}, 0.0015);
+  c.check(p.r_sigma_min <= p.r_sigma, "r_sigma_min", "must not exceed r_sigma (" + std::to_string(p.r_sigma) + ")");
+  p.initial_velocity_sigma =
+      c.number("initial_velocity_sigma", 0.0001, 10, {"m/s", "velocity sigma of the initial state"}, 0.05);
+  Config b = c.section("bias", "Accelerometer bias (body x, y) as filter states.");
+  p.estimate_bias = b.boolean("estimate", "estimate the bias as states (false: the calibrated bias is fixed)", true);
+  p.bias_walk = b.number("walk", 0, 1, {"m/s^2/sqrt(s)", "bias instability (random walk)"}, 0.0005);
+  p.bias_sigma_min = b.number("sigma_min", 0, 1, {"m/s^2", "least bias uncertainty left by calibration"}, 0.003);
+  p.bias_sigma_fallback =
+      b.number("sigma_fallback", 0.0001, 10, {"m/s^2", "bias uncertainty without a calibration"}, 0.1);
   b.finish();
-  Config y = c.section("yaw_error");
-  p.estimate_yaw = y.boolean("estimate");
-  p.yaw_walk = y.number("walk", 0, 1);
-  p.yaw_sigma0 = y.number("sigma0", 0, 3.2);
+  Config y = c.section("yaw_error", "Error of the IMU's yaw reference, as a filter state.");
+  p.estimate_yaw = y.boolean("estimate", "estimate the yaw error as a state", true);
+  p.yaw_walk = y.number("walk", 0, 1, {"rad/sqrt(s)", "random walk of the yaw error"}, 0.003);
+  p.yaw_sigma0 = y.number("sigma0", 0, 3.2, {"rad", "yaw error sigma at start"}, 0.02);
   y.finish();
-  Config ra = c.section("r_adapt");
-  p.adapt_r = ra.boolean("enabled");
-  p.r_window = static_cast<int>(ra.integer("window", 2, 10000));
-  p.r_prior_fixes = static_cast<int>(ra.integer("prior_fixes", 0, 10000));
-  p.r_sigma_max = ra.number("sigma_max", 0.0001, 10);
+  Config ra = c.section("r_adapt", "R from the innovations of accepted fixes (bounded).");
+  p.adapt_r = ra.boolean("enabled", "adapt R from the innovations", true);
+  p.r_window = static_cast<int>(ra.integer("window", 2, 10000, {"fixes", "accepted fixes the estimate spans"}, 40));
+  p.r_prior_fixes =
+      static_cast<int>(ra.integer("prior_fixes", 0, 10000, {"fixes", "weight of the start-up R, in fixes"}, 8));
+  p.r_sigma_max = ra.number("sigma_max", 0.0001, 10, {"m", "largest adapted R sigma (at least r_sigma_min)"}, 0.03);
   ra.finish();
-  if (p.r_sigma_max < p.r_sigma_min) ra.fail("sigma_max", "must not be below r_sigma_min");
-  Config inf = c.section("inflation");
-  p.inflate_window = static_cast<int>(inf.integer("window", 1, 1000));
-  p.inflate_after = static_cast<int>(inf.integer("after_rejections", 1, 1000));
-  p.inflate_max_sigma = inf.number("max_sigma_m", 0, 10);
+  ra.check(p.r_sigma_max >= p.r_sigma_min, "sigma_max", "must not be below r_sigma_min");
+  Config inf = c.section("inflation", "Widen P when good fixes keep being rejected.");
+  p.inflate_window = static_cast<int>(inf.integer("window", 1, 1000, {"fixes", "gated fixes looked back over"}, 6));
+  p.inflate_after = static_cast<int>(inf.integer(
+      "after_rejections", 1, 1000, {"fixes", "rejections within the window that widen P (at most window)"}, 3));
+  p.inflate_max_sigma = inf.number("max_sigma_m", 0, 10, {"m", "never widen beyond this position sigma"}, 0.015);
   inf.finish();
-  if (p.inflate_after > p.inflate_window) inf.fail("after_rejections", "must not exceed window");
-  p.stale_memory = static_cast<int>(c.integer("stale_memory", 1, 1000));
-  p.confirm_fixes = static_cast<int>(c.integer("confirm_fixes", 0, 100));
-  p.confirm_m = c.number("confirm_m", 0.001, 1);
-  Config g = c.section("gate");
-  p.gate.kind = g.choice("kind", {"paper", "mahalanobis"}) == "paper" ? GateKind::Paper : GateKind::Mahalanobis;
-  p.gate.rho = g.number("rho", 0.01, 100);
-  p.gate.speed_floor_mps = g.number("speed_floor_mps", 0, 10);
-  p.gate.min_threshold_m = g.number("min_threshold_m", 0, 10);
-  p.gate.chi2_threshold = g.number("chi2_threshold", 0.1, 1000);
-  p.gate.reacquire_after = static_cast<int>(g.integer("reacquire_after", 2, 100));
-  p.gate.consistency_m = g.number("consistency_m", 0.001, 10);
-  p.gate.reacquire_max_drift_mps = g.number("reacquire_max_drift_mps", 0, 10);
-  p.gate.reacquire_window_s = g.number("reacquire_window_s", 0.1, 60);
-  p.reacquire_velocity_sigma = g.number("reacquire_velocity_sigma_mps", 0, 10);
+  inf.check(p.inflate_after <= p.inflate_window, "after_rejections", "must not exceed window");
+  p.stale_memory = static_cast<int>(
+      c.integer("stale_memory", 1, 1000, {"fixes", "a fix repeating one of this many last coordinates is stale"}, 4));
+  p.confirm_fixes = static_cast<int>(c.integer(
+      "confirm_fixes", 0, 100, {"fixes", "a start from one fix is RUNNING once this many in a row agree"}, 2));
+  p.confirm_m = c.number("confirm_m", 0.001, 1, {"m", "how closely the confirming fixes agree"}, 0.02);
+  Config g = c.section("gate", "Outlier rejection of fixes (eq. 16-17).");
+  p.gate.kind = g.choice("kind", {"paper", "mahalanobis"},
+                         "the paper's speed-scaled distance (eq. 16-17, mended) or a chi^2 test",
+                         std::string("mahalanobis")) == "paper"
+                    ? GateKind::Paper
+                    : GateKind::Mahalanobis;
+  p.gate.rho = g.number("rho", 0.01, 100, {"1", "paper gate: factor on the expected travel"}, 1.5);
+  p.gate.speed_floor_mps =
+      g.number("speed_floor_mps", 0, 10, {"m/s", "paper gate: least speed the expected travel assumes"}, 0.05);
+  p.gate.min_threshold_m = g.number("min_threshold_m", 0, 10, {"m", "paper gate: least threshold"}, 0.045);
+  p.gate.chi2_threshold =
+      g.number("chi2_threshold", 0.1, 1000, {"1", "mahalanobis gate: chi^2 bound, 2 dof (13.82: p = 0.999)"}, 13.82);
+  p.gate.reacquire_after = static_cast<int>(g.integer(
+      "reacquire_after", 2, 100, {"fixes", "rejected fixes in a row agreeing on one offset: move to them"}, 3));
+  p.gate.consistency_m =
+      g.number("consistency_m", 0.001, 10, {"m", "how far the innovations of such a run may differ"}, 0.03);
+  p.gate.reacquire_max_drift_mps =
+      g.number("reacquire_max_drift_mps", 0, 10, {"m/s", "plus this much change of the offset per second"}, 0.1);
+  p.gate.reacquire_window_s =
+      g.number("reacquire_window_s", 0.1, 60, {"s", "rejections older than this are not part of a run"}, 2.0);
+  p.reacquire_velocity_sigma = g.number("reacquire_velocity_sigma_mps", 0, 10,
+                                        {"m/s", "added to the velocity's uncertainty on a reacquisition"}, 0.02);
   g.finish();
-  p.latency_compensation = c.boolean("latency_compensation");
-  p.history_s = c.number("history_s", 0.01, 10);
-  p.max_imu_gap_s = c.number("max_imu_gap_s", 0.02, 10);  // below a few IMU periods every sample is a "gap"
-  p.fix_timeout_s = c.number("fix_timeout_s", 0.01, 3600);
-  p.yaw_offset = c.number("yaw_offset", -M_PI, M_PI);
+  p.latency_compensation =
+      c.boolean("latency_compensation", "apply a late fix at its own time and re-predict to now", true);
+  p.history_s = c.number("history_s", 0.01, 10, {"s", "IMU history kept for late fixes"}, 1.0);
+  // below a few IMU periods every sample is a "gap"
+  p.max_imu_gap_s =
+      c.number("max_imu_gap_s", 0.02, 10, {"s", "a longer silence of the IMU is a gap, not one step"}, 0.1);
+  p.fix_timeout_s = c.number("fix_timeout_s", 0.01, 3600, {"s", "no accepted fix for this long: DEAD_RECKONING"}, 2.0);
+  p.yaw_offset = c.number("yaw_offset", -M_PI, M_PI, {"rad", "yaw of U in the IMU's yaw reference"}, 0.0);
   return p;
 }
 

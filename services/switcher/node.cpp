@@ -10,20 +10,30 @@ namespace tandem::switcher {
 
 SwitchParams parse_switch_params(const Config& c) {
   SwitchParams p;
-  const double frame_rate = c.number("frame_rate_hz", 0.1, 1000);
-  p.vision_timeout_s = c.number("stale_after_frames", 1, 1000) / frame_rate;
-  p.reacquire_frames = static_cast<int>(c.integer("reacquire_frames", 1, 1000));
-  p.agree_gate_m = c.number("agree_gate_m", 0.001, 10);
-  p.agree_sigmas = c.number("agree_sigmas", 0, 100);
-  p.override_frames = static_cast<int>(c.integer("override_frames", 2, 10000));
-  p.consistency_m = c.number("consistency_m", 0.0001, 10);
-  p.anchor_smoothing_s = c.number("anchor_smoothing_s", 0, 10);
-  p.offset_fade_s = c.number("offset_fade_s", 0, 3600);
-  p.fix_gap_s = c.number("fix_gap_s", 0.01, 3600);
-  p.blend_s = c.number("blend_s", 0, 10);
-  p.ekf_timeout_s = c.number("ekf_timeout_s", 0.001, 10);
-  p.history_s = c.number("history_s", 0.1, 60);
-  p.table_z_m = c.number("table_z_m", -10, 10);
+  const double frame_rate =
+      c.number("frame_rate_hz", 0.1, 1000, {"Hz", "camera rate: staleness is counted in its frame periods"}, 30);
+  p.vision_timeout_s =
+      c.number("stale_after_frames", 1, 1000, {"frames", "no MARKER_DETECTION for this many frames: vision stale"}, 4) /
+      frame_rate;
+  p.reacquire_frames = static_cast<int>(
+      c.integer("reacquire_frames", 1, 1000, {"frames", "consecutive agreeing detections before VISION again"}, 3));
+  p.agree_gate_m =
+      c.number("agree_gate_m", 0.001, 10, {"m", "a detection agrees with the estimate within max(this, ...)"}, 0.03);
+  p.agree_sigmas = c.number("agree_sigmas", 0, 100, {"1", "... this many sigma of the EKF's position)"}, 3.0);
+  p.override_frames = static_cast<int>(c.integer(
+      "override_frames", 2, 10000, {"frames", "consistent detections that disagree: vision wins anyway"}, 15));
+  p.consistency_m =
+      c.number("consistency_m", 0.0001, 10, {"m", "detections within this of each other are consistent"}, 0.01);
+  p.anchor_smoothing_s =
+      c.number("anchor_smoothing_s", 0, 10, {"s", "low-pass of the vision anchor that the offset keeps"}, 0.1);
+  p.offset_fade_s =
+      c.number("offset_fade_s", 0, 3600, {"s", "time constant of the vision-EKF offset's fade while fixes come"}, 3.0);
+  p.fix_gap_s = c.number("fix_gap_s", 0.01, 3600, {"s", "an older last fix: the EKF coasts and the offset holds"}, 1.0);
+  p.blend_s = c.number("blend_s", 0, 10, {"s", "back to vision over this window"}, 0.2);
+  p.ekf_timeout_s =
+      c.number("ekf_timeout_s", 0.001, 10, {"s", "no EKF_STATE for this long: vision alone, else NONE"}, 0.1);
+  p.history_s = c.number("history_s", 0.1, 60, {"s", "EKF samples kept for image-time look-ups"}, 1.0);
+  p.table_z_m = c.number("table_z_m", -10, 10, {"m", "robot origin's z before any detection"}, 0.0);
   return p;
 }
 
@@ -51,7 +61,8 @@ namespace {
 class SwitcherNode : public Node {
  public:
   explicit SwitcherNode(const Config& c) : core_(parse_switch_params(c)) {
-    tick_ = from_seconds(1.0 / c.number("heartbeat_hz", 0.1, 1000));
+    tick_ = from_seconds(1.0 / c.number("heartbeat_hz", 0.1, 1000,
+                                        {"Hz", "checks for silence (NONE while both sources are silent)"}, 10));
   }
 
   void start(NodeContext& ctx) override {

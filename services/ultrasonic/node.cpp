@@ -50,29 +50,38 @@ std::string degenerate_geometry(const std::array<Eigen::Vector3d, 4>& beacons, d
 namespace {
 
 BeaconModelParams parse(const Config& c) {
-  c.choice("source", {"sim"});
+  c.choice("source", {"sim"}, "where fixes come from (sim: beacons modelled from GROUND_TRUTH)");
   BeaconModelParams p;
-  auto b = c.numbers("beacons", 12, -100, 100);
+  auto b = c.numbers("beacons", 12, -100, 100, {"m", "the four stationary beacons, x y z each, in U"});
   for (int i = 0; i < 4; ++i) p.beacons[i] = Eigen::Vector3d(b[3 * i], b[3 * i + 1], b[3 * i + 2]);
-  auto off = c.numbers("mobile_offset", 3, -2, 2);
+  auto off = c.numbers("mobile_offset", 3, -2, 2, {"m", "the mobile beacon on the robot, in M"});
   p.mobile_offset = Eigen::Vector3d(off[0], off[1], off[2]);
-  if (const std::string why = degenerate_geometry(p.beacons, p.mobile_offset.z()); !why.empty()) c.fail("beacons", why);
-  p.rate_hz = c.number("rate_hz", 0.1, 100);
-  p.period_jitter_s = c.number("period_jitter_s", 0, 0.1);
-  p.range_noise_sigma = c.number("range_noise_sigma", 0, 1);
-  auto rb = c.numbers("range_bias", 4, -1, 1);
+  if (const std::string why = degenerate_geometry(p.beacons, p.mobile_offset.z()); !why.empty())
+    c.check(false, "beacons", why);
+  p.rate_hz = c.number("rate_hz", 0.1, 100, {"Hz", "fix rate"}, 3.65);
+  p.period_jitter_s = c.number("period_jitter_s", 0, 0.1, {"s", "random jitter of the fix period"}, 0.01);
+  p.range_noise_sigma = c.number("range_noise_sigma", 0, 1, {"m", "noise sigma of each beacon range"}, 0.006);
+  auto rb = c.numbers("range_bias", 4, -1, 1, {"m", "bias of each beacon's range"}, std::vector<double>{0, 0, 0, 0});
   for (int i = 0; i < 4; ++i) p.range_bias[i] = rb[i];
-  p.sound_speed_error = c.number("sound_speed_error", -0.1, 0.1);
-  p.outlier_probability = c.number("outlier_probability", 0, 1);
-  p.outlier_min_m = c.number("outlier_min_m", 0, 10);
-  p.outlier_max_m = c.number("outlier_max_m", p.outlier_min_m, 10);
-  p.stale_probability = c.number("stale_probability", 0, 1);
-  p.latency_min_s = c.number("latency_min_s", 0, 5);
-  p.latency_max_s = c.number("latency_max_s", p.latency_min_s, 5);
-  for (const Config& k : c.sections("blackouts"))
-    p.blackouts.push_back({k.number("start_s", 0, 1e6), k.number("duration_s", 0, 1e6)});
-  p.address = static_cast<int32_t>(c.integer("address", 0, 255));
-  p.seed = static_cast<uint64_t>(c.integer("seed", 0, INT64_MAX));
+  p.sound_speed_error =
+      c.number("sound_speed_error", -0.1, 0.1, {"1", "relative error of the assumed speed of sound"}, 0.0005);
+  p.outlier_probability =
+      c.number("outlier_probability", 0, 1, {"1", "probability of a multipath outlier (one range too long)"}, 0.006);
+  p.outlier_min_m = c.number("outlier_min_m", 0, 10, {"m", "shortest extra length of an outlier range"}, 0.1);
+  p.outlier_max_m =
+      c.number("outlier_max_m", 0, 10, {"m", "longest extra length of an outlier range (at least outlier_min_m)"}, 0.2);
+  c.check(p.outlier_max_m >= p.outlier_min_m, "outlier_max_m", "must not be below outlier_min_m");
+  p.stale_probability =
+      c.number("stale_probability", 0, 1, {"1", "probability that the previous fix is delivered again"}, 0.03);
+  p.latency_min_s = c.number("latency_min_s", 0, 5, {"s", "least delay from measurement to delivery"}, 0.10);
+  p.latency_max_s = c.number("latency_max_s", 0, 5,
+                             {"s", "largest delay from measurement to delivery (at least latency_min_s)"}, 0.20);
+  c.check(p.latency_max_s >= p.latency_min_s, "latency_max_s", "must not be below latency_min_s");
+  for (const Config& k : c.sections("blackouts", "windows without any fix, s after start"))
+    p.blackouts.push_back({k.number("start_s", 0, 1e6, {"s", "start of the blackout, after start"}),
+                           k.number("duration_s", 0, 1e6, {"s", "length of the blackout"})});
+  p.address = static_cast<int32_t>(c.integer("address", 0, 255, {"1", "address of the mobile beacon"}, 9));
+  p.seed = static_cast<uint64_t>(c.integer("seed", 0, INT64_MAX, {"1", "random seed of the simulated sensor"}, 22));
   return p;
 }
 

@@ -15,17 +15,25 @@ namespace tandem::vision {
 
 TrackerParams parse_tracker_params(const Config& c) {
   TrackerParams p;
-  p.roi_tracking = c.boolean("roi_tracking");
-  p.edge_refinement = c.boolean("edge_refinement");
-  p.roi_margin = c.number("roi_margin", 0, 10);
-  p.track_timeout_s = c.number("track_timeout_s", 0, 60);
-  p.max_reprojection_px = c.number("max_reprojection_px", 0.01, 100);
-  p.max_normal_deviation_deg = c.number("max_normal_deviation_deg", 0, 180);
-  p.max_rotation_change_deg = c.number("max_rotation_change_deg", 0, 180);
-  p.ambiguity_ratio = c.number("ambiguity_ratio", 1, 100);
-  p.ambiguity_deg = c.number("ambiguity_deg", 0, 180);
-  p.plane_constraint = c.boolean("plane_constraint");
-  p.table_z_m = c.number("table_z_m", -10, 10);
+  p.roi_tracking = c.boolean("roi_tracking", "search the predicted region of the image first", true);
+  p.edge_refinement = c.boolean("edge_refinement", "corners from fitted edges after CORNER_REFINE_SUBPIX", true);
+  p.roi_margin = c.number("roi_margin", 0, 10, {"marker widths", "margin around the predicted box"}, 0.5);
+  p.track_timeout_s =
+      c.number("track_timeout_s", 0, 60, {"s", "older tracks are not used for the region or flip checks"}, 0.5);
+  p.max_reprojection_px =
+      c.number("max_reprojection_px", 0.01, 100, {"px", "a pose with a larger reprojection error is refused"}, 2.0);
+  p.max_normal_deviation_deg = c.number("max_normal_deviation_deg", 0, 180,
+                                        {"deg", "largest angle of the marker's normal from U's +z (180: off)"}, 35);
+  p.max_rotation_change_deg = c.number("max_rotation_change_deg", 0, 180,
+                                       {"deg", "largest rotation against the previous pose (larger: a flip)"}, 25);
+  p.ambiguity_ratio =
+      c.number("ambiguity_ratio", 1, 100,
+               {"1", "with no previous pose, the two IPPE solutions fit about equally below this error ratio"}, 1.5);
+  p.ambiguity_deg =
+      c.number("ambiguity_deg", 0, 180,
+               {"deg", "... and are ambiguous if they differ by more than this (the upright one or none)"}, 4.0);
+  p.plane_constraint = c.boolean("plane_constraint", "robot on the flat table: use the marker's known height", true);
+  p.table_z_m = c.number("table_z_m", -10, 10, {"m", "the table plane's z in U"}, 0.0);
   return p;
 }
 
@@ -35,7 +43,7 @@ class VisionNode : public Node {
  public:
   VisionNode(const Config& c, const Config& profile)
       : cell_(parse_cell(profile.section("cell"))), tracker_(parse_tracker_params(c), cell_) {
-    arm_ = PoseHistory(c.number("arm_history_s", 0.1, 60));
+    arm_ = PoseHistory(c.number("arm_history_s", 0.1, 60, {"s", "ARM_STATE kept for image-time look-ups"}, 2.0));
   }
 
   void start(NodeContext& ctx) override {

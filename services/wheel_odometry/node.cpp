@@ -12,8 +12,10 @@ namespace {
 class WheelOdometryNode : public Node {
  public:
   explicit WheelOdometryNode(const Config& c) : odo_(parse(c)) {
-    initial_source_ = c.choice("initial_pose_source", {"config", "ground_truth"});
-    auto p = c.numbers("initial_pose", 3, -100, 100);
+    initial_source_ = c.choice("initial_pose_source", {"config", "ground_truth"},
+                               "start pose: initial_pose, or the first GROUND_TRUTH (as with OptiTrack)");
+    auto p = c.numbers("initial_pose", 3, -100, 100, {"m, m, rad", "x, y, yaw in U (initial_pose_source: config)"},
+                       std::vector<double>{0, 0, 0});
     if (initial_source_ == "config") odo_.set_initial_pose(p[0], p[1], p[2]);
   }
 
@@ -42,10 +44,12 @@ class WheelOdometryNode : public Node {
  private:
   static OdometryParams parse(const Config& c) {
     OdometryParams p;
-    p.wheel_radius_m = c.number("wheel_radius_m", 0.01, 0.2);
-    p.track_m = c.number("track_m", 0.05, 1.0);
-    p.ticks_per_rev = static_cast<int>(c.integer("ticks_per_rev", 1, 1 << 20));
-    p.max_wheel_speed_mps = c.number("max_wheel_speed_mps", 0.01, 20);
+    p.wheel_radius_m = c.number("wheel_radius_m", 0.01, 0.2, {"m", "nominal wheel radius"});
+    p.track_m = c.number("track_m", 0.05, 1.0, {"m", "nominal distance between the wheels"});
+    p.ticks_per_rev =
+        static_cast<int>(c.integer("ticks_per_rev", 1, 1 << 20, {"ticks", "encoder ticks per wheel turn"}));
+    p.max_wheel_speed_mps =
+        c.number("max_wheel_speed_mps", 0.01, 20, {"m/s", "a larger tick jump is an encoder fault, dropped"}, 2.0);
     return p;
   }
   WheelOdometry odo_;

@@ -17,19 +17,19 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       for (const char* key : {"lcm_url", "r_sigma", "rate_hz", "samples", "beacons", "estimate"}) {
         if (!s.has(key)) continue;
         try {
-          s.number(key, -1e9, 1e9);
+          s.number(key, -1e9, 1e9, {"1", "fuzz"});
         } catch (const tandem::ConfigError&) {}
         try {
-          s.integer(key, -1000000, 1000000);
+          s.integer(key, -1000000, 1000000, {"1", "fuzz"}, 0);
         } catch (const tandem::ConfigError&) {}
         try {
-          s.boolean(key);
+          s.boolean(key, "fuzz");
         } catch (const tandem::ConfigError&) {}
         try {
-          s.string(key);
+          s.string(key, "fuzz");
         } catch (const tandem::ConfigError&) {}
         try {
-          s.numbers(key, 0, -1e9, 1e9);
+          s.numbers(key, 0, -1e9, 1e9, {"1", "fuzz"});
         } catch (const tandem::ConfigError&) {}
       }
       try {

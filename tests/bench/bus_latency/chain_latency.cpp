@@ -414,7 +414,8 @@ std::vector<ChainRound> run_chain_round(const std::vector<const ChainMode*>& mod
 arm_state_t rest_arm_state(const Config& profile) {
   const ArmModel model = parse_arm_model(profile.section("arm_model"));
   const int dof = model.kinematics->dof();
-  const auto q0 = profile.section("arm").section("sim").numbers("initial_joints", static_cast<size_t>(dof), -20, 20);
+  const auto q0 = profile.section("arm").section("sim").numbers("initial_joints", static_cast<size_t>(dof), -20, 20,
+                                                                {"rad", "joint positions at start"});
   const Eigen::VectorXd q = Eigen::Map<const Eigen::VectorXd>(q0.data(), dof);
   const Eigen::Isometry3d T_U_E = model.T_U_B * model.kinematics->forward(q);
   const Eigen::Quaterniond r(T_U_E.linear());
@@ -446,8 +447,8 @@ int run_chain(const Options& o) {
   double cycle_hz = 0, arm_hz = 0;
   try {
     const Config profile = Config::load_file(o.config);
-    cycle_hz = profile.section("arm_control").number("rate_hz", 1, 1000);
-    arm_hz = profile.section("arm").number("rate_hz", 1, 1000);
+    cycle_hz = profile.section("arm_control").number("rate_hz", 1, 1000, {"Hz", "ARM_COMMAND rate"}, 125);
+    arm_hz = profile.section("arm").number("rate_hz", 1, 1000, {"Hz", "ARM_STATE rate"}, 125);
     arm_state = rest_arm_state(profile);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tandem_bus_latency: %s\n", e.what());

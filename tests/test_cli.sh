@@ -45,20 +45,34 @@ expect_failure() {  # a clear error, exit 1
 
 # --help everywhere, and it starts nothing (demo, up, test would run for minutes)
 for c in demo test setup build up down status record spy replay eval sim plot detect calibrate interaction \
-  bench-ekf bench-bus; do
+  bench-ekf bench-bus config; do
   expect_help "$c" --help
 done
 expect_help help
+expect_help config describe --help
+expect_help config show --help
 expect_help --version
 grep -q '^tandem [0-9]' <<<"$out" || fail "--version: $out"
 
 # missing arguments, bad flags, bad values
-for c in record replay eval plot detect calibrate interaction; do expect_usage_error "$c"; done
-for c in record replay eval sim plot detect calibrate interaction bench-ekf; do expect_usage_error "$c" --frobnicate; done
+for c in record replay eval plot detect calibrate interaction config; do expect_usage_error "$c"; done
+for c in record replay eval sim plot detect calibrate interaction bench-ekf config; do expect_usage_error "$c" --frobnicate; done
 expect_usage_error sim --duration abc --out "$work/x.lcm"
 expect_usage_error sim --duration -1 --out "$work/x.lcm"
 expect_usage_error detect --size -1 "$ROOT/README.md"
 expect_usage_error bench-ekf --count 0
+# config: no profile, an unknown section or profile, a bad value in --set
+expect_usage_error config show
+expect_usage_error config describe --frobnicate
+expect_usage_error config describe nosuchsection
+expect_usage_error config show nosuchprofile
+expect_usage_error config show sim --set ekf.r_sigma=abc
+expect_usage_error config show sim --set ekf.r_sigma=\"0.007\"
+expect_usage_error config show sim --set ekf.no_such_key=1
+run config describe ekf
+[ "$rc" -eq 0 ] && grep -q '^| `gate.chi2_threshold` | number |' <<<"$out" || fail "config describe ekf: exit $rc: $err"
+run config show sim --set ekf.r_sigma=0.008
+[ "$rc" -eq 0 ] && grep -q '^  r_sigma: 0.008' <<<"$out" || fail "config show sim --set: exit $rc: $err"
 expect_usage_error eval "$ROOT/logs/dynamic_live.lcm" --from 30 --to 10
 run frobnicate
 [ "$rc" -eq 2 ] && grep -q "unknown command 'frobnicate'" <<<"$err" || fail "unknown command: exit $rc, $err"

@@ -75,5 +75,8 @@ set_tests_properties(supervisor_restarts_crashed_service PROPERTIES TIMEOUT 90 R
 include(${CMAKE_CURRENT_SOURCE_DIR}/kinematics_tests.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists_bus_latency.cmake)
 
+# docs/config.md regenerated from the loader and compared (a stale or undocumented key fails)
+add_test(NAME config_reference_current COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/config_reference_check.sh ${CMAKE_BINARY_DIR})
+
 # every C++ file as .clang-format says
 add_test(NAME clang_format_clean COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/format_check.sh)

@@ -5,7 +5,9 @@
 
 #include <catch2/catch.hpp>
 
+#include <filesystem>
 #include <fstream>
+#include <iterator>
 
 using namespace tandem;
 
@@ -67,4 +69,28 @@ TEST_CASE("log reader: a recording cut mid-event (recorder killed) and then appe
   const auto a = all(joined, false);
   INFO("part 1 " << n1 << ", part 2 " << n2 << ", read " << a.size());
   CHECK(a.size() == n1 + n2);
+}
+
+TEST_CASE("log reader: events larger than its window, and many around the window's edges, read as lcm::LogFile does") {
+  const std::string log = test::out_path("big_events.lcm");
+  std::filesystem::remove(log);
+  {
+    LogWriter w(log);
+    // sizes from a few bytes to 2.5 MiB (the window is 1 MiB), so events straddle every refill
+    const size_t sizes[] = {20, 1u << 20, 70000, 5, (5u << 19), 333333, 1048549, 17, 2u << 20, 999999};
+    for (int rep = 0; rep < 3; ++rep)
+      for (size_t k = 0; k < std::size(sizes); ++k) {
+        std::vector<uint8_t> data(sizes[k]);
+        for (size_t i = 0; i < data.size(); ++i) data[i] = static_cast<uint8_t>((i * 131 + k * 7 + rep) & 0xff);
+        w.write(k % 2 ? "CAMERA_IMAGE" : "X", data, 1000 + static_cast<Utime>(rep * 100 + k));
+      }
+  }
+  const auto a = all(log, false), b = all(log, true);
+  CHECK(a.size() == 30);
+  CHECK(same(a, b));
+  LogReadStats st;
+  read_log(
+      log, [](const LogEvent&) {}, &st);
+  CHECK_FALSE(st.damaged());
+  CHECK(st.file_bytes == static_cast<int64_t>(std::filesystem::file_size(log)));
 }

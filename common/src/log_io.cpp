@@ -2,9 +2,13 @@
 
 #include <lcm/lcm-cpp.hpp>
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <algorithm>
-#include <fstream>
-#include <iterator>
+#include <cerrno>
+#include <cstring>
 #include <stdexcept>
 
 namespace tandem {
@@ -28,85 +32,194 @@ uint32_t be32(const uint8_t* p) {
 }
 constexpr uint32_t kMagic = 0xEDA1DA01u;
 constexpr size_t kHeader = 4 + 8 + 8 + 4 + 4;
+constexpr size_t kWriteBuffer = size_t(1) << 20;
 }  // namespace
 
 // The lcm-logger format (what lcm::LogFile reads): per event a big-endian header
 // [magic 0xEDA1DA01, int64 eventnum, int64 timestamp, int32 channel length, int32 data length],
 // then the channel and the data. LCM 1.3.1's reader seeks back after every magic word, one
-// lseek syscall per event, which caps replay near 1000x real time; this reads the file once
-// and parses it in memory; after damage it scans on for the next magic word (LCM 1.3.1 gives up)
+// lseek syscall per event, which caps replay near 1000x real time; this reads the file in large
+// chunks through a bounded window (a 500 MB log costs the window, not 500 MB) and parses them in
+// memory; after damage it scans on for the next magic word (LCM 1.3.1 gives up)
 // (tests/test_log_io.cpp checks both give the same events).
-void read_log(const std::string& path, const std::function<void(const LogEvent&)>& fn, LogReadStats* stats) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error("cannot read log '" + path + "'");
-  in.seekg(0, std::ios::end);
-  std::vector<uint8_t> buf(static_cast<size_t>(in.tellg()));
-  in.seekg(0);
-  in.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(buf.size()));
-  read_log_bytes(buf, fn, stats, path);
-}
+namespace {
 
-void read_log_bytes(const std::vector<uint8_t>& buf, const std::function<void(const LogEvent&)>& fn,
-                    LogReadStats* stats, const std::string& path) {
+// Random access to the bytes of a log, as the parser below walks it: forward, with a look at
+// the 4 bytes after a candidate event.
+class ByteSource {
+ public:
+  virtual ~ByteSource() = default;
+  size_t size() const { return size_; }
+  // [off, off + len), off + len <= size(); valid until the next call
+  virtual const uint8_t* at(size_t off, size_t len) = 0;
+  // copies [off, off + len) to out without moving the window
+  virtual void peek(size_t off, size_t len, uint8_t* out) = 0;
+
+ protected:
+  size_t size_ = 0;
+};
+
+class MemorySource : public ByteSource {
+ public:
+  explicit MemorySource(const std::vector<uint8_t>& b) : b_(b) { size_ = b.size(); }
+  const uint8_t* at(size_t off, size_t) override { return b_.data() + off; }
+  void peek(size_t off, size_t len, uint8_t* out) override { std::memcpy(out, b_.data() + off, len); }
+
+ private:
+  const std::vector<uint8_t>& b_;
+};
+
+// A file through one window: kWindow bytes, or the largest event asked for.
+class FileSource : public ByteSource {
+ public:
+  static constexpr size_t kWindow = size_t(1) << 20;
+  explicit FileSource(const std::string& path) : path_(path) {
+    fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    struct stat st {};
+    if (fd_ < 0 || ::fstat(fd_, &st) != 0 || !S_ISREG(st.st_mode)) {
+      if (fd_ >= 0) ::close(fd_);
+      throw std::runtime_error("cannot read log '" + path + "'");
+    }
+    size_ = static_cast<size_t>(st.st_size);
+  }
+  ~FileSource() override { ::close(fd_); }
+  FileSource(const FileSource&) = delete;
+  FileSource& operator=(const FileSource&) = delete;
+
+  const uint8_t* at(size_t off, size_t len) override {
+    if (off >= base_ && off + len <= base_ + len_) return buf_.data() + (off - base_);
+    const size_t want = std::min(std::max(len, kWindow), size_ - off);
+    size_t keep = 0;  // the part already in the window moves to its front
+    if (off >= base_ && off < base_ + len_) keep = base_ + len_ - off;
+    if (buf_.size() < want) buf_.resize(want);
+    if (keep) std::memmove(buf_.data(), buf_.data() + (off - base_), keep);
+    read_exact(off + keep, want - keep, buf_.data() + keep);
+    base_ = off;
+    len_ = want;
+    return buf_.data();
+  }
+  void peek(size_t off, size_t len, uint8_t* out) override {
+    if (off >= base_ && off + len <= base_ + len_)
+      std::memcpy(out, buf_.data() + (off - base_), len);
+    else
+      read_exact(off, len, out);
+  }
+
+ private:
+  void read_exact(size_t off, size_t len, uint8_t* out) {
+    while (len > 0) {
+      const ssize_t n = ::pread(fd_, out, len, static_cast<off_t>(off));
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) throw std::runtime_error("cannot read log '" + path_ + "' at byte " + std::to_string(off));
+      out += n;
+      off += static_cast<size_t>(n);
+      len -= static_cast<size_t>(n);
+    }
+  }
+  std::string path_;
+  int fd_ = -1;
+  std::vector<uint8_t> buf_;
+  size_t base_ = 0, len_ = 0;
+};
+
+void parse_log(ByteSource& src, const std::function<void(const LogEvent&)>& fn, LogReadStats* stats,
+               const std::string& path) {
+  const size_t size = src.size();
   LogEvent ev;
   size_t pos = 0;
   LogReadStats st;
+  st.file_bytes = static_cast<int64_t>(size);
   bool in_damage = false;
-  auto skip = [&] {  // resynchronise: one byte on
-    ++st.bytes_skipped;
-    if (!in_damage) ++st.damaged_regions;
+  auto damage = [&](size_t n) {  // n bytes at pos are not part of an event
+    st.bytes_skipped += static_cast<int64_t>(n);
+    if (!in_damage) {
+      ++st.damaged_regions;
+      if (st.regions.size() < LogReadStats::kMaxListed) st.regions.push_back({static_cast<int64_t>(pos), 0});
+    }
+    if (st.damaged_regions <= static_cast<int64_t>(LogReadStats::kMaxListed))
+      st.regions.back().bytes += static_cast<int64_t>(n);
     in_damage = true;
+  };
+  auto skip = [&] {  // resynchronise: one byte on
+    damage(1);
     ++pos;
   };
   // the magic word with at most one damaged byte (where an event is expected: right after a
   // good one, or as the word that must follow one)
-  auto near_magic = [&](size_t at) {
+  auto near_magic = [&](const uint8_t* p) {
     int same = 0;
-    for (int i = 0; i < 4; ++i) same += buf[at + i] == static_cast<uint8_t>(kMagic >> (24 - 8 * i));
+    for (int i = 0; i < 4; ++i) same += p[i] == static_cast<uint8_t>(kMagic >> (24 - 8 * i));
     return same >= 3;
   };
   bool expected = true;  // pos is where the previous good event ended (or the file's start)
-  while (pos + kHeader <= buf.size()) {
-    if (be32(&buf[pos]) != kMagic && !(expected && near_magic(pos))) {
+  while (pos + kHeader <= size) {
+    const uint8_t* h = src.at(pos, kHeader);
+    if (be32(h) != kMagic && !(expected && near_magic(h))) {
       expected = false;
       skip();
       continue;
     }
-    const uint8_t* h = &buf[pos];
     const int32_t chlen = static_cast<int32_t>(be32(h + 20)), datalen = static_cast<int32_t>(be32(h + 24));
     // A damaged event (lengths out of range, running past the file, or not followed by the next
     // event: e.g. a recorder killed mid-write, then appended to) is skipped by scanning on for
     // the next magic word, where lcm::LogFile would end the log.
     const size_t end =
         pos + kHeader + static_cast<size_t>(std::max(chlen, 0)) + static_cast<size_t>(std::max(datalen, 0));
-    bool plausible =
-        chlen > 0 && chlen < 1000 && datalen >= 0 && end <= buf.size() && (end + 4 > buf.size() || near_magic(end));
-    for (int32_t i = 0; plausible && i < chlen; ++i) plausible = h[kHeader + i] >= 0x20 && h[kHeader + i] < 0x7f;
+    bool plausible = chlen > 0 && chlen < 1000 && datalen >= 0 && end <= size;
+    if (plausible) {
+      h = src.at(pos, kHeader + static_cast<size_t>(chlen));
+      for (int32_t i = 0; plausible && i < chlen; ++i) plausible = h[kHeader + i] >= 0x20 && h[kHeader + i] < 0x7f;
+    }
+    if (plausible && end + 4 <= size) {
+      uint8_t next[4];
+      src.peek(end, 4, next);
+      plausible = near_magic(next);
+    }
     if (!plausible) {
       expected = false;
       skip();
       continue;
     }
+    h = src.at(pos, end - pos);
     in_damage = false;
     expected = true;
-    if (be32(h) != kMagic) ++st.repaired_headers;
+    if (be32(h) != kMagic) {
+      ++st.repaired_headers;
+      if (st.repaired_offsets.size() < LogReadStats::kMaxListed)
+        st.repaired_offsets.push_back(static_cast<int64_t>(pos));
+    }
     ev.eventnum = static_cast<int64_t>(be64(h + 4));
     ev.timestamp = static_cast<int64_t>(be64(h + 12));
+    ev.offset = static_cast<int64_t>(pos);
     ev.channel.assign(reinterpret_cast<const char*>(h + kHeader), chlen);
     ev.data.assign(h + kHeader + chlen, h + kHeader + chlen + datalen);
-    pos += kHeader + chlen + datalen;
+    pos = end;
     ++st.events;
     fn(ev);
   }
-  if (pos < buf.size()) {  // a tail too short for a header: a recorder stopped mid-write
-    st.bytes_skipped += static_cast<int64_t>(buf.size() - pos);
-    if (!in_damage) ++st.damaged_regions;
+  if (pos < size) {  // a tail too short for a header: a recorder stopped mid-write
+    damage(size - pos);
+    st.truncated = true;
+  } else if (in_damage) {
+    st.truncated = true;  // the file ends in skipped bytes: its last event was cut off
   }
   if (stats) *stats = st;
   // bytes but not one event: not a log (a wrong file given), which must not read as an empty run
-  if (st.events == 0 && !buf.empty())
-    throw std::runtime_error("'" + path + "' is not an lcm-logger log (no event in " + std::to_string(buf.size()) +
-                             " bytes)");
+  if (st.events == 0 && size > 0)
+    throw NotALogError("'" + path + "' is not an lcm-logger log (no event in " + std::to_string(size) + " bytes)");
+}
+
+}  // namespace
+
+void read_log(const std::string& path, const std::function<void(const LogEvent&)>& fn, LogReadStats* stats) {
+  FileSource src(path);
+  parse_log(src, fn, stats, path);
+}
+
+void read_log_bytes(const std::vector<uint8_t>& buf, const std::function<void(const LogEvent&)>& fn,
+                    LogReadStats* stats, const std::string& path) {
+  MemorySource src(buf);
+  parse_log(src, fn, stats, path);
 }
 
 void read_log_with_lcm(const std::string& path, const std::function<void(const LogEvent&)>& fn) {
@@ -123,20 +236,72 @@ void read_log_with_lcm(const std::string& path, const std::function<void(const L
   }
 }
 
-LogWriter::LogWriter(const std::string& path) : file_(std::make_unique<lcm::LogFile>(path, "w")) {
-  if (!file_->good()) throw std::runtime_error("cannot write log '" + path + "'");
+LogWriter::LogWriter(const std::string& path) : path_(path) {
+  // An old file is removed, not truncated: ext4 flushes a file truncated to 0 and rewritten
+  // (auto_da_alloc) when it is closed, which made every replay wait for the disk.
+  struct stat st {};
+  if (::lstat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode)) ::unlink(path.c_str());
+  fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd_ < 0) throw std::runtime_error("cannot write log '" + path + "'");
+  buf_.resize(kWriteBuffer);
 }
 
-LogWriter::~LogWriter() = default;
+LogWriter::~LogWriter() {
+  try {
+    close();
+  } catch (const std::exception&) {  // close() first to see it
+  }
+}
 
-void LogWriter::write(const std::string& channel, const std::vector<uint8_t>& data, Utime timestamp) {
-  lcm::LogEvent e;
-  e.eventnum = eventnum_++;
-  e.timestamp = timestamp;
-  e.channel = channel;
-  e.datalen = static_cast<int32_t>(data.size());
-  e.data = const_cast<uint8_t*>(data.data());
-  if (file_->writeEvent(&e) != 0) throw std::runtime_error("log write failed");
+void LogWriter::write(const std::string& channel, const uint8_t* data, size_t size, Utime timestamp) {
+  if (fd_ < 0) throw std::runtime_error("log '" + path_ + "' written after close");
+  uint8_t h[kHeader];
+  auto put = [&h](size_t at, uint64_t v, int n) {
+    for (int i = 0; i < n; ++i) h[at + static_cast<size_t>(i)] = static_cast<uint8_t>(v >> (8 * (n - 1 - i)));
+  };
+  put(0, kMagic, 4);
+  put(4, static_cast<uint64_t>(eventnum_++), 8);
+  put(12, static_cast<uint64_t>(timestamp), 8);
+  put(20, channel.size(), 4);
+  put(24, size, 4);
+  const size_t n = kHeader + channel.size() + size;
+  if (used_ + n > buf_.size()) {
+    flush();
+    if (n > buf_.size()) buf_.resize(n);  // an event larger than the buffer
+  }
+  uint8_t* p = buf_.data() + used_;
+  std::memcpy(p, h, kHeader);
+  std::memcpy(p + kHeader, channel.data(), channel.size());
+  if (size) std::memcpy(p + kHeader + channel.size(), data, size);
+  used_ += n;
+}
+
+void LogWriter::flush() {
+  size_t done = 0;
+  while (done < used_) {
+    const ssize_t n = ::write(fd_, buf_.data() + done, used_ - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      used_ = 0;
+      throw std::runtime_error("writing log '" + path_ + "' failed: " + std::strerror(errno));
+    }
+    done += static_cast<size_t>(n);
+  }
+  used_ = 0;
+}
+
+void LogWriter::close() {
+  if (fd_ < 0) return;
+  const int fd = fd_;
+  try {
+    flush();
+  } catch (...) {
+    ::close(fd);
+    fd_ = -1;
+    throw;
+  }
+  fd_ = -1;
+  if (::close(fd) != 0) throw std::runtime_error("closing log '" + path_ + "' failed");
 }
 
 }  // namespace tandem

@@ -6,12 +6,9 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
-
-namespace lcm {
-class LogFile;
-}
 
 namespace tandem {
 
@@ -20,6 +17,14 @@ struct LogEvent {
   Utime timestamp;  // the logger's timestamp
   std::string channel;
   std::vector<uint8_t> data;
+  int64_t offset = 0;  // byte offset of the event's header in the file
+  // bytes the event takes in the file (header, channel, data)
+  int64_t file_bytes() const { return 28 + static_cast<int64_t>(channel.size() + data.size()); }
+};
+
+// Thrown when a file has bytes but not one event (a wrong file given, not a damaged log).
+struct NotALogError : std::runtime_error {
+  using std::runtime_error::runtime_error;
 };
 
 // Every tandem message starts with its 8-byte type hash, then `int64 utime` big-endian.
@@ -32,11 +37,20 @@ struct LogReadStats {
   int64_t bytes_skipped = 0;     // bytes that were not part of a plausible event
   int64_t damaged_regions = 0;   // runs of such bytes (each a damaged event, or garbage)
   int64_t repaired_headers = 0;  // events read although their magic word had one damaged byte
+  int64_t file_bytes = 0;        // size of the file (or buffer) read
+  bool truncated = false;        // the file ends inside an event (a recorder stopped mid-write)
+  struct Region {
+    int64_t offset = 0, bytes = 0;  // where a run of skipped bytes starts, and its length
+  };
+  static constexpr size_t kMaxListed = 1000;
+  std::vector<Region> regions;            // the first kMaxListed damaged regions, in file order
+  std::vector<int64_t> repaired_offsets;  // the first kMaxListed repaired headers' offsets
   bool damaged() const { return bytes_skipped > 0 || repaired_headers > 0; }
 };
 
 // Calls fn for each event in file order, resynchronising past damaged events (see log_io.cpp).
-// Throws std::runtime_error if unreadable, or if the file has bytes but not one event.
+// Streams: holds a bounded window of the file (1 MiB, or the largest event), never the whole.
+// Throws std::runtime_error if unreadable, NotALogError if the file has bytes but not one event.
 void read_log(const std::string& path, const std::function<void(const LogEvent&)>& fn, LogReadStats* stats = nullptr);
 // The same over bytes already in memory (`origin` names them in errors).
 void read_log_bytes(const std::vector<uint8_t>& buf, const std::function<void(const LogEvent&)>& fn,
@@ -44,14 +58,27 @@ void read_log_bytes(const std::vector<uint8_t>& buf, const std::function<void(co
 // The same through lcm::LogFile (the reference reader; slower, see log_io.cpp).
 void read_log_with_lcm(const std::string& path, const std::function<void(const LogEvent&)>& fn);
 
+// Writes the lcm-logger format (byte for byte what lcm::LogFile writes) through a 1 MiB buffer:
+// one write() per MiB, not stdio's one per 4 KiB. Replaces an existing file.
 class LogWriter {
  public:
   explicit LogWriter(const std::string& path);  // throws std::runtime_error
-  ~LogWriter();
-  void write(const std::string& channel, const std::vector<uint8_t>& data, Utime timestamp);
+  ~LogWriter();                                 // flushes (errors there are lost: call close())
+  LogWriter(const LogWriter&) = delete;
+  LogWriter& operator=(const LogWriter&) = delete;
+  void write(const std::string& channel, const uint8_t* data, size_t size, Utime timestamp);
+  void write(const std::string& channel, const std::vector<uint8_t>& data, Utime timestamp) {
+    write(channel, data.data(), data.size(), timestamp);
+  }
+  // Flushes and closes; throws std::runtime_error if a write failed.
+  void close();
 
  private:
-  std::unique_ptr<lcm::LogFile> file_;
+  void flush();
+  std::string path_;
+  int fd_ = -1;
+  std::vector<uint8_t> buf_;  // its size is the capacity; used_ bytes of it are filled
+  size_t used_ = 0;
   int64_t eventnum_ = 0;
 };
 

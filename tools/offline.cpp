@@ -9,6 +9,8 @@
 #include <tandem/status_t.hpp>
 
 #include <cstdlib>
+#include <filesystem>
+#include <memory>
 #include <set>
 #include <stdexcept>
 
@@ -32,10 +34,26 @@ std::vector<std::string> add_nodes(LoopHost& host, const std::string& config, co
 
 }  // namespace
 
-ReplaySummary replay_log(const ReplayOptions& o) {
+struct Replayer::Setup {
   LoopHost host;
-  const std::vector<std::string> names = add_nodes(host, o.config, o.overrides, o.nodes);
-  const std::set<std::string> hosted(names.begin(), names.end());
+  std::set<std::string> hosted;
+};
+
+Replayer::Replayer(ReplayOptions o) : o_(std::move(o)), setup_(std::make_unique<Setup>()) {
+  const std::vector<std::string> names = add_nodes(setup_->host, o_.config, o_.overrides, o_.nodes);
+  setup_->hosted.insert(names.begin(), names.end());
+}
+
+Replayer::~Replayer() = default;
+
+ReplaySummary replay_log(const ReplayOptions& o) { return Replayer(o).run(); }
+
+ReplaySummary Replayer::run() {
+  if (!setup_) throw std::logic_error("Replayer::run called twice");
+  const std::unique_ptr<Setup> setup = std::move(setup_);
+  const ReplayOptions& o = o_;
+  LoopHost& host = setup->host;
+  const std::set<std::string>& hosted = setup->hosted;
   LogWriter writer(o.out);
   ReplaySummary sum;
   host.set_tap([&](const std::string& ch, const std::vector<uint8_t>& bytes, Utime t) {
@@ -95,8 +113,19 @@ ReplaySummary replay_log(const ReplayOptions& o) {
     ++sum.events_passed;
     host.push(e.channel, e.data, t);
   };
-  read_log(o.in, on_event, &sum.read);
+  std::error_code ec;
+  const auto file_bytes = static_cast<double>(std::filesystem::file_size(o.in, ec));
+  read_log(
+      o.in,
+      [&](const LogEvent& e) {
+        on_event(e);
+        if (o.progress && (sum.events_in & 4095) == 0)
+          o.progress({sum.events_in, to_seconds(last - first),
+                      file_bytes > 0 ? static_cast<double>(e.offset + e.file_bytes()) / file_bytes : 0});
+      },
+      &sum.read);
   host.drain();
+  writer.close();
   sum.log_seconds = to_seconds(last - first);
   return sum;
 }
@@ -112,7 +141,14 @@ SimSummary run_simulation(const SimOptions& o) {
     ++sum.events_out;
   });
   host.start(o.start_utime);
-  host.run_until(o.start_utime + from_seconds(o.duration_s));
+  const Utime end = o.start_utime + from_seconds(o.duration_s);
+  // in simulated seconds, for the progress line: the same deliveries as one run_until(end)
+  for (Utime t = o.start_utime + kMicrosPerSecond; o.progress && t < end; t += kMicrosPerSecond) {
+    host.run_until(t);
+    o.progress({sum.events_out, to_seconds(t - o.start_utime), to_seconds(t - o.start_utime) / o.duration_s});
+  }
+  host.run_until(end);
+  if (writer) writer->close();
   return sum;
 }
 

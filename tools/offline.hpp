@@ -7,16 +7,28 @@
 
 #include <tandem/log_io.hpp>
 
+#include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
 namespace tandem {
+
+// How far a replay or simulation has got, for a progress line (reported every few thousand
+// events, or every simulated second; never part of the results).
+struct Progress {
+  int64_t events = 0;      // events read (replay) or written (simulation) so far
+  double sim_seconds = 0;  // simulated (log) seconds so far
+  double fraction = 0;     // of the whole run, 0..1 (bytes of the log read, or simulated time)
+};
+using ProgressFn = std::function<void(const Progress&)>;
 
 struct ReplayOptions {
   std::string in, out;
   std::string config;
   std::vector<std::string> overrides;  // "section.key=value"
   std::string nodes = "ekf,wheel_odometry";
+  ProgressFn progress;  // optional
 };
 
 struct ReplaySummary {
@@ -30,6 +42,22 @@ struct ReplaySummary {
 // Throws ConfigError (bad config) or std::runtime_error (unreadable log, unknown node).
 ReplaySummary replay_log(const ReplayOptions& o);
 
+// replay_log in its two steps: the set-up (the profile read, the nodes built: milliseconds of
+// YAML) apart from the run over the log, so each can be timed (tests/bench).
+class Replayer {
+ public:
+  explicit Replayer(ReplayOptions o);  // the set-up; throws as replay_log
+  ~Replayer();
+  Replayer(const Replayer&) = delete;
+  Replayer& operator=(const Replayer&) = delete;
+  ReplaySummary run();  // once
+
+ private:
+  struct Setup;
+  ReplayOptions o_;
+  std::unique_ptr<Setup> setup_;
+};
+
 struct SimOptions {
   std::string config;
   std::vector<std::string> overrides;
@@ -37,6 +65,7 @@ struct SimOptions {
   double duration_s = 50;
   Utime start_utime = 1700000000000000;  // 2023-11-14, fixed so runs repeat exactly
   std::string out;                       // log path
+  ProgressFn progress;                   // optional
 };
 
 struct SimSummary {

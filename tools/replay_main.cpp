@@ -1,5 +1,6 @@
 // tandem_replay: runs service nodes over a recorded log, deterministically.
 #include "offline.hpp"
+#include "progress.hpp"
 
 #include <tandem/config.hpp>
 
@@ -29,7 +30,10 @@ int main(int argc, char** argv) {
   }
   try {
     const auto t0 = std::chrono::steady_clock::now();
+    tandem::ProgressLine progress("tandem replay");
+    o.progress = [&](const tandem::Progress& p) { progress(p); };
     tandem::ReplaySummary s = tandem::replay_log(o);
+    progress.finish();
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (s.events_in == 0) {
       std::cerr << "tandem_replay: " << o.in << " holds no events: nothing replayed\n";

@@ -1,5 +1,6 @@
 // tandem_sim: the simulated cell in simulated time, as fast as the CPU allows, into a log.
 #include "offline.hpp"
+#include "progress.hpp"
 
 #include <tandem/config.hpp>
 
@@ -22,7 +23,10 @@ int main(int argc, char** argv) {
   app.add_option("--out", o.out, "output log")->required();
   tandem::cli::parse(app, argc, argv);
   try {
+    tandem::ProgressLine progress("tandem sim");
+    o.progress = [&](const tandem::Progress& p) { progress(p); };
     tandem::SimSummary s = tandem::run_simulation(o);
+    progress.finish();
     std::cout << "simulated " << o.duration_s << " s: " << s.events_out << " events written to " << o.out << "\n";
   } catch (const tandem::ConfigError& e) {
     std::cerr << "config error: " << e.what() << "\n";

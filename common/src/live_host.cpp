@@ -26,8 +26,8 @@ class LiveHost::Context : public NodeContext {
   void at(Utime when, std::function<void(Utime)> fn) override { host_.add_timer(when, 0, std::move(fn)); }
 
  protected:
-  void publish_raw(const std::string& channel, std::vector<uint8_t> bytes) override {
-    if (host_.lcm_.publish(channel, bytes.data(), static_cast<unsigned>(bytes.size())) != 0) {
+  void publish_raw(const std::string& channel, const uint8_t* data, size_t size) override {
+    if (host_.lcm_.publish(channel, data, static_cast<unsigned>(size)) != 0) {
       status().count("publish_error");
     }
   }

@@ -4,6 +4,8 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
+
 namespace tandem {
 
 class LoopHost::Context : public NodeContext {
@@ -27,11 +29,11 @@ class LoopHost::Context : public NodeContext {
   }
 
  protected:
-  void publish_raw(const std::string& channel, std::vector<uint8_t> bytes) override {
-    host_.publish_from(channel, std::move(bytes));
+  void publish_raw(const std::string& channel, const uint8_t* data, size_t size) override {
+    host_.publish_from(channel, data, size);
   }
   void subscribe_raw(const std::string& channel, std::function<void(const uint8_t*, size_t)> fn) override {
-    host_.subscribers_[channel].push_back(std::move(fn));
+    host_.subscribers_[static_cast<size_t>(host_.channel_id(channel))].push_back(std::move(fn));
   }
 
  private:
@@ -58,40 +60,81 @@ void LoopHost::start(Utime t0) {
       status_t m = ctx->status().report(t);
       std::vector<uint8_t> bytes(static_cast<size_t>(m.getEncodedSize()));
       m.encode(bytes.data(), 0, static_cast<int>(bytes.size()));
-      publish_from(channel::kStatus, std::move(bytes));
+      publish_from(channel::kStatus, bytes.data(), bytes.size());
     });
   }
 }
 
-void LoopHost::schedule(Utime time, std::function<void()> fn) { queue_.push(Event{time, seq_++, std::move(fn)}); }
-
-void LoopHost::deliver(const std::string& channel, const std::vector<uint8_t>& bytes) {
-  if (tap_) tap_(channel, bytes, now_);
-  auto it = subscribers_.find(channel);
-  if (it == subscribers_.end()) return;
-  for (auto& fn : it->second) fn(bytes.data(), bytes.size());
+void LoopHost::schedule(Utime time, std::function<void()> fn) {
+  Callback c;
+  c.time = time;
+  c.seq = seq_++;
+  c.fn = std::move(fn);
+  callbacks_.push_back(std::move(c));
+  std::push_heap(callbacks_.begin(), callbacks_.end(), Later{});
 }
 
-void LoopHost::publish_from(const std::string& channel, std::vector<uint8_t> bytes) {
-  auto shared = std::make_shared<std::vector<uint8_t>>(std::move(bytes));
-  schedule(now_, [this, channel, shared] { deliver(channel, *shared); });
+int32_t LoopHost::channel_id(const std::string& channel) {
+  auto it = channel_ids_.find(channel);
+  if (it != channel_ids_.end()) return it->second;
+  const auto id = static_cast<int32_t>(channel_names_.size());
+  channel_ids_.emplace(channel, id);
+  channel_names_.push_back(channel);
+  subscribers_.emplace_back();
+  return id;
 }
 
-void LoopHost::push(const std::string& channel, std::vector<uint8_t> bytes, Utime time) {
+void LoopHost::publish_from(const std::string& channel, const uint8_t* data, size_t size) {
+  uint32_t slot;
+  if (!free_payloads_.empty()) {
+    slot = free_payloads_.back();
+    free_payloads_.pop_back();
+  } else {
+    slot = static_cast<uint32_t>(payloads_.size());
+    payloads_.emplace_back();
+  }
+  payloads_[slot].assign(data, data + size);
+  messages_.push_back(Message{now_, seq_++, channel_id(channel), slot});
+}
+
+void LoopHost::deliver(int32_t channel, uint32_t payload) {
+  const std::vector<uint8_t>& bytes = payloads_[payload];
+  if (tap_) tap_(channel_names_[static_cast<size_t>(channel)], bytes, now_);
+  // by index: a subscriber may subscribe or publish (new channels) while this runs
+  const size_t n = subscribers_[static_cast<size_t>(channel)].size();
+  for (size_t i = 0; i < n; ++i) subscribers_[static_cast<size_t>(channel)][i](bytes.data(), bytes.size());
+  free_payloads_.push_back(payload);
+}
+
+void LoopHost::push(const std::string& channel, const uint8_t* data, size_t size, Utime time) {
   run_until(std::max(time, now_));
-  publish_from(channel, std::move(bytes));
-}
-
-void LoopHost::run_event(const Event& e) {
-  if (e.time > now_) now_ = e.time;
-  e.fn();
+  publish_from(channel, data, size);
 }
 
 void LoopHost::run_until(Utime t) {
-  while (!queue_.empty() && queue_.top().time <= t) {
-    Event e = queue_.top();
-    queue_.pop();
-    run_event(e);
+  for (;;) {
+    const bool have_msg = !messages_.empty(), have_cb = !callbacks_.empty();
+    if (!have_msg && !have_cb) break;
+    // the earlier of the two queues' heads by (time, seq)
+    bool msg = have_msg;
+    if (have_msg && have_cb) {
+      const Message& m = messages_.front();
+      const Callback& c = callbacks_.front();
+      msg = m.time != c.time ? m.time < c.time : m.seq < c.seq;
+    }
+    const Utime time = msg ? messages_.front().time : callbacks_.front().time;
+    if (time > t) break;
+    if (time > now_) now_ = time;
+    if (msg) {
+      const Message m = messages_.front();
+      messages_.pop_front();
+      deliver(m.channel, m.payload);
+    } else {
+      std::pop_heap(callbacks_.begin(), callbacks_.end(), Later{});
+      Callback c = std::move(callbacks_.back());
+      callbacks_.pop_back();
+      c.fn();
+    }
   }
   if (t > now_) now_ = t;
 }

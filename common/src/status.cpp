@@ -7,7 +7,7 @@ namespace tandem {
 void StatusCounters::drop_bad_input(const std::string& what) {
   ++dropped_;
   last_bad_ = what;
-  counters_["bad:" + what] += 1;
+  slot("bad:" + what) += 1;
 }
 
 void StatusCounters::set_state(int8_t state, const std::string& message) {
@@ -39,6 +39,7 @@ status_t StatusCounters::to_message(int64_t utime) const {
 }
 
 status_t StatusCounters::report(int64_t utime) {
+  if (on_report_) on_report_(*this);
   if (!watching_) {
     watching_ = true;
     out_moved_ = input_ok_ = utime;

@@ -206,6 +206,7 @@ class EkfNode : public Node {
 
   void start(NodeContext& ctx) override {
     ctx.advertise(channel::kEkfState);
+    ctx.status().on_report([this](StatusCounters& st) { report_status(st); });
     ctx.subscribe<imu_t>(channel::kImu, [this, &ctx](const imu_t& m) {
       if (auto why = check_imu(m); !why.empty()) return ctx.status().drop_bad_input(why);
       const bool first = !imu_gate_.last();
@@ -268,8 +269,12 @@ class EkfNode : public Node {
     out.reacquisitions = c.reacquisitions;
     to_array(filter_.bias(), out.bias_body);
     ctx.publish(channel::kEkfState, out);
+  }
 
-    StatusCounters& st = ctx.status();
+  // STATUS's counters and state, at its 1 Hz report (not on every 200 Hz EKF_STATE)
+  void report_status(StatusCounters& st) {
+    if (!imu_gate_.last()) return;  // nothing to say before the first IMU sample
+    const Counters& c = filter_.counters();
     st.set("fixes_accepted", c.accepted);
     st.set("fixes_rejected_outlier", c.rejected_outlier);
     st.set("fixes_rejected_stale", c.rejected_stale);

@@ -331,6 +331,12 @@ void BM_PlainEigenKf(benchmark::State& state) {
   });
 }
 
+// wall seconds per pass of the replay and of the read-only pass, for the side-by-side line
+std::map<std::string, double>& replay_rates() {
+  static std::map<std::string, double> r;
+  return r;
+}
+
 double log_seconds() {
   Utime first = 0, last = 0;
   read_log(kLog, [&](const LogEvent& e) {
@@ -346,7 +352,22 @@ void BM_Replay_EkfWheelOdometry(benchmark::State& state) {
   o.in = kLog;
   o.out = (std::filesystem::temp_directory_path() / "tandem_bench_replay.lcm").string();
   o.config = kProfile;
-  for (auto _ : state) replay_log(o);
+  // the set-up (the profile's YAML, the nodes) and the run over the log timed apart: both are in
+  // the benchmark's time, the side-by-side line shows the run beside the read-only pass
+  int64_t out = 0;
+  double setup_s = 0, run_s = 0;
+  using Clock = std::chrono::steady_clock;
+  for (auto _ : state) {
+    const auto t0 = Clock::now();
+    Replayer r(o);
+    const auto t1 = Clock::now();
+    out += r.run().events_out;
+    setup_s += std::chrono::duration<double>(t1 - t0).count();
+    run_s += std::chrono::duration<double>(Clock::now() - t1).count();
+  }
+  if (out == 0) state.SkipWithError("the replay wrote nothing");
+  replay_rates()["replay"] = run_s / static_cast<double>(state.iterations());
+  replay_rates()["setup"] = setup_s / static_cast<double>(state.iterations());
   state.counters["x_realtime"] =
       benchmark::Counter(secs * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
@@ -354,11 +375,17 @@ void BM_Replay_EkfWheelOdometry(benchmark::State& state) {
 // Baseline: only reading the same log (no nodes, no writing).
 void BM_Replay_Baseline_ReadOnly(benchmark::State& state) {
   const double secs = log_seconds();
+  int64_t bytes = 0;
+  const auto t0 = std::chrono::steady_clock::now();
   for (auto _ : state) {
     int64_t n = 0;
     read_log(kLog, [&](const LogEvent& e) { n += static_cast<int64_t>(e.data.size()); });
     benchmark::DoNotOptimize(n);
+    bytes += n;
   }
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (bytes == 0) state.SkipWithError("the log read empty");
+  replay_rates()["read"] = wall / static_cast<double>(state.iterations());
   state.counters["x_realtime"] =
       benchmark::Counter(secs * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
@@ -368,8 +395,8 @@ void BM_Replay_Baseline_ReadOnly(benchmark::State& state) {
 BENCHMARK(BM_PlainEigenKf)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_EkfCore_NoHistory)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_EkfCore)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_Replay_Baseline_ReadOnly)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_Replay_EkfWheelOdometry)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Replay_Baseline_ReadOnly)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Replay_EkfWheelOdometry)->Unit(benchmark::kMillisecond)->UseRealTime();
 int main(int argc, char** argv) {
   // TANDEM_CV_THREADS=N: OpenCV's thread count for the vision figures (default: OpenCV's choice)
   if (const char* t = std::getenv("TANDEM_CV_THREADS")) cv::setNumThreads(std::atoi(t));
@@ -386,5 +413,18 @@ int main(int argc, char** argv) {
     if (e == r.end() || b == r.end()) continue;
     std::fprintf(console ? stdout : stderr, "%s / BM_PlainEigenKf samples_per_s: %.3f (%.0f / %.0f)\n", name,
                  e->second / b->second, e->second, b->second);
+  }
+  // replay beside the read-only pass of the same log, wall clock, same run
+  const auto& rr = replay_rates();
+  if (rr.count("replay") && rr.count("read")) {
+    const double secs = log_seconds(), replay = rr.at("replay"), read = rr.at("read"), setup = rr.at("setup");
+    std::fprintf(
+        console ? stdout : stderr,
+        "replay %s (%.1f s) through ekf,wheel_odometry, wall clock: %.2f ms (%.0fx real time; with the set-up, "
+        "%.2f ms of profile YAML and nodes, %.2f ms, %.0fx) beside the read-only pass %.2f ms (%.0fx real "
+        "time): %.0f %% of the read speed (%.0f %% with the set-up)\n",
+        std::filesystem::path(kLog).filename().c_str(), secs, replay * 1e3, secs / replay, setup * 1e3,
+        (replay + setup) * 1e3, secs / (replay + setup), read * 1e3, secs / read, 100 * read / replay,
+        100 * read / (replay + setup));
   }
 }

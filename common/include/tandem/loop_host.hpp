@@ -4,12 +4,13 @@
 // so a run is deterministic.
 #include <tandem/node.hpp>
 
+#include <deque>
 #include <functional>
 #include <map>
 #include <memory>
-#include <queue>
 #include <set>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 namespace tandem {
@@ -31,7 +32,10 @@ class LoopHost {
   bool started() const { return started_; }
 
   // Queues a message from outside (replay input) at max(now, time).
-  void push(const std::string& channel, std::vector<uint8_t> bytes, Utime time);
+  void push(const std::string& channel, const uint8_t* data, size_t size, Utime time);
+  void push(const std::string& channel, const std::vector<uint8_t>& bytes, Utime time) {
+    push(channel, bytes.data(), bytes.size(), time);
+  }
   // Processes every queued event with time <= t, then sets the clock to t.
   void run_until(Utime t);
   // Processes queued events at the current time only (after the last push).
@@ -44,24 +48,41 @@ class LoopHost {
 
  private:
   class Context;
-  struct Event {
+  // Two queues merged by (time, seq): messages, always published at the current time, so a
+  // FIFO already in order (channels numbered, payload buffers reused: no allocation), and
+  // callbacks (timers, `at`), a heap. Messages are the bulk of a replay.
+  struct Message {
     Utime time;
     uint64_t seq;
+    int32_t channel;
+    uint32_t payload;
+  };
+  struct Callback {
+    Utime time = 0;
+    uint64_t seq = 0;
     std::function<void()> fn;
   };
   struct Later {
-    bool operator()(const Event& a, const Event& b) const { return a.time != b.time ? a.time > b.time : a.seq > b.seq; }
+    bool operator()(const Callback& a, const Callback& b) const {
+      return a.time != b.time ? a.time > b.time : a.seq > b.seq;
+    }
   };
+  using Subscriber = std::function<void(const uint8_t*, size_t)>;
   void schedule(Utime time, std::function<void()> fn);
-  void deliver(const std::string& channel, const std::vector<uint8_t>& bytes);
-  void publish_from(const std::string& channel, std::vector<uint8_t> bytes);
-  void run_event(const Event& e);
+  int32_t channel_id(const std::string& channel);
+  void publish_from(const std::string& channel, const uint8_t* data, size_t size);
+  void deliver(int32_t channel, uint32_t payload);
 
   Utime now_ = 0;
   uint64_t seq_ = 0;
   bool started_ = false;
-  std::priority_queue<Event, std::vector<Event>, Later> queue_;
-  std::map<std::string, std::vector<std::function<void(const uint8_t*, size_t)>>> subscribers_;
+  std::deque<Message> messages_;
+  std::vector<Callback> callbacks_;  // a heap ordered by Later
+  std::unordered_map<std::string, int32_t> channel_ids_;
+  std::vector<std::string> channel_names_;
+  std::vector<std::vector<Subscriber>> subscribers_;  // by channel id
+  std::deque<std::vector<uint8_t>> payloads_;         // a deque: a buffer stays put while others are added
+  std::vector<uint32_t> free_payloads_;
   std::vector<std::unique_ptr<Context>> contexts_;
   std::vector<std::unique_ptr<Node>> nodes_;
   Tap tap_;

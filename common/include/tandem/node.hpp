@@ -35,9 +35,11 @@ class NodeContext {
 
   template <class T>
   void publish(const std::string& channel, const T& msg) {
-    std::vector<uint8_t> bytes(static_cast<size_t>(msg.getEncodedSize()));
-    msg.encode(bytes.data(), 0, static_cast<int>(bytes.size()));
-    publish_raw(channel, std::move(bytes));
+    // encoded into one buffer kept for the next message (the host copies or sends the bytes)
+    const int size = msg.getEncodedSize();
+    if (scratch_.size() < static_cast<size_t>(size)) scratch_.resize(static_cast<size_t>(size));
+    msg.encode(scratch_.data(), 0, size);
+    publish_raw(channel, scratch_.data(), static_cast<size_t>(size));
     if (channel != channel::kStatus) status_.count_out();  // the heartbeat itself is no output
   }
 
@@ -69,13 +71,15 @@ class NodeContext {
 
  protected:
   explicit NodeContext(std::string service) : status_(std::move(service)) {}
-  virtual void publish_raw(const std::string& channel, std::vector<uint8_t> bytes) = 0;
+  // the bytes are valid during the call only
+  virtual void publish_raw(const std::string& channel, const uint8_t* data, size_t size) = 0;
   virtual void subscribe_raw(const std::string& channel, std::function<void(const uint8_t*, size_t)> fn) = 0;
   virtual void on_advertise(const std::string&) {}
 
  private:
   StatusCounters status_;
   std::vector<std::string> advertised_;
+  std::vector<uint8_t> scratch_;
 };
 
 class Node {

@@ -3,8 +3,10 @@
 #include <tandem/status_t.hpp>
 
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <string>
+#include <string_view>
 
 namespace tandem {
 
@@ -17,8 +19,12 @@ class StatusCounters {
   // A message that was dropped because it was undecodable or invalid; `what` is kept as the
   // last reason and counted under its own name too.
   void drop_bad_input(const std::string& what);
-  void count(const std::string& name, int64_t n = 1) { counters_[name] += n; }
-  void set(const std::string& name, int64_t v) { counters_[name] = v; }
+  // by string_view: a counter that exists costs a lookup, no string built (nodes set them per message)
+  void count(std::string_view name, int64_t n = 1) { slot(name) += n; }
+  void set(std::string_view name, int64_t v) { slot(name) = v; }
+  // Called first thing in report(): a node sets its summary counters and state there, at the
+  // report rate, instead of on every message.
+  void on_report(std::function<void(StatusCounters&)> fn) { on_report_ = std::move(fn); }
   // Health as the node sees it; the message says why.
   void set_state(int8_t state, const std::string& message);
 
@@ -41,7 +47,13 @@ class StatusCounters {
   int8_t state_ = status_t::OK;
   std::string message_ = "ok";
   std::string last_bad_;
-  std::map<std::string, int64_t> counters_;
+  int64_t& slot(std::string_view name) {
+    auto it = counters_.find(name);
+    if (it == counters_.end()) it = counters_.emplace(std::string(name), 0).first;
+    return it->second;
+  }
+  std::map<std::string, int64_t, std::less<>> counters_;
+  std::function<void(StatusCounters&)> on_report_;
   // watchdog: the counters at the last heartbeat, and when outputs / accepted inputs last moved
   bool watching_ = false;
   int64_t seen_out_ = 0, seen_in_ = 0, seen_dropped_ = 0, out_moved_ = 0, input_ok_ = 0;

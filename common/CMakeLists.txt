@@ -1,3 +1,17 @@
+# the text of every lcmtypes/*.lcm compiled in, for the generic decoder (lcm_schema.cpp)
+file(GLOB tandem_lcm_files CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/lcmtypes/*.lcm)
+set(lcm_sources "// generated from lcmtypes/*.lcm by common/CMakeLists.txt\n#include <cstddef>\n")
+string(APPEND lcm_sources "namespace tandem::lcm_schema {\nextern const char* const kTypeSources[];\n")
+string(APPEND lcm_sources "extern const size_t kTypeSourceCount;\nconst char* const kTypeSources[] = {\n")
+list(LENGTH tandem_lcm_files lcm_count)
+foreach(f ${tandem_lcm_files})
+  file(READ ${f} text)
+  string(APPEND lcm_sources "R\"tandemlcm(${text})tandemlcm\",\n")
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${f})
+endforeach()
+string(APPEND lcm_sources "};\nconst size_t kTypeSourceCount = ${lcm_count};\n}  // namespace tandem::lcm_schema\n")
+file(GENERATE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/lcm_type_sources.cpp CONTENT "${lcm_sources}")
+
 add_library(tandem_common
   src/config.cpp
   src/status.cpp
@@ -6,7 +20,9 @@ add_library(tandem_common
   src/service_main.cpp
   src/log_io.cpp
   src/cli.cpp
-  src/arm_kinematics.cpp)
+  src/arm_kinematics.cpp
+  src/lcm_schema.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/lcm_type_sources.cpp)
 target_include_directories(tandem_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(tandem_common PUBLIC tandem_lcmtypes Eigen3::Eigen yaml-cpp spdlog::spdlog CLI11::CLI11)
 

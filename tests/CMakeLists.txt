@@ -17,7 +17,7 @@ endfunction()
 # cores, one file per core
 tandem_catch_tests(tandem_unit_tests unit
   test_ekf_filter.cpp test_config.cpp test_models.cpp test_loop_host.cpp test_log_io.cpp test_vision.cpp
-  test_switcher.cpp test_eval_switching.cpp test_arm_control.cpp test_bounded_decode.cpp)
+  test_switcher.cpp test_eval_switching.cpp test_arm_control.cpp test_bounded_decode.cpp test_log_tools.cpp)
 # the acceptance figures on the simulated cell in simulated time
 tandem_catch_tests(tandem_sim_tests sim test_acceptance_sim.cpp test_vision_accuracy.cpp test_vision_cell.cpp test_calibration.cpp
   test_arm_cell.cpp
@@ -56,6 +56,11 @@ if(TANDEM_BUILD_BENCHMARKS)
   add_executable(tandem_bench bench/bench_main.cpp bench/bench_vision.cpp bench/bench_switcher.cpp)
   target_link_libraries(tandem_bench PRIVATE tandem_offline tandem_ekf_family_lib benchmark::benchmark)
   target_compile_definitions(tandem_bench PRIVATE TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  # the replay benchmark and its read-only baseline run and print their side-by-side line (no timed assert)
+  add_test(NAME bench_replay_beside_read_only
+    COMMAND tandem_bench --benchmark_filter=BM_Replay --benchmark_min_time=0.05)
+  set_tests_properties(bench_replay_beside_read_only PROPERTIES
+    PASS_REGULAR_EXPRESSION "% of the read speed" FAIL_REGULAR_EXPRESSION "ERROR OCCURRED")
 endif()
 
 # libFuzzer targets (clang-14): guarded decode of every lcmtype, the log reader, the config

@@ -44,7 +44,7 @@ expect_failure() {  # a clear error, exit 1
 }
 
 # --help everywhere, and it starts nothing (demo, up, test would run for minutes)
-for c in demo test setup build up down status record spy replay eval sim plot detect calibrate interaction \
+for c in demo test setup build up down status record spy replay eval info export sim plot detect calibrate interaction \
   bench-ekf bench-bus; do
   expect_help "$c" --help
 done
@@ -53,8 +53,13 @@ expect_help --version
 grep -q '^tandem [0-9]' <<<"$out" || fail "--version: $out"
 
 # missing arguments, bad flags, bad values
-for c in record replay eval plot detect calibrate interaction; do expect_usage_error "$c"; done
-for c in record replay eval sim plot detect calibrate interaction bench-ekf; do expect_usage_error "$c" --frobnicate; done
+for c in record replay eval info export plot detect calibrate interaction; do expect_usage_error "$c"; done
+for c in record replay eval info export sim plot detect calibrate interaction bench-ekf; do expect_usage_error "$c" --frobnicate; done
+expect_usage_error info "$ROOT/logs/dynamic_live.lcm" --gap abc
+expect_usage_error info "$ROOT/logs/dynamic_live.lcm" --gap 0
+expect_usage_error export "$ROOT/logs/dynamic_live.lcm" --channel EKF_STATE --format xml
+expect_usage_error export "$ROOT/logs/dynamic_live.lcm"
+expect_usage_error info /no/such/log.lcm
 expect_usage_error sim --duration abc --out "$work/x.lcm"
 expect_usage_error sim --duration -1 --out "$work/x.lcm"
 expect_usage_error detect --size -1 "$ROOT/README.md"
@@ -77,6 +82,39 @@ expect_failure plot "$ROOT/README.md" "$work/readme.png"
 touch "$work/taken.lcm"
 run record "$work/taken.lcm" 1
 [ "$rc" -eq 2 ] && [ ! -s "$work/taken.lcm" ] || fail "record over an existing file: exit $rc"
+# progress line: nothing when stderr is not a terminal; on a terminal (TANDEM_PROGRESS_AFTER=0
+# instead of ~2 s, as the log replays in milliseconds) events, simulated seconds, rate and ETA
+run replay --in "$work/in.lcm" --out "$work/p.lcm"
+[ "$rc" -eq 0 ] && ! grep -q 'events,' <<<"$err" && ! grep -q $'\r' "$work/stderr" || fail "replay wrote progress to a non-terminal: $err"
+tty_err="$(cd "$work" && TANDEM_PROGRESS_AFTER=0 script -qec "$T replay --in in.lcm --out p2.lcm -q" /dev/null </dev/null)"
+grep -q 'tandem replay: [0-9]* events, [0-9.]* s simulated, .*real time.*ETA' <<<"$tty_err" ||
+  fail "no progress line on a terminal: $tty_err"
+
+# info: a good log, a truncated one, a non-log file (exit 2, the file named)
+run info "$work/p.lcm"  # the replay output: inputs, EKF_STATE, WHEEL_ODOMETRY, STATUS
+[ "$rc" -eq 0 ] && grep -q '^state: *complete' <<<"$out" && grep -q 'EKF_STATE *ekf_state_t' <<<"$out" ||
+  fail "info on a good log: exit $rc: $out $err"
+head -c 300000 "$work/in.lcm" >"$work/cut.lcm"
+run info "$work/cut.lcm"
+[ "$rc" -eq 0 ] && grep -q 'DAMAGED.*truncated' <<<"$out" && grep -q 'damaged: bytes [0-9]*-299999 .*end of the file' <<<"$out" ||
+  fail "info on a truncated log: exit $rc: $out $err"
+expect_usage_error info "$ROOT/README.md"
+grep -q "README.md" <<<"$err" || fail "info on a non-log does not name the file: $err"
+: >"$work/empty.lcm"
+expect_failure info "$work/empty.lcm"
+# export: never over the input, every row, no CSV left by a failure
+expect_failure export "$work/in.lcm" --channel EKF_STATE --out "$work/in.lcm"
+cmp -s "$work/in.lcm" "$ROOT/logs/dynamic_live.lcm" || fail "export --out = input changed the input"
+run export "$work/p.lcm" --channel EKF_STATE --out "$work/ekf.csv"
+ekf_count="$(awk '$1 == "EKF_STATE" { print $3 }' <<<"$("$T" info "$work/p.lcm")")"
+[ "$rc" -eq 0 ] && [ -n "$ekf_count" ] && head -1 "$work/ekf.csv" | grep -q '^log_timestamp,utime,status,state\[0\],' &&
+  [ "$(($(wc -l <"$work/ekf.csv") - 1))" = "$ekf_count" ] || fail "export EKF_STATE: exit $rc, $ekf_count rows expected: $err"
+expect_failure export "$work/in.lcm" --channel NO_SUCH --out "$work/none.csv"
+[ ! -e "$work/none.csv" ] && [ ! -e "$work/none.csv.partial" ] || fail "a failed export left a file"
+run export "$work/p.lcm" --channel STATUS
+[ "$rc" -eq 0 ] && grep -q '^log_timestamp,utime,service,state,message,.*,counter_names=counter_values$' <<<"$out" ||
+  fail "export STATUS: exit $rc: $(head -2 <<<"$out") $err"
+
 # sim takes another profile (the launcher's default --config is not added twice)
 cp "$ROOT/deploy/profiles/sim.yaml" "$work/other.yaml"
 run sim --config "$work/other.yaml" --out "$work/s.lcm" --duration 0.5 --nodes sim_world,imu

@@ -1,4 +1,4 @@
-add_library(tandem_offline STATIC node_registry.cpp offline.cpp evaluation.cpp interaction_figure.cpp)
+add_library(tandem_offline STATIC node_registry.cpp offline.cpp evaluation.cpp interaction_figure.cpp log_tools.cpp)
 target_include_directories(tandem_offline PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tandem_offline PUBLIC
   tandem_sim_world_lib tandem_imu_lib tandem_ultrasonic_lib tandem_wheel_odometry_lib tandem_ekf_lib
@@ -10,6 +10,10 @@ add_executable(tandem_sim sim_main.cpp)
 target_link_libraries(tandem_sim PRIVATE tandem_offline)
 add_executable(tandem_eval eval_main.cpp)
 target_link_libraries(tandem_eval PRIVATE tandem_offline)
+add_executable(tandem_info info_main.cpp)
+target_link_libraries(tandem_info PRIVATE tandem_offline)
+add_executable(tandem_export export_main.cpp)
+target_link_libraries(tandem_export PRIVATE tandem_offline)
 add_executable(tandem_status status_main.cpp)
 target_link_libraries(tandem_status PRIVATE tandem_common)
 add_executable(tandem_check_config check_config_main.cpp)

@@ -346,12 +346,13 @@ double log_seconds() {
   return to_seconds(last - first);
 }
 
-void BM_Replay_EkfWheelOdometry(benchmark::State& state) {
+void replay_passes(benchmark::State& state, const std::string& nodes, const std::string& key) {
   const double secs = log_seconds();
   ReplayOptions o;
   o.in = kLog;
   o.out = (std::filesystem::temp_directory_path() / "tandem_bench_replay.lcm").string();
   o.config = kProfile;
+  o.nodes = nodes;
   // the set-up (the profile's YAML, the nodes) and the run over the log timed apart: both are in
   // the benchmark's time, the side-by-side line shows the run beside the read-only pass
   int64_t out = 0;
@@ -366,11 +367,17 @@ void BM_Replay_EkfWheelOdometry(benchmark::State& state) {
     run_s += std::chrono::duration<double>(Clock::now() - t1).count();
   }
   if (out == 0) state.SkipWithError("the replay wrote nothing");
-  replay_rates()["replay"] = run_s / static_cast<double>(state.iterations());
-  replay_rates()["setup"] = setup_s / static_cast<double>(state.iterations());
+  replay_rates()[key] = run_s / static_cast<double>(state.iterations());
+  replay_rates()[key + "_setup"] = setup_s / static_cast<double>(state.iterations());
   state.counters["x_realtime"] =
       benchmark::Counter(secs * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
+
+void BM_Replay_EkfWheelOdometry(benchmark::State& state) { replay_passes(state, "ekf,wheel_odometry", "replay"); }
+
+// The same replay without the EKF: reading, the host, wheel_odometry and the output, so what the
+// EKF costs shows apart from what the replay machinery costs.
+void BM_Replay_WheelOdometryOnly(benchmark::State& state) { replay_passes(state, "wheel_odometry", "replay_wo"); }
 
 // Baseline: only reading the same log (no nodes, no writing).
 void BM_Replay_Baseline_ReadOnly(benchmark::State& state) {
@@ -397,6 +404,7 @@ BENCHMARK(BM_EkfCore_NoHistory)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_EkfCore)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Replay_Baseline_ReadOnly)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Replay_EkfWheelOdometry)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Replay_WheelOdometryOnly)->Unit(benchmark::kMillisecond)->UseRealTime();
 int main(int argc, char** argv) {
   // TANDEM_CV_THREADS=N: OpenCV's thread count for the vision figures (default: OpenCV's choice)
   if (const char* t = std::getenv("TANDEM_CV_THREADS")) cv::setNumThreads(std::atoi(t));
@@ -417,7 +425,7 @@ int main(int argc, char** argv) {
   // replay beside the read-only pass of the same log, wall clock, same run
   const auto& rr = replay_rates();
   if (rr.count("replay") && rr.count("read")) {
-    const double secs = log_seconds(), replay = rr.at("replay"), read = rr.at("read"), setup = rr.at("setup");
+    const double secs = log_seconds(), replay = rr.at("replay"), read = rr.at("read"), setup = rr.at("replay_setup");
     std::fprintf(
         console ? stdout : stderr,
         "replay %s (%.1f s) through ekf,wheel_odometry, wall clock: %.2f ms (%.0fx real time; with the set-up, "
@@ -426,5 +434,11 @@ int main(int argc, char** argv) {
         std::filesystem::path(kLog).filename().c_str(), secs, replay * 1e3, secs / replay, setup * 1e3,
         (replay + setup) * 1e3, secs / (replay + setup), read * 1e3, secs / read, 100 * read / replay,
         100 * read / (replay + setup));
+    if (rr.count("replay_wo"))
+      std::fprintf(console ? stdout : stderr,
+                   "replay through wheel_odometry alone (no EKF): %.2f ms (%.0fx real time): %.0f %% of the read "
+                   "speed; the EKF's share of the replay above: %.2f ms\n",
+                   rr.at("replay_wo") * 1e3, secs / rr.at("replay_wo"), 100 * read / rr.at("replay_wo"),
+                   (replay - rr.at("replay_wo")) * 1e3);
   }
 }

@@ -258,8 +258,8 @@ std::string cdf_plot(const std::vector<std::pair<std::string, std::string>>& fil
   if (log_x) g << "set logscale x\nset format x '%g'\n";
   g << "plot ";
   for (size_t k = 0; k < files_titles.size(); ++k)
-    g << (k ? ", " : "") << "'" << files_titles[k].first << "' using ($6 > 1e-5 ? $6 : 1e-5):(1.0) skip 1 smooth cnormal lw 2 title '"
-      << files_titles[k].second << "'";
+    g << (k ? ", " : "") << "'" << files_titles[k].first
+      << "' using ($6 > 1e-5 ? $6 : 1e-5):(1.0) skip 1 smooth cnormal lw 2 title '" << files_titles[k].second << "'";
   return g.str();
 }
 

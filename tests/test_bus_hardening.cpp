@@ -396,7 +396,7 @@ TEST_CASE("bus finding 2: 20 CAMERA_IMAGE claiming 2^31-1 bytes in a 36-byte eve
   const long rss = peak_rss_kb(vision.pid());
   INFO("vision peak RSS " << rss << " kB");
   CHECK(rss > 0);
-  CHECK(rss < 400 * 1024);  // the service's own size; a decode would have taken 2 GB
+  CHECK(rss < 400L * 1024);  // the service's own size; a decode would have taken 2 GB
   CHECK(vision.stop() == 0);
 }
 

@@ -24,7 +24,7 @@ namespace {
 // A video of the board moving about in front of the camera (MJPG in AVI: OpenCV's own writer).
 std::string board_video(const CalibrationTarget& t, int frames) {
   // one file per frame count: ctest -j runs the tests that use it at the same time
-  const std::string path = test::out_path("board_" + std::to_string(frames) + ".avi");
+  std::string path = test::out_path("board_" + std::to_string(frames) + ".avi");
   camera::MarkerRenderer r(test::board_scene(t));
   cv::VideoWriter w(path, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 30, cv::Size(640, 480), false);
   REQUIRE(w.isOpened());

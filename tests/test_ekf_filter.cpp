@@ -36,7 +36,8 @@ struct StaticRun {
   double sigma;
   Utime t = kT0;
   Utime next_fix = kT0 + 274000;
-  StaticRun(const EkfParams& params, Eigen::Vector2d truth, double fix_sigma) : f(params), p(truth), sigma(fix_sigma) {}
+  StaticRun(const EkfParams& params, const Eigen::Vector2d& truth, double fix_sigma)
+      : f(params), p(truth), sigma(fix_sigma) {}
   void run_for(double seconds, std::vector<double>* errors = nullptr) {
     const Utime end = t + from_seconds(seconds);
     while (t < end) {
@@ -253,8 +254,8 @@ TEST_CASE("a stored calibration is taken up again: the first fix starts the filt
   restarted.on_imu(still_sample(t + 5000, rng));
   CHECK(restarted.phase() == Phase::Calibrating);  // one fix: not yet confirmed
   for (int k = 1; k <= 2; ++k) {
-    restarted.on_imu(still_sample(t + 5000 + k * 270000, rng));
-    CHECK(restarted.on_fix(Fix{t + 5000 + k * 270000, {0.8 + 0.002 * k, -0.8}}) == FixVerdict::Accepted);
+    restarted.on_imu(still_sample(t + 5000 + Utime{k} * 270000, rng));
+    CHECK(restarted.on_fix(Fix{t + 5000 + Utime{k} * 270000, {0.8 + 0.002 * k, -0.8}}) == FixVerdict::Accepted);
   }
   CHECK(restarted.phase() == Phase::Running);
   CHECK(restarted.bias().x() == Approx(cal->accel_bias.x()).margin(0.001));  // the fixes since refine it

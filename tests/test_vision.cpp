@@ -22,7 +22,7 @@ const std::string kData = TANDEM_SOURCE_DIR "/tests/data/aruco/";
 const std::array<cv::Point2f, 4> kReference = {cv::Point2f(569.90f, 201.56f), cv::Point2f(777.43f, 206.85f),
                                                cv::Point2f(767.96f, 415.38f), cv::Point2f(565.75f, 409.24f)};
 std::string write(const std::string& name, const std::string& text) {
-  const std::string p = test::out_path(name);
+  std::string p = test::out_path(name);
   std::ofstream(p) << text;
   return p;
 }

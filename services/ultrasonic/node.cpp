@@ -53,7 +53,8 @@ BeaconModelParams parse(const Config& c) {
   c.choice("source", {"sim"}, "where fixes come from (sim: beacons modelled from GROUND_TRUTH)");
   BeaconModelParams p;
   auto b = c.numbers("beacons", 12, -100, 100, {"m", "the four stationary beacons, x y z each, in U"});
-  for (int i = 0; i < 4; ++i) p.beacons[i] = Eigen::Vector3d(b[3 * i], b[3 * i + 1], b[3 * i + 2]);
+  for (int i = 0; i < 4; ++i)
+    p.beacons[i] = Eigen::Vector3d(b[3 * size_t(i)], b[3 * size_t(i) + 1], b[3 * size_t(i) + 2]);
   auto off = c.numbers("mobile_offset", 3, -2, 2, {"m", "the mobile beacon on the robot, in M"});
   p.mobile_offset = Eigen::Vector3d(off[0], off[1], off[2]);
   if (const std::string why = degenerate_geometry(p.beacons, p.mobile_offset.z()); !why.empty())

@@ -45,7 +45,7 @@ const Stream& stream() {
       e.position = Eigen::Vector2d(x + 0.004 + rng.normal(0.001), -0.5 - 0.003 + rng.normal(0.001));
       e.velocity = Eigen::Vector2d(0.1 + rng.normal(0.005), rng.normal(0.005));
       e.position_var = 5e-5;
-      e.last_fix_utime = t - 100000 - (i % 55) * 5000;
+      e.last_fix_utime = t - 100000 - Utime{i % 55} * 5000;
       st.ekf.push_back(e);
     }
     return st;

@@ -123,7 +123,7 @@ tandem::ekf_state_t ekf_state(Utime utime, double t) {
   m.state[1] = -0.8 + r * std::sin(w * t);
   m.state[2] = -r * w * std::sin(w * t);
   m.state[3] = r * w * std::cos(w * t);
-  for (int i = 0; i < 4; ++i) m.covariance[i * 5] = 1e-4;
+  for (size_t i = 0; i < 4; ++i) m.covariance[i * 5] = 1e-4;
   m.last_fix_utime = utime - 100000;  // a fix 0.1 s ago: recent, as at ~3.65 Hz
   m.fixes_accepted = static_cast<int32_t>(t * 3.65);
   return m;
@@ -237,6 +237,7 @@ std::vector<Round> run_round(const std::vector<const Mode*>& modes, int index, c
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // late answers still count
   std::vector<Round> rounds;
+  rounds.reserve(lanes.size());
   for (auto& l : lanes)
     rounds.push_back({l->mode.name, index, stats(l->ledger.samples()), l->ledger.unmatched(), l->ledger.duplicates(),
                       l->route.undecodable, camera.frames(), l->child.stop()});

@@ -333,6 +333,7 @@ std::vector<ChainRound> run_chain_round(const std::vector<const ChainMode*>& mod
   CameraLoad camera(o.url, o.no_images ? 0.0 : o.camera_hz);
   PeriodicPublisher<arm_state_t> arm(o.url, channel::kArmState, arm_hz, arm_state);
   std::vector<std::unique_ptr<ChainLane>> lanes;
+  lanes.reserve(modes.size());
   for (const ChainMode* m : modes) lanes.push_back(std::make_unique<ChainLane>(*m, o));
   auto receiver = std::make_unique<Receiver>(o.url, [&lanes](lcm::LCM& lcm) {
     for (auto& l : lanes) {
@@ -370,10 +371,11 @@ std::vector<ChainRound> run_chain_round(const std::vector<const ChainMode*>& mod
           if (l->route.ready()) continue;
           const std::string gone = l->exited();
           if (!late && gone.empty()) continue;
-          std::string logs;
-          for (const auto& log : l->logs) logs += " " + log;
-          throw std::runtime_error(l->mode.name + ": no " + l->mode.taps[kEnd] + " following from an IMU sample (" +
-                                   (gone.empty() ? "timeout" : gone + " exited") + "); see" + logs);
+          std::string why = l->mode.name + ": no " + l->mode.taps[kEnd] + " following from an IMU sample (";
+          why += gone.empty() ? "timeout" : gone + " exited";
+          why += "); see";
+          for (const auto& log : l->logs) (why += ' ') += log;
+          throw std::runtime_error(why);
         }
       }
     }
@@ -402,6 +404,7 @@ std::vector<ChainRound> run_chain_round(const std::vector<const ChainMode*>& mod
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // late answers still count
   receiver.reset();                                             // the routes are still from here on
   std::vector<ChainRound> rounds;
+  rounds.reserve(lanes.size());
   for (auto& l : lanes)
     rounds.push_back({l->mode.name, index, chain_stats(l->ledger.samples()), l->ledger.unmatched(),
                       l->ledger.duplicates(), l->route.undecodable(), camera.frames(), l->stop(),

@@ -21,7 +21,7 @@ tandem_catch_tests(tandem_unit_tests unit
 # the acceptance figures on the simulated cell in simulated time
 tandem_catch_tests(tandem_sim_tests sim test_acceptance_sim.cpp test_vision_accuracy.cpp test_vision_cell.cpp test_calibration.cpp
   test_arm_cell.cpp
-  test_camera_sources.cpp test_switching_cell.cpp test_time_sanity.cpp)
+  test_camera_sources.cpp test_renderer.cpp test_switching_cell.cpp test_time_sanity.cpp)
 # replay determinism and regression on the committed live recording
 tandem_catch_tests(tandem_replay_tests replay test_replay.cpp)
 

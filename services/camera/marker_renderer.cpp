@@ -12,9 +12,19 @@ constexpr double kTableTexM = 2.0;  // table texture covers [-0.2, 1.8] x [-1.8,
 constexpr double kTableTexOrigin = -0.2;
 constexpr int kTableTexPx = 2000;
 constexpr float kBlack = 25.f, kWhite = 225.f, kOccluder = 70.f;
+
+// Inverse of the plane-to-normalised-image homography [r1 r2 t] of plane z=0 of frame P in C.
+Eigen::Matrix3d plane_from_image(const Eigen::Isometry3d& T_C_P) {
+  Eigen::Matrix3d H;
+  H.col(0) = T_C_P.linear().col(0);
+  H.col(1) = T_C_P.linear().col(1);
+  H.col(2) = T_C_P.translation();
+  return H.inverse();
+}
 }  // namespace
 
-MarkerRenderer::MarkerRenderer(const SceneParams& p) : p_(p), rng_(p.seed), noise_rng_(p.seed * 2654435761ULL + 1) {
+MarkerRenderer::MarkerRenderer(const SceneParams& p)
+    : p_(p), rng_(p.seed), noise_rng_(p.seed * 2654435761ULL + 1), noise_(p.seed * 0x9e3779b97f4a7c15ULL + 3) {
   const int W = p.camera.width, H = p.camera.height, s = std::max(1, p.supersample);
   // one ray per sub-pixel, through the inverse of the distortion model
   std::vector<cv::Point2d> pix;
@@ -38,21 +48,29 @@ MarkerRenderer::MarkerRenderer(const SceneParams& p) : p_(p), rng_(p.seed), nois
   cv::aruco::drawMarker(dict, p.marker_id, dict->markerSize + 2, marker_img_, 1);
 
   // table: smooth blotches and grain, seeded
-  cv::Mat noise(kTableTexPx / 20, kTableTexPx / 20, CV_32F);
+  cv::Mat noise(kTableTexPx / 20, kTableTexPx / 20, CV_32F), table_tex;
   for (int i = 0; i < noise.rows; ++i)
     for (int j = 0; j < noise.cols; ++j) noise.at<float>(i, j) = static_cast<float>(rng_.uniform(-1, 1));
-  cv::resize(noise, table_tex_, cv::Size(kTableTexPx, kTableTexPx), 0, 0, cv::INTER_CUBIC);
+  cv::resize(noise, table_tex, cv::Size(kTableTexPx, kTableTexPx), 0, 0, cv::INTER_CUBIC);
   cv::Mat grain(kTableTexPx, kTableTexPx, CV_32F);
   for (int i = 0; i < grain.rows; ++i)
     for (int j = 0; j < grain.cols; ++j) grain.at<float>(i, j) = static_cast<float>(rng_.normal(1.0));
   cv::GaussianBlur(grain, grain, cv::Size(0, 0), 1.5);
-  table_tex_ = 120.f + 25.f * table_tex_ + 6.f * grain;
+  table_tex = 120.f + 25.f * table_tex + 6.f * grain;
   // wood-like stripes
-  for (int i = 0; i < table_tex_.rows; ++i) {
-    float* row = table_tex_.ptr<float>(i);
-    for (int j = 0; j < table_tex_.cols; ++j)
+  for (int i = 0; i < table_tex.rows; ++i) {
+    float* row = table_tex.ptr<float>(i);
+    for (int j = 0; j < table_tex.cols; ++j)
       row[j] += 8.f * static_cast<float>(std::sin(j * 0.05 + 3 * std::sin(i * 0.004)));
   }
+  // each texel beside the one below it: a bilinear look-up reads 16 contiguous bytes
+  table_pairs_.resize(static_cast<size_t>(kTableTexPx) * kTableTexPx * 2);
+  for (int i = 0; i + 1 < kTableTexPx; ++i)
+    for (int j = 0; j < kTableTexPx; ++j) {
+      float* pair = &table_pairs_[(static_cast<size_t>(i) * kTableTexPx + j) * 2];
+      pair[0] = table_tex.at<float>(i, j);
+      pair[1] = table_tex.at<float>(i + 1, j);
+    }
 
   gain_ = cv::Mat(H, W, CV_32F);
   const double r_max = std::hypot(W / 2.0, H / 2.0);
@@ -82,27 +100,30 @@ std::vector<cv::Point2d> MarkerRenderer::project(const Eigen::Isometry3d& T_C_A,
 }
 
 double MarkerRenderer::table_albedo(double x, double y) const {
-  const double u = (x - kTableTexOrigin) / kTableTexM * kTableTexPx,
-               v = (-y - kTableTexOrigin) / kTableTexM * kTableTexPx;
-  const int iu = static_cast<int>(std::floor(u)), iv = static_cast<int>(std::floor(v));
-  if (iu < 0 || iv < 0 || iu + 1 >= table_tex_.cols || iv + 1 >= table_tex_.rows)
-    return 60.0;  // floor beyond the table
-  const double fu = u - iu, fv = v - iv;
-  const float* r0 = table_tex_.ptr<float>(iv);
-  const float* r1 = table_tex_.ptr<float>(iv + 1);
-  return (1 - fv) * ((1 - fu) * r0[iu] + fu * r0[iu + 1]) + fv * ((1 - fu) * r1[iu] + fu * r1[iu + 1]);
+  return texel((x - kTableTexOrigin) / kTableTexM * kTableTexPx, (-y - kTableTexOrigin) / kTableTexM * kTableTexPx);
 }
 
-namespace {
-// Inverse of the plane-to-normalised-image homography [r1 r2 t] of plane z=0 of frame P in C.
-Eigen::Matrix3d plane_from_image(const Eigen::Isometry3d& T_C_P) {
-  Eigen::Matrix3d H;
-  H.col(0) = T_C_P.linear().col(0);
-  H.col(1) = T_C_P.linear().col(1);
-  H.col(2) = T_C_P.translation();
-  return H.inverse();
+inline double MarkerRenderer::table_through(const Eigen::Matrix3d& G, double x, double y) const {
+  const double qz = G(2, 0) * x + G(2, 1) * y + G(2, 2);
+  if (qz <= 0) return 60.0;  // the ray misses the table plane
+  return texel((G(0, 0) * x + G(0, 1) * y + G(0, 2)) / qz, (G(1, 0) * x + G(1, 1) * y + G(1, 2)) / qz);
 }
-}  // namespace
+
+inline double MarkerRenderer::texel(double u, double v) const {
+  if (!(u >= 0 && v >= 0 && u < kTableTexPx - 1 && v < kTableTexPx - 1)) return 60.0;  // floor beyond the table
+  const int iu = static_cast<int>(u), iv = static_cast<int>(v);
+  const double fu = u - iu, fv = v - iv;
+  const float* p = &table_pairs_[(static_cast<size_t>(iv) * kTableTexPx + iu) * 2];
+  return (1 - fv) * ((1 - fu) * p[0] + fu * p[2]) + fv * ((1 - fu) * p[1] + fu * p[3]);
+}
+
+Eigen::Matrix3d MarkerRenderer::texels_from_image(const Eigen::Isometry3d& T_C_U) const {
+  // table plane (m) to texels: u = (x - origin) * scale, v = (-y - origin) * scale
+  constexpr double k = kTableTexPx / kTableTexM;
+  Eigen::Matrix3d A;
+  A << k, 0, -kTableTexOrigin * k, 0, -k, -kTableTexOrigin * k, 0, 0, 1;
+  return A * plane_from_image(T_C_U * Eigen::Translation3d(0, 0, p_.table_z_m));
+}
 
 double MarkerRenderer::plate_value(const Eigen::Matrix3d& Hm, const Eigen::Vector3d& r, Occluder occ) const {
   const Eigen::Vector3d q = Hm * r;
@@ -180,33 +201,35 @@ void MarkerRenderer::accumulate(const Eigen::Isometry3d& T_C_U, const std::optio
   }
 }
 
-cv::Mat MarkerRenderer::render(const FrameRequest& f) {
+std::vector<std::optional<Eigen::Isometry3d>> MarkerRenderer::exposure_poses(const FrameRequest& f) const {
+  if (!(f.T_C_A && f.T_C_A_start && f.T_C_A_end)) return {f.T_C_A};
+  // as many sub-exposures as the marker's corners move in pixels (up to 8)
+  const auto c = marker_corners();
+  const auto a = project(*f.T_C_A_start, c), b = project(*f.T_C_A_end, c);
+  double px = 0;
+  for (size_t i = 0; i < a.size(); ++i) px = std::max(px, std::hypot(a[i].x - b[i].x, a[i].y - b[i].y));
+  const int steps = std::clamp(static_cast<int>(std::ceil(px)), 1, 8);
+  if (steps == 1) return {f.T_C_A};
+  std::vector<std::optional<Eigen::Isometry3d>> poses;
+  for (int k = 0; k < steps; ++k) {
+    const double w = (k + 0.5) / steps;
+    Eigen::Isometry3d m = Eigen::Isometry3d::Identity();
+    m.translation() = (1 - w) * f.T_C_A_start->translation() + w * f.T_C_A_end->translation();
+    m.linear() = Eigen::Quaterniond(f.T_C_A_start->linear())
+                     .slerp(w, Eigen::Quaterniond(f.T_C_A_end->linear()))
+                     .toRotationMatrix();
+    poses.emplace_back(m);
+  }
+  return poses;
+}
+
+cv::Mat MarkerRenderer::render_full_frame(const FrameRequest& f) {
   const int W = p_.camera.width, H = p_.camera.height;
   cv::Mat acc = cv::Mat::zeros(H, W, CV_32F);
-  int steps = 1;
-  if (f.T_C_A && f.T_C_A_start && f.T_C_A_end) {
-    // as many sub-exposures as the marker's corners move in pixels (up to 8)
-    const auto c = marker_corners();
-    const auto a = project(*f.T_C_A_start, c), b = project(*f.T_C_A_end, c);
-    double px = 0;
-    for (size_t i = 0; i < a.size(); ++i) px = std::max(px, std::hypot(a[i].x - b[i].x, a[i].y - b[i].y));
-    steps = std::clamp(static_cast<int>(std::ceil(px)), 1, 8);
-  }
-  for (int k = 0; k < steps; ++k) {
-    std::optional<Eigen::Isometry3d> T = f.T_C_A;
-    if (steps > 1) {
-      const double w = (k + 0.5) / steps;
-      Eigen::Isometry3d m = Eigen::Isometry3d::Identity();
-      m.translation() = (1 - w) * f.T_C_A_start->translation() + w * f.T_C_A_end->translation();
-      m.linear() = Eigen::Quaterniond(f.T_C_A_start->linear())
-                       .slerp(w, Eigen::Quaterniond(f.T_C_A_end->linear()))
-                       .toRotationMatrix();
-      T = m;
-    }
-    accumulate(f.T_C_U, T, f.occluder, T ? plate_box(*T) : cv::Rect(), acc);
-  }
-  acc /= static_cast<float>(steps);
-  // illumination, then read noise and shot noise (cv::RNG: fast, and seeded like the rest)
+  const auto poses = exposure_poses(f);
+  for (const auto& T : poses) accumulate(f.T_C_U, T, f.occluder, T ? plate_box(*T) : cv::Rect(), acc);
+  acc /= static_cast<float>(poses.size());
+  // illumination, then read noise and shot noise
   cv::Mat lit = acc.mul(gain_);
   cv::Mat n1(H, W, CV_32F), n2(H, W, CV_32F), shot;
   noise_rng_.fill(n1, cv::RNG::NORMAL, 0.0, p_.read_noise_dn);
@@ -215,6 +238,123 @@ cv::Mat MarkerRenderer::render(const FrameRequest& f) {
   cv::Mat noisy = lit + n1 + shot.mul(n2);
   cv::Mat out;
   noisy.convertTo(out, CV_8U);  // rounds and saturates
+  return out;
+}
+
+void MarkerRenderer::update_background(const Eigen::Isometry3d& T_C_U) {
+  if (background_pose_ && *background_pose_ == T_C_U.matrix()) return;
+  background_pose_ = T_C_U.matrix();
+  ++stats_.background_renders;
+  const Eigen::Matrix3d G = texels_from_image(T_C_U);
+  background_.create(p_.camera.height, p_.camera.width, CV_32F);
+  for (int v = 0; v < background_.rows; ++v) {
+    const cv::Vec2d* ray = rays1_.ptr<cv::Vec2d>(v);
+    float* out = background_.ptr<float>(v);
+    for (int u = 0; u < background_.cols; ++u) out[u] = static_cast<float>(table_through(G, ray[u][0], ray[u][1]));
+  }
+  background_lit_ = background_.mul(gain_);
+}
+
+cv::Mat MarkerRenderer::plate_mask(const Eigen::Isometry3d& T_C_A, const cv::Rect& region) const {
+  // The plate's outline (with plate_box's 10 % margin) through the camera model, 8 points a
+  // side so that the lens' curvature stays inside, filled and grown by 2 px.
+  const double hx = (p_.board.empty() ? p_.plate_side_m : p_.board_width_m) / 2 * 1.1;
+  const double hy = (p_.board.empty() ? p_.plate_side_m : p_.board_height_m) / 2 * 1.1;
+  const std::vector<cv::Point2d> corners = {{-hx, hy}, {hx, hy}, {hx, -hy}, {-hx, -hy}};
+  std::vector<cv::Point3d> outline;
+  for (size_t i = 0; i < 4; ++i)
+    for (int k = 0; k < 8; ++k) {
+      const cv::Point2d p = corners[i] + (corners[(i + 1) % 4] - corners[i]) * (k / 8.0);
+      if ((T_C_A * Eigen::Vector3d(p.x, p.y, 0)).z() <= 0.01) return cv::Mat(region.size(), CV_8U, cv::Scalar(1));
+      outline.emplace_back(p.x, p.y, 0);
+    }
+  std::vector<cv::Point> poly;
+  for (const auto& q : project(T_C_A, outline)) poly.emplace_back(cvRound(q.x) - region.x, cvRound(q.y) - region.y);
+  cv::Mat mask = cv::Mat::zeros(region.size(), CV_8U);
+  cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{poly}, cv::Scalar(1));
+  cv::dilate(mask, mask, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
+  return mask;
+}
+
+void MarkerRenderer::add_plate_region(const Eigen::Isometry3d& T_C_U, const std::optional<Eigen::Isometry3d>& T_C_A,
+                                      Occluder occ, const cv::Rect& region, cv::Mat& acc) const {
+  // accumulate()'s sums, traced only where this sub-exposure's plate can be; elsewhere the pixel
+  // is the background, the table traced at the pixel's centre
+  const cv::Mat mask = plate_mask(*T_C_A, region);
+  const int s = std::max(1, p_.supersample);
+  const Eigen::Matrix3d G = texels_from_image(T_C_U);
+  const Eigen::Matrix3d Hm = plane_from_image(*T_C_A);
+  for (int v = region.y; v < region.y + region.height; ++v) {
+    float* out = acc.ptr<float>(v - region.y) - region.x;
+    const uint8_t* in_plate = mask.ptr<uint8_t>(v - region.y) - region.x;
+    const float* bg = background_.ptr<float>(v);
+    for (int u = region.x; u < region.x + region.width; ++u) {
+      if (!in_plate[u]) {
+        out[u] += bg[u];
+        continue;
+      }
+      double sum = 0;
+      for (int sv = 0; sv < s; ++sv) {
+        const cv::Vec2d* sub = rays_.ptr<cv::Vec2d>(v * s + sv) + u * s;
+        for (int su = 0; su < s; ++su) {
+          const double pv = plate_value(Hm, Eigen::Vector3d(sub[su][0], sub[su][1], 1.0), occ);
+          sum += pv >= 0 ? pv : table_through(G, sub[su][0], sub[su][1]);
+        }
+      }
+      out[u] += static_cast<float>(sum / (s * s));
+    }
+  }
+}
+
+cv::Mat MarkerRenderer::render(const FrameRequest& f) {
+  const int W = p_.camera.width, H = p_.camera.height;
+  ++stats_.frames;
+  update_background(f.T_C_U);
+  const auto poses = exposure_poses(f);
+  // the region any sub-exposure's plate can cover; accumulate() traces the plate only where
+  // the marker faces the camera
+  auto visible = [](const std::optional<Eigen::Isometry3d>& T) {
+    return T && T->translation().z() > 0 && T->linear().col(2).dot(T->translation()) < 0;
+  };
+  cv::Rect region;
+  for (const auto& T : poses)
+    if (visible(T)) region |= plate_box(*T);
+  stats_.last_region = region;
+  cv::Mat acc = cv::Mat::zeros(region.size(), CV_32F);
+  for (const auto& T : poses) {
+    if (region.empty()) break;
+    stats_.region_pixels += region.area();
+    if (visible(T)) {
+      add_plate_region(f.T_C_U, T, f.occluder, region, acc);
+    } else {
+      acc += background_(region);
+    }
+  }
+  acc /= static_cast<float>(poses.size());
+  // illumination, then read and shot noise: one normal deviate per pixel with both variances
+  // (the sum of two independent normals), sigma^2 = read^2 + shot^2 * intensity
+  const float read2 = static_cast<float>(p_.read_noise_dn * p_.read_noise_dn);
+  const float shot2 = static_cast<float>(p_.shot_noise * p_.shot_noise);
+  cv::Mat out(H, W, CV_8U);
+  lit_row_.resize(static_cast<size_t>(W));
+  normal_row_.resize(static_cast<size_t>(W));
+  for (int v = 0; v < H; ++v) {
+    const float* lit = background_lit_.ptr<float>(v);
+    if (v >= region.y && v < region.y + region.height) {
+      std::copy(lit, lit + W, lit_row_.begin());
+      const float* a = acc.ptr<float>(v - region.y);
+      const float* g = gain_.ptr<float>(v) + region.x;
+      for (int u = 0; u < region.width; ++u) lit_row_[static_cast<size_t>(region.x + u)] = a[u] * g[u];
+      lit = lit_row_.data();
+    }
+    noise_.fill(normal_row_.data(), W);
+    const float* z = normal_row_.data();
+    uint8_t* o = out.ptr<uint8_t>(v);
+    for (int u = 0; u < W; ++u) {
+      const float l = lit[u];
+      o[u] = cv::saturate_cast<uint8_t>(l + std::sqrt(read2 + shot2 * std::max(l, 0.f)) * z[u]);
+    }
+  }
   return out;
 }
 

@@ -4,6 +4,14 @@
 // the distortion model), supersampled edges, motion blur by integrating over the exposure,
 // uneven lighting (vignetting, gradient), shot and read noise, and occluders. Pure and seeded;
 // the accuracy tests render through this same class.
+//
+// What a frame costs: the table seen through the camera is traced once per camera pose (a fixed
+// camera: once), and each frame re-traces only the region the plate can cover over the exposure,
+// then adds noise from a fast generator. render_full_frame() is the same model traced over every
+// pixel of every sub-exposure with cv::RNG's noise: the reference the tests hold render() to and
+// the benchmark's baseline.
+#include "fast_normal.hpp"
+
 #include <tandem/camera_model.hpp>
 #include <tandem/rng.hpp>
 
@@ -38,6 +46,14 @@ struct SceneParams {
 
 enum class Occluder { None, Full, Corner };
 
+// What render() traced: the ctest of the renderer benchmark checks its paths with these.
+struct RenderStats {
+  int64_t frames = 0;
+  int64_t background_renders = 0;  // frames whose table was traced anew (the camera had moved)
+  int64_t region_pixels = 0;       // plate-region pixels traced, summed over frames and sub-exposures
+  cv::Rect last_region;            // the last frame's plate region (empty: no plate in view)
+};
+
 struct FrameRequest {
   Eigen::Isometry3d T_C_U;                                  // world (table) into camera
   std::optional<Eigen::Isometry3d> T_C_A;                   // marker at mid-exposure; nothing: no robot in view
@@ -50,6 +66,9 @@ class MarkerRenderer {
   explicit MarkerRenderer(const SceneParams& p);
   // An 8-bit grey image of the camera's size.
   cv::Mat render(const FrameRequest& f);
+  // The same image model, every pixel traced in every sub-exposure, noise from cv::RNG.
+  cv::Mat render_full_frame(const FrameRequest& f);
+  const RenderStats& stats() const { return stats_; }
   const SceneParams& params() const { return p_; }
   // The marker's corners in A (m): TL, TR, BR, BL as OpenCV's detector orders them.
   std::vector<cv::Point3d> marker_corners() const;
@@ -57,19 +76,37 @@ class MarkerRenderer {
   std::vector<cv::Point2d> project(const Eigen::Isometry3d& T_C_A, const std::vector<cv::Point3d>& pts_A) const;
 
  private:
+  // The marker's pose in each sub-exposure (one: no motion blur; nothing: no robot in view).
+  std::vector<std::optional<Eigen::Isometry3d>> exposure_poses(const FrameRequest& f) const;
+  // Traces the table at each pixel centre for this camera pose, unless it is the last one's.
+  void update_background(const Eigen::Isometry3d& T_C_U);
+  void add_plate_region(const Eigen::Isometry3d& T_C_U, const std::optional<Eigen::Isometry3d>& T_C_A, Occluder occ,
+                        const cv::Rect& region, cv::Mat& acc) const;
   void accumulate(const Eigen::Isometry3d& T_C_U, const std::optional<Eigen::Isometry3d>& T_C_A, Occluder occ,
                   const cv::Rect& plate_box, cv::Mat& acc) const;
   double plate_value(const Eigen::Matrix3d& Hm, const Eigen::Vector3d& r, Occluder occ) const;
   cv::Rect plate_box(const Eigen::Isometry3d& T_C_A) const;
-  double table_albedo(double x, double y) const;
+  double table_albedo(double x, double y) const;  // at a point of the table plane (m)
+  double texel(double u, double v) const;         // bilinear, at texel coordinates
+  // texel coordinates from normalised image coordinates, for this camera pose
+  Eigen::Matrix3d texels_from_image(const Eigen::Isometry3d& T_C_U) const;
+  double table_through(const Eigen::Matrix3d& G, double x, double y) const;  // the table along a ray
+  // 1 where a sub-exposure's plate may cover a pixel of `region` (CV_8U, region-sized)
+  cv::Mat plate_mask(const Eigen::Isometry3d& T_C_A, const cv::Rect& region) const;
   SceneParams p_;
   Rng rng_;
   cv::RNG noise_rng_;
-  cv::Mat rays_;        // CV_64FC2, supersampled grid of undistorted normalised coordinates
-  cv::Mat rays1_;       // CV_64FC2, one ray per pixel centre
-  cv::Mat marker_img_;  // CV_8U marker with its black border, one pixel per cell sub-square
-  cv::Mat table_tex_;   // CV_32F albedo of the table, 1 px = 1 mm
-  cv::Mat gain_;        // CV_32F illumination per output pixel
+  cv::Mat rays_;                    // CV_64FC2, supersampled grid of undistorted normalised coordinates
+  cv::Mat rays1_;                   // CV_64FC2, one ray per pixel centre
+  cv::Mat marker_img_;              // CV_8U marker with its black border, one pixel per cell sub-square
+  std::vector<float> table_pairs_;  // the table's albedo, 1 texel = 1 mm, as (row i, row i + 1) pairs
+  cv::Mat gain_;                    // CV_32F illumination per output pixel
+  FastNormal noise_;
+  RenderStats stats_;
+  std::optional<Eigen::Matrix4d> background_pose_;  // T_C_U the background was traced for
+  cv::Mat background_;                              // CV_32F table albedo at each pixel centre
+  cv::Mat background_lit_;                          // ... times the illumination
+  std::vector<float> lit_row_, normal_row_;
 };
 
 }  // namespace tandem::camera

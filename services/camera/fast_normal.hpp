@@ -1,0 +1,98 @@
+#pragma once
+// Gaussian noise fast enough for every pixel of every simulated frame: xoshiro256+ for the bits
+// and Marsaglia & Tsang's ziggurat (128 layers) for the normal deviates. cv::RNG's NORMAL fill
+// cost about 4 ms per 640x480 frame, more than the rest of the render. Seeded: a seed gives one
+// sequence. Layer index and value come from disjoint bits of one draw (Doornik's remark on the
+// original's correlation between them).
+#include <array>
+#include <cmath>
+#include <cstdint>
+
+namespace tandem::camera {
+
+class FastNormal {
+ public:
+  explicit FastNormal(uint64_t seed) {
+    // splitmix64 spreads any seed (0 included) over xoshiro's state
+    for (auto& s : s_) {
+      seed += 0x9e3779b97f4a7c15ULL;
+      uint64_t z = seed;
+      z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+      z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+      s = z ^ (z >> 31);
+    }
+    const double m1 = 2147483648.0, vn = 9.91256303526217e-3;
+    double dn = 3.442619855899, tn = dn;
+    const double q = vn / std::exp(-0.5 * dn * dn);
+    kn_[0] = static_cast<uint32_t>((dn / q) * m1);
+    kn_[1] = 0;
+    wn_[0] = static_cast<float>(q / m1);
+    wn_[127] = static_cast<float>(dn / m1);
+    fn_[0] = 1.f;
+    fn_[127] = static_cast<float>(std::exp(-0.5 * dn * dn));
+    for (int i = 126; i >= 1; --i) {
+      dn = std::sqrt(-2.0 * std::log(vn / dn + std::exp(-0.5 * dn * dn)));
+      kn_[i + 1] = static_cast<uint32_t>((dn / tn) * m1);
+      tn = dn;
+      fn_[i] = static_cast<float>(std::exp(-0.5 * dn * dn));
+      wn_[i] = static_cast<float>(dn / m1);
+    }
+  }
+
+  // A standard normal deviate.
+  float operator()() {
+    const uint64_t x = next();
+    const auto hz = static_cast<int32_t>(x >> 32);
+    const auto iz = static_cast<unsigned>(x & 127);
+    if (static_cast<uint32_t>(std::abs(static_cast<int64_t>(hz))) < kn_[iz]) return static_cast<float>(hz) * wn_[iz];
+    return tail(hz, iz);
+  }
+
+  // n standard normal deviates into out.
+  void fill(float* out, int n) {
+    for (int i = 0; i < n; ++i) out[i] = (*this)();
+  }
+
+  uint64_t next() {
+    const uint64_t result = s_[0] + s_[3];
+    const uint64_t t = s_[1] << 17;
+    s_[2] ^= s_[0];
+    s_[3] ^= s_[1];
+    s_[1] ^= s_[2];
+    s_[0] ^= s_[3];
+    s_[2] ^= t;
+    s_[3] = (s_[3] << 45) | (s_[3] >> 19);
+    return result;
+  }
+
+ private:
+  // uniform in (0, 1), never 0 (it goes into a log)
+  double uniform() { return (static_cast<double>(next() >> 11) + 0.5) * 0x1.0p-53; }
+
+  // the rare draws outside a layer's rectangle: the wedges and the base strip's tail
+  float tail(int32_t hz, unsigned iz) {
+    constexpr double r = 3.442620;  // start of the right tail
+    for (;;) {
+      const double x = hz * static_cast<double>(wn_[iz]);
+      if (iz == 0) {
+        double xt, y;
+        do {
+          xt = -std::log(uniform()) / r;
+          y = -std::log(uniform());
+        } while (y + y < xt * xt);
+        return static_cast<float>(hz > 0 ? r + xt : -r - xt);
+      }
+      if (fn_[iz] + uniform() * (fn_[iz - 1] - fn_[iz]) < std::exp(-0.5 * x * x)) return static_cast<float>(x);
+      const uint64_t d = next();
+      hz = static_cast<int32_t>(d >> 32);
+      iz = static_cast<unsigned>(d & 127);
+      if (static_cast<uint32_t>(std::abs(static_cast<int64_t>(hz))) < kn_[iz]) return static_cast<float>(hz) * wn_[iz];
+    }
+  }
+
+  std::array<uint64_t, 4> s_{};
+  std::array<uint32_t, 128> kn_{};
+  std::array<float, 128> wn_{}, fn_{};
+};
+
+}  // namespace tandem::camera

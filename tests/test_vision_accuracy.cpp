@@ -73,16 +73,12 @@ double quantile(std::vector<double> v, double q) {
   return v[static_cast<size_t>(q * (v.size() - 1))];
 }
 
-}  // namespace
-
-TEST_CASE("accuracy grid: >= 99 % detected, translation median <= 2 mm, p95 <= 5 mm") {
-  camera::MarkerRenderer renderer(scene());
-  const CellGeometry cell = cell_for_tests();
-  auto dict = cv::aruco::getPredefinedDictionary(cell.marker.dictionary);
-  auto params = vision::detector_parameters();
+// The accuracy grid's views: distances 0.3-1.2 m, tilts to 45 deg, three offsets, random yaw and
+// motion blur; fn(image, T_C_A, true corners) for each marker >= 30 px wide wholly in view with
+// its white quiet zone.
+template <class Fn>
+void for_each_grid_view(camera::MarkerRenderer& renderer, Fn fn) {
   Rng rng(17);
-  int eligible = 0, detected = 0;
-  std::vector<double> errors;
   for (double d : {0.3, 0.45, 0.6, 0.75, 0.9, 1.05, 1.2}) {
     for (double tilt_deg : {0.0, 15.0, 30.0, 45.0}) {
       for (int az = 0; az < (tilt_deg == 0 ? 1 : 4); ++az) {
@@ -94,35 +90,47 @@ TEST_CASE("accuracy grid: >= 99 % detected, translation median <= 2 mm, p95 <= 5
           const auto truth = renderer.project(T, renderer.marker_corners());
           const double width = std::max(cv::norm(truth[0] - truth[1]), cv::norm(truth[1] - truth[2]));
           if (width < 30) continue;
-          // only markers wholly in view, with their white quiet zone
           bool inside = true;
           for (const auto& q :
                renderer.project(T, {{-0.07, 0.07, 0}, {0.07, 0.07, 0}, {0.07, -0.07, 0}, {-0.07, -0.07, 0}}))
             inside = inside && q.x >= 2 && q.y >= 2 && q.x <= 637 && q.y <= 477;
-          if (!inside) continue;
-          ++eligible;
-          std::vector<std::vector<cv::Point2f>> corners;
-          std::vector<int> ids;
-          cv::aruco::detectMarkers(img, dict, corners, ids, params);
-          auto it = std::find(ids.begin(), ids.end(), 1);
-          if (it == ids.end()) continue;
-          ++detected;
-          auto& c = corners[static_cast<size_t>(it - ids.begin())];
-          {  // the vision service's corner path: CORNER_REFINE_SUBPIX, then fitted edge lines
-            std::array<cv::Point2f, 4> a{c[0], c[1], c[2], c[3]};
-            vision::refine_corners_by_edges(img, a, cv::Mat(cell.camera.K), cv::Mat(cell.camera.distortion));
-            c.assign(a.begin(), a.end());
-          }
-          const std::array<cv::Point2f, 4> a{c[0], c[1], c[2], c[3]};
-          auto poses = vision::marker_pose_candidates(a, cell.marker.side_m, cv::Mat(cell.camera.K),
-                                                      cv::Mat(cell.camera.distortion));
-          REQUIRE(!poses.empty());
-          vision::refine_pose(poses[0], a, cell.marker.side_m, cv::Mat(cell.camera.K), cv::Mat(cell.camera.distortion));
-          errors.push_back((poses[0].T_C_A.translation() - T.translation()).norm());
+          if (inside) fn(img, T, truth);
         }
       }
     }
   }
+}
+
+}  // namespace
+
+TEST_CASE("accuracy grid: >= 99 % detected, translation median <= 2 mm, p95 <= 5 mm") {
+  camera::MarkerRenderer renderer(scene());
+  const CellGeometry cell = cell_for_tests();
+  auto dict = cv::aruco::getPredefinedDictionary(cell.marker.dictionary);
+  auto params = vision::detector_parameters();
+  int eligible = 0, detected = 0;
+  std::vector<double> errors;
+  for_each_grid_view(renderer, [&](const cv::Mat& img, const Eigen::Isometry3d& T, const std::vector<cv::Point2d>&) {
+    ++eligible;
+    std::vector<std::vector<cv::Point2f>> corners;
+    std::vector<int> ids;
+    cv::aruco::detectMarkers(img, dict, corners, ids, params);
+    auto it = std::find(ids.begin(), ids.end(), 1);
+    if (it == ids.end()) return;
+    ++detected;
+    auto& c = corners[static_cast<size_t>(it - ids.begin())];
+    {  // the vision service's corner path: CORNER_REFINE_SUBPIX, then fitted edge lines
+      std::array<cv::Point2f, 4> a{c[0], c[1], c[2], c[3]};
+      vision::refine_corners_by_edges(img, a, cv::Mat(cell.camera.K), cv::Mat(cell.camera.distortion));
+      c.assign(a.begin(), a.end());
+    }
+    const std::array<cv::Point2f, 4> a{c[0], c[1], c[2], c[3]};
+    auto poses =
+        vision::marker_pose_candidates(a, cell.marker.side_m, cv::Mat(cell.camera.K), cv::Mat(cell.camera.distortion));
+    REQUIRE(!poses.empty());
+    vision::refine_pose(poses[0], a, cell.marker.side_m, cv::Mat(cell.camera.K), cv::Mat(cell.camera.distortion));
+    errors.push_back((poses[0].T_C_A.translation() - T.translation()).norm());
+  });
   const double rate = static_cast<double>(detected) / eligible;
   const double median = quantile(errors, 0.5), p95 = quantile(errors, 0.95);
   std::printf(
@@ -133,6 +141,48 @@ TEST_CASE("accuracy grid: >= 99 % detected, translation median <= 2 mm, p95 <= 5
   CHECK(rate >= 0.99);
   CHECK(median <= 0.002);
   CHECK(p95 <= 0.005);
+}
+
+TEST_CASE("accuracy grid, cold path: the decimated search finds what the full-resolution one finds, corners as good") {
+  camera::MarkerRenderer renderer(scene());
+  vision::TrackerParams decimated, full;
+  decimated.roi_tracking = full.roi_tracking = false;
+  decimated.plane_constraint = full.plane_constraint = false;
+  decimated.max_normal_deviation_deg = full.max_normal_deviation_deg = 180;
+  full.cold_decimation = 1;
+  REQUIRE(decimated.cold_decimation == 2);  // the service's default is what is tested
+  // every view a first frame: a tracker without history
+  auto corner_errors = [](const vision::Detection& d, const std::vector<cv::Point2d>& truth, std::vector<double>& e) {
+    for (int i = 0; i < 4; ++i) e.push_back(std::hypot(d.corners[i].x - truth[i].x, d.corners[i].y - truth[i].y));
+  };
+  int eligible = 0, found_decimated = 0, found_full = 0, by_decimation = 0;
+  std::vector<double> err_decimated, err_full;
+  for_each_grid_view(renderer,
+                     [&](const cv::Mat& img, const Eigen::Isometry3d&, const std::vector<cv::Point2d>& truth) {
+                       ++eligible;
+                       vision::MarkerTracker a(decimated, cell_for_tests()), b(full, cell_for_tests());
+                       const vision::Detection da = a.process(img, 1000000, Eigen::Isometry3d::Identity());
+                       const vision::Detection db = b.process(img, 1000000, Eigen::Isometry3d::Identity());
+                       CHECK(!db.used_decimated);
+                       if (da.detected) {
+                         ++found_decimated;
+                         by_decimation += da.used_decimated;
+                         corner_errors(da, truth, err_decimated);
+                       }
+                       if (db.detected) {
+                         ++found_full;
+                         corner_errors(db, truth, err_full);
+                       }
+                     });
+  const double med_decimated = quantile(err_decimated, 0.5), med_full = quantile(err_full, 0.5);
+  std::printf(
+      "accuracy grid, cold path: decimated %d/%d detected (corner error median %.4f px, p95 %.4f px), full resolution "
+      "%d/%d (median %.4f px, p95 %.4f px)\n",
+      found_decimated, eligible, med_decimated, quantile(err_decimated, 0.95), found_full, eligible, med_full,
+      quantile(err_full, 0.95));
+  CHECK(found_decimated >= found_full);
+  CHECK(by_decimation == found_decimated);
+  CHECK(med_decimated <= med_full * 1.02);
 }
 
 TEST_CASE("moving sequences: no published pose is flipped (orientation error always < 5 deg)") {

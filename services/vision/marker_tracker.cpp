@@ -34,7 +34,10 @@ MarkerTracker::MarkerTracker(const TrackerParams& p, const CellGeometry& cell)
       cell_(cell),
       dict_(cv::aruco::getPredefinedDictionary(cell.marker.dictionary)),
       params_(detector_parameters()),
-      roi_params_(detector_parameters()) {
+      roi_params_(detector_parameters()),
+      decimated_params_(detector_parameters()) {
+  // corners are refined in the full image (detect_decimated), not in the decimated one
+  decimated_params_->cornerRefinementMethod = cv::aruco::CORNER_REFINE_NONE;
   K_ = cv::Mat(cell.camera.K).clone();
   D_ = cv::Mat(cell.camera.distortion).clone();
 }
@@ -69,6 +72,24 @@ bool MarkerTracker::detect(const cv::Mat& gray, const cv::Rect& roi,
     found = true;
   }
   return found;
+}
+
+bool MarkerTracker::detect_decimated(const cv::Mat& gray, std::array<cv::Point2f, 4>& out) {
+  cv::resize(gray, decimated_, cv::Size(gray.cols / p_.cold_decimation, gray.rows / p_.cold_decimation), 0, 0,
+             cv::INTER_AREA);
+  if (!detect(decimated_, cv::Rect(0, 0, decimated_.cols, decimated_.rows), decimated_params_, out)) return false;
+  // a decimated pixel's centre x maps to (x + 0.5) * scale - 0.5 in the full image
+  const float sx = static_cast<float>(gray.cols) / static_cast<float>(decimated_.cols);
+  const float sy = static_cast<float>(gray.rows) / static_cast<float>(decimated_.rows);
+  std::vector<cv::Point2f> full;
+  for (const auto& c : out) full.emplace_back((c.x + 0.5f) * sx - 0.5f, (c.y + 0.5f) * sy - 0.5f);
+  // then what detectMarkers' CORNER_REFINE_SUBPIX does, in the full image
+  const int win = params_->cornerRefinementWinSize;
+  cv::cornerSubPix(gray, full, cv::Size(win, win), cv::Size(-1, -1),
+                   cv::TermCriteria(cv::TermCriteria::MAX_ITER | cv::TermCriteria::EPS,
+                                    params_->cornerRefinementMaxIterations, params_->cornerRefinementMinAccuracy));
+  std::copy(full.begin(), full.end(), out.begin());
+  return true;
 }
 
 std::optional<MarkerTracker::Roi> MarkerTracker::predicted_roi(Utime t, const Eigen::Isometry3d& T_U_C,
@@ -137,7 +158,15 @@ Detection MarkerTracker::process(const cv::Mat& gray, Utime t, const Eigen::Isom
       ++(found ? c_.roi_hits : c_.roi_misses);
     }
   }
-  if (!found) found = detect(gray, cv::Rect(0, 0, gray.cols, gray.rows), params_, corners);
+  if (!found) {
+    ++c_.full_frame_searches;
+    if (p_.cold_decimation > 1) {
+      found = d.used_decimated = detect_decimated(gray, corners);
+      c_.decimated_hits += found;
+    } else {
+      found = detect(gray, cv::Rect(0, 0, gray.cols, gray.rows), params_, corners);
+    }
+  }
   if (!found) {
     d.reason = "absent";
     return d;

@@ -17,7 +17,10 @@ namespace tandem::vision {
 
 struct TrackerParams {
   bool roi_tracking = true;
-  bool edge_refinement = true;       // after CORNER_REFINE_SUBPIX: corners from fitted edge lines
+  bool edge_refinement = true;  // after CORNER_REFINE_SUBPIX: corners from fitted edge lines
+  // The full-frame search (first frame, re-acquisition) looks for the marker in an image this
+  // many times smaller, then refines its corners in the full image (1: search at full size).
+  int cold_decimation = 2;
   double roi_margin = 0.5;           // ROI = predicted marker box grown by this many marker widths
   double track_timeout_s = 0.5;      // older tracks are not used for ROI or flip checks
   double max_reprojection_px = 2.0;  // worse fits are rejected
@@ -46,11 +49,13 @@ struct Detection {
   Eigen::Vector3d robot_U = Eigen::Vector3d::Zero();  // robot origin M in U
   double reprojection_px = 0;
   bool used_roi = false;
+  bool used_decimated = false;  // found by the decimated full-frame search
 };
 
 struct TrackerCounters {
   int64_t frames = 0, detected = 0, roi_hits = 0, roi_misses = 0, rejected_flip = 0, rejected_ambiguous = 0,
           rejected_reprojection = 0, rejected_normal = 0, edge_refined = 0;
+  int64_t full_frame_searches = 0, decimated_hits = 0;  // the cold path, and its finds
 };
 
 cv::Ptr<cv::aruco::DetectorParameters> detector_parameters();
@@ -66,6 +71,7 @@ class MarkerTracker {
  private:
   bool detect(const cv::Mat& gray, const cv::Rect& roi, const cv::Ptr<cv::aruco::DetectorParameters>& params,
               std::array<cv::Point2f, 4>& corners) const;
+  bool detect_decimated(const cv::Mat& gray, std::array<cv::Point2f, 4>& corners);
   struct Roi {
     cv::Rect box;
     double marker_px;  // expected marker width
@@ -75,7 +81,8 @@ class MarkerTracker {
   TrackerParams p_;
   CellGeometry cell_;
   cv::Ptr<cv::aruco::Dictionary> dict_;
-  cv::Ptr<cv::aruco::DetectorParameters> params_, roi_params_;
+  cv::Ptr<cv::aruco::DetectorParameters> params_, roi_params_, decimated_params_;
+  cv::Mat decimated_;  // the last decimated frame (kept: no allocation per search)
   cv::Mat K_, D_;
   struct Track {
     Utime t;

@@ -56,6 +56,20 @@ if(TANDEM_BUILD_BENCHMARKS)
   add_executable(tandem_bench bench/bench_main.cpp bench/bench_vision.cpp bench/bench_switcher.cpp)
   target_link_libraries(tandem_bench PRIVATE tandem_offline tandem_ekf_family_lib benchmark::benchmark)
   target_compile_definitions(tandem_bench PRIVATE TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  # AprilTag 3 (Debian's libapriltag-dev) only as the vision benchmark's peer; optional
+  find_path(APRILTAG_INCLUDE_DIR apriltag/apriltag.h)
+  find_library(APRILTAG_LIBRARY apriltag)
+  set(expect_apriltag "")
+  if(APRILTAG_INCLUDE_DIR AND APRILTAG_LIBRARY)
+    target_compile_definitions(tandem_bench PRIVATE TANDEM_HAVE_APRILTAG)
+    target_link_libraries(tandem_bench PRIVATE ${APRILTAG_LIBRARY})
+    set(expect_apriltag 1)
+  else()
+    message(STATUS "libapriltag not found: the vision benchmark runs without its AprilTag 3 peer")
+  endif()
+  add_test(NAME vision_benchmarks_run COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bench/run_vision_bench_smoke.sh
+    $<TARGET_FILE:tandem_bench>)
+  set_tests_properties(vision_benchmarks_run PROPERTIES TIMEOUT 300 ENVIRONMENT "TANDEM_EXPECT_APRILTAG=${expect_apriltag}")
 endif()
 
 # libFuzzer targets (clang-14): guarded decode of every lcmtype, the log reader, the config

@@ -12,7 +12,7 @@ namespace tandem::camera {
 
 class FastNormal {
  public:
-  explicit FastNormal(uint64_t seed) {
+  explicit FastNormal(uint64_t seed) : t_(tables()) {
     // splitmix64 spreads any seed (0 included) over xoshiro's state
     for (auto& s : s_) {
       seed += 0x9e3779b97f4a7c15ULL;
@@ -21,22 +21,6 @@ class FastNormal {
       z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
       s = z ^ (z >> 31);
     }
-    const double m1 = 2147483648.0, vn = 9.91256303526217e-3;
-    double dn = 3.442619855899, tn = dn;
-    const double q = vn / std::exp(-0.5 * dn * dn);
-    kn_[0] = static_cast<uint32_t>((dn / q) * m1);
-    kn_[1] = 0;
-    wn_[0] = static_cast<float>(q / m1);
-    wn_[127] = static_cast<float>(dn / m1);
-    fn_[0] = 1.f;
-    fn_[127] = static_cast<float>(std::exp(-0.5 * dn * dn));
-    for (int i = 126; i >= 1; --i) {
-      dn = std::sqrt(-2.0 * std::log(vn / dn + std::exp(-0.5 * dn * dn)));
-      kn_[i + 1] = static_cast<uint32_t>((dn / tn) * m1);
-      tn = dn;
-      fn_[i] = static_cast<float>(std::exp(-0.5 * dn * dn));
-      wn_[i] = static_cast<float>(dn / m1);
-    }
   }
 
   // A standard normal deviate.
@@ -44,7 +28,8 @@ class FastNormal {
     const uint64_t x = next();
     const auto hz = static_cast<int32_t>(x >> 32);
     const auto iz = static_cast<unsigned>(x & 127);
-    if (static_cast<uint32_t>(std::abs(static_cast<int64_t>(hz))) < kn_[iz]) return static_cast<float>(hz) * wn_[iz];
+    if (static_cast<uint32_t>(std::abs(static_cast<int64_t>(hz))) < t_.kn[iz])
+      return static_cast<float>(hz) * t_.wn[iz];
     return tail(hz, iz);
   }
 
@@ -73,7 +58,7 @@ class FastNormal {
   float tail(int32_t hz, unsigned iz) {
     constexpr double r = 3.442620;  // start of the right tail
     for (;;) {
-      const double x = hz * static_cast<double>(wn_[iz]);
+      const double x = hz * static_cast<double>(t_.wn[iz]);
       if (iz == 0) {
         double xt, y;
         do {
@@ -82,17 +67,47 @@ class FastNormal {
         } while (y + y < xt * xt);
         return static_cast<float>(hz > 0 ? r + xt : -r - xt);
       }
-      if (fn_[iz] + uniform() * (fn_[iz - 1] - fn_[iz]) < std::exp(-0.5 * x * x)) return static_cast<float>(x);
+      if (t_.fn[iz] + uniform() * (t_.fn[iz - 1] - t_.fn[iz]) < std::exp(-0.5 * x * x)) return static_cast<float>(x);
       const uint64_t d = next();
       hz = static_cast<int32_t>(d >> 32);
       iz = static_cast<unsigned>(d & 127);
-      if (static_cast<uint32_t>(std::abs(static_cast<int64_t>(hz))) < kn_[iz]) return static_cast<float>(hz) * wn_[iz];
+      if (static_cast<uint32_t>(std::abs(static_cast<int64_t>(hz))) < t_.kn[iz])
+        return static_cast<float>(hz) * t_.wn[iz];
     }
   }
 
+  // the ziggurat's layers, the same for every generator (built once: a generator per image row
+  // is cheap)
+  struct Tables {
+    std::array<uint32_t, 128> kn{};
+    std::array<float, 128> wn{}, fn{};
+  };
+  static const Tables& tables() {
+    static const Tables t = [] {
+      Tables z;
+      const double m1 = 2147483648.0, vn = 9.91256303526217e-3;
+      double dn = 3.442619855899, tn = dn;
+      const double q = vn / std::exp(-0.5 * dn * dn);
+      z.kn[0] = static_cast<uint32_t>((dn / q) * m1);
+      z.kn[1] = 0;
+      z.wn[0] = static_cast<float>(q / m1);
+      z.wn[127] = static_cast<float>(dn / m1);
+      z.fn[0] = 1.f;
+      z.fn[127] = static_cast<float>(std::exp(-0.5 * dn * dn));
+      for (int i = 126; i >= 1; --i) {
+        dn = std::sqrt(-2.0 * std::log(vn / dn + std::exp(-0.5 * dn * dn)));
+        z.kn[i + 1] = static_cast<uint32_t>((dn / tn) * m1);
+        tn = dn;
+        z.fn[i] = static_cast<float>(std::exp(-0.5 * dn * dn));
+        z.wn[i] = static_cast<float>(dn / m1);
+      }
+      return z;
+    }();
+    return t;
+  }
+
+  const Tables& t_;
   std::array<uint64_t, 4> s_{};
-  std::array<uint32_t, 128> kn_{};
-  std::array<float, 128> wn_{}, fn_{};
 };
 
 }  // namespace tandem::camera

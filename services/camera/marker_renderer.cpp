@@ -1,5 +1,6 @@
 #include "marker_renderer.hpp"
 
+#include <Eigen/SVD>
 #include <opencv2/aruco.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -24,7 +25,7 @@ Eigen::Matrix3d plane_from_image(const Eigen::Isometry3d& T_C_P) {
 }  // namespace
 
 MarkerRenderer::MarkerRenderer(const SceneParams& p)
-    : p_(p), rng_(p.seed), noise_rng_(p.seed * 2654435761ULL + 1), noise_(p.seed * 0x9e3779b97f4a7c15ULL + 3) {
+    : p_(p), rng_(p.seed), noise_rng_(p.seed * 2654435761ULL + 1), noise_seed_(p.seed * 0x9e3779b97f4a7c15ULL + 3) {
   const int W = p.camera.width, H = p.camera.height, s = std::max(1, p.supersample);
   // one ray per sub-pixel, through the inverse of the distortion model
   std::vector<cv::Point2d> pix;
@@ -43,6 +44,10 @@ MarkerRenderer::MarkerRenderer(const SceneParams& p)
                       cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 20, 1e-10));
   rays1_ = cv::Mat(H, W, CV_64FC2);
   std::memcpy(rays1_.data, und.data(), und.size() * sizeof(cv::Point2d));
+  std::vector<cv::Mat> xy;
+  cv::split(rays1_, xy);
+  xy[0].convertTo(ray_x_, CV_32F);
+  xy[1].convertTo(ray_y_, CV_32F);
 
   auto dict = cv::aruco::getPredefinedDictionary(p.dictionary);
   cv::aruco::drawMarker(dict, p.marker_id, dict->markerSize + 2, marker_img_, 1);
@@ -63,13 +68,15 @@ MarkerRenderer::MarkerRenderer(const SceneParams& p)
     for (int j = 0; j < table_tex.cols; ++j)
       row[j] += 8.f * static_cast<float>(std::sin(j * 0.05 + 3 * std::sin(i * 0.004)));
   }
-  // each texel beside the one below it: a bilinear look-up reads 16 contiguous bytes
+  // Each texel beside the one below it, so that a bilinear look-up reads 8 contiguous bytes,
+  // in 1/256 grey levels: the part of the table a frame sees then fits the CPU's cache.
   table_pairs_.resize(static_cast<size_t>(kTableTexPx) * kTableTexPx * 2);
+  auto fixed = [](float albedo) { return static_cast<uint16_t>(std::clamp(albedo * 256.f + 0.5f, 0.f, 65535.f)); };
   for (int i = 0; i + 1 < kTableTexPx; ++i)
     for (int j = 0; j < kTableTexPx; ++j) {
-      float* pair = &table_pairs_[(static_cast<size_t>(i) * kTableTexPx + j) * 2];
-      pair[0] = table_tex.at<float>(i, j);
-      pair[1] = table_tex.at<float>(i + 1, j);
+      uint16_t* pair = &table_pairs_[(static_cast<size_t>(i) * kTableTexPx + j) * 2];
+      pair[0] = fixed(table_tex.at<float>(i, j));
+      pair[1] = fixed(table_tex.at<float>(i + 1, j));
     }
 
   gain_ = cv::Mat(H, W, CV_32F);
@@ -109,12 +116,20 @@ inline double MarkerRenderer::table_through(const Eigen::Matrix3d& G, double x, 
   return texel((G(0, 0) * x + G(0, 1) * y + G(0, 2)) / qz, (G(1, 0) * x + G(1, 1) * y + G(1, 2)) / qz);
 }
 
+inline float MarkerRenderer::texel_f(float u, float v) const {
+  if (!(u >= 0 && v >= 0 && u < kTableTexPx - 1 && v < kTableTexPx - 1)) return 60.f;  // floor beyond the table
+  const int iu = static_cast<int>(u), iv = static_cast<int>(v);
+  const float fu = u - static_cast<float>(iu), fv = v - static_cast<float>(iv);
+  const uint16_t* p = &table_pairs_[(static_cast<size_t>(iv) * kTableTexPx + iu) * 2];
+  return ((1 - fv) * ((1 - fu) * p[0] + fu * p[2]) + fv * ((1 - fu) * p[1] + fu * p[3])) * (1.f / 256);
+}
+
 inline double MarkerRenderer::texel(double u, double v) const {
   if (!(u >= 0 && v >= 0 && u < kTableTexPx - 1 && v < kTableTexPx - 1)) return 60.0;  // floor beyond the table
   const int iu = static_cast<int>(u), iv = static_cast<int>(v);
   const double fu = u - iu, fv = v - iv;
-  const float* p = &table_pairs_[(static_cast<size_t>(iv) * kTableTexPx + iu) * 2];
-  return (1 - fv) * ((1 - fu) * p[0] + fu * p[2]) + fv * ((1 - fu) * p[1] + fu * p[3]);
+  const uint16_t* p = &table_pairs_[(static_cast<size_t>(iv) * kTableTexPx + iu) * 2];
+  return ((1 - fv) * ((1 - fu) * p[0] + fu * p[2]) + fv * ((1 - fu) * p[1] + fu * p[3])) / 256;
 }
 
 Eigen::Matrix3d MarkerRenderer::texels_from_image(const Eigen::Isometry3d& T_C_U) const {
@@ -245,21 +260,40 @@ void MarkerRenderer::update_background(const Eigen::Isometry3d& T_C_U) {
   if (background_pose_ && *background_pose_ == T_C_U.matrix()) return;
   background_pose_ = T_C_U.matrix();
   ++stats_.background_renders;
-  const Eigen::Matrix3d G = texels_from_image(T_C_U);
-  background_.create(p_.camera.height, p_.camera.width, CV_32F);
-  for (int v = 0; v < background_.rows; ++v) {
-    const cv::Vec2d* ray = rays1_.ptr<cv::Vec2d>(v);
-    float* out = background_.ptr<float>(v);
-    for (int u = 0; u < background_.cols; ++u) out[u] = static_cast<float>(table_through(G, ray[u][0], ray[u][1]));
-  }
+  // In float: the texel coordinates of a row first (a loop the compiler vectorises), then the
+  // look-ups. Float puts a texel coordinate within 1e-4 texel, a grey level within 1e-3.
+  const Eigen::Matrix3f G = texels_from_image(T_C_U).cast<float>();
+  const float g00 = G(0, 0), g01 = G(0, 1), g02 = G(0, 2), g10 = G(1, 0), g11 = G(1, 1), g12 = G(1, 2), g20 = G(2, 0),
+              g21 = G(2, 1), g22 = G(2, 2);
+  const int W = p_.camera.width;
+  background_.create(p_.camera.height, W, CV_32F);
+  cv::parallel_for_(cv::Range(0, background_.rows), [&](const cv::Range& rows) {
+    std::vector<float> tex_u(static_cast<size_t>(W)), tex_v(static_cast<size_t>(W));
+    float* tu = tex_u.data();
+    float* tv = tex_v.data();
+    for (int v = rows.start; v < rows.end; ++v) {
+      const float* x = ray_x_.ptr<float>(v);
+      const float* y = ray_y_.ptr<float>(v);
+      for (int u = 0; u < W; ++u) {
+        const float qz = g20 * x[u] + g21 * y[u] + g22;
+        const float inv = 1.f / qz;
+        const float pu = (g00 * x[u] + g01 * y[u] + g02) * inv, pv = (g10 * x[u] + g11 * y[u] + g12) * inv;
+        // a ray that misses the table plane reads the floor (-1 is outside the texture)
+        tu[u] = qz > 0 ? pu : -1.f;
+        tv[u] = qz > 0 ? pv : -1.f;
+      }
+      float* out = background_.ptr<float>(v);
+      for (int u = 0; u < W; ++u) out[u] = texel_f(tu[u], tv[u]);
+    }
+  });
   background_lit_ = background_.mul(gain_);
 }
 
 cv::Mat MarkerRenderer::plate_mask(const Eigen::Isometry3d& T_C_A, const cv::Rect& region) const {
-  // The plate's outline (with plate_box's 10 % margin) through the camera model, 8 points a
-  // side so that the lens' curvature stays inside, filled and grown by 2 px.
-  const double hx = (p_.board.empty() ? p_.plate_side_m : p_.board_width_m) / 2 * 1.1;
-  const double hy = (p_.board.empty() ? p_.plate_side_m : p_.board_height_m) / 2 * 1.1;
+  // The plate's outline through the camera model, 8 points a side so that the lens' curvature
+  // stays inside, filled and grown by 2 px (more than a sub-pixel's reach and the rounding).
+  const double hx = (p_.board.empty() ? p_.plate_side_m : p_.board_width_m) / 2;
+  const double hy = (p_.board.empty() ? p_.plate_side_m : p_.board_height_m) / 2;
   const std::vector<cv::Point2d> corners = {{-hx, hy}, {hx, hy}, {hx, -hy}, {-hx, -hy}};
   std::vector<cv::Point3d> outline;
   for (size_t i = 0; i < 4; ++i)
@@ -276,34 +310,79 @@ cv::Mat MarkerRenderer::plate_mask(const Eigen::Isometry3d& T_C_A, const cv::Rec
   return mask;
 }
 
+double MarkerRenderer::subsample_reach(const Eigen::Isometry3d& T_C_A) const {
+  // Metres of the plate per pixel, at its corners and centre (the farthest point is a corner;
+  // the lens' scale changes slowly), from the Jacobian's smaller singular value, times how far a
+  // sub-pixel lies from the pixel's centre, times 1.5 for what lies between the points.
+  const int s = std::max(1, p_.supersample);
+  const double h = p_.plate_side_m / 2, d = 1e-3;
+  double metres_per_px = 0;
+  for (const auto& c : {cv::Point3d(0, 0, 0), cv::Point3d(-h, -h, 0), cv::Point3d(h, -h, 0), cv::Point3d(h, h, 0),
+                        cv::Point3d(-h, h, 0)}) {
+    const auto q = project(T_C_A, {c, c + cv::Point3d(d, 0, 0), c + cv::Point3d(0, d, 0)});
+    Eigen::Matrix2d J;
+    J << q[1].x - q[0].x, q[2].x - q[0].x, q[1].y - q[0].y, q[2].y - q[0].y;
+    const double sigma_min = Eigen::JacobiSVD<Eigen::Matrix2d>(J).singularValues()(1) / d;
+    if (!(sigma_min > 0)) return INFINITY;
+    metres_per_px = std::max(metres_per_px, 1 / sigma_min);
+  }
+  return 1.5 * metres_per_px * std::sqrt(2.0) * (s - 1) / (2.0 * s);
+}
+
 void MarkerRenderer::add_plate_region(const Eigen::Isometry3d& T_C_U, const std::optional<Eigen::Isometry3d>& T_C_A,
                                       Occluder occ, const cv::Rect& region, cv::Mat& acc) const {
   // accumulate()'s sums, traced only where this sub-exposure's plate can be; elsewhere the pixel
-  // is the background, the table traced at the pixel's centre
+  // is the background, the table traced at the pixel's centre. A pixel whose sub-pixels all
+  // land inside one cell of the plate (none within `reach` of an edge) has that cell's value:
+  // only pixels on edges are supersampled.
   const cv::Mat mask = plate_mask(*T_C_A, region);
   const int s = std::max(1, p_.supersample);
   const Eigen::Matrix3d G = texels_from_image(T_C_U);
   const Eigen::Matrix3d Hm = plane_from_image(*T_C_A);
-  for (int v = region.y; v < region.y + region.height; ++v) {
-    float* out = acc.ptr<float>(v - region.y) - region.x;
-    const uint8_t* in_plate = mask.ptr<uint8_t>(v - region.y) - region.x;
-    const float* bg = background_.ptr<float>(v);
-    for (int u = region.x; u < region.x + region.width; ++u) {
-      if (!in_plate[u]) {
-        out[u] += bg[u];
-        continue;
-      }
-      double sum = 0;
-      for (int sv = 0; sv < s; ++sv) {
-        const cv::Vec2d* sub = rays_.ptr<cv::Vec2d>(v * s + sv) + u * s;
-        for (int su = 0; su < s; ++su) {
-          const double pv = plate_value(Hm, Eigen::Vector3d(sub[su][0], sub[su][1], 1.0), occ);
-          sum += pv >= 0 ? pv : table_through(G, sub[su][0], sub[su][1]);
+  const double reach = p_.board.empty() ? subsample_reach(*T_C_A) : INFINITY;
+  const double half_plate = p_.plate_side_m / 2, half_marker = p_.marker_side_m / 2;
+  const double cell = p_.marker_side_m / marker_img_.cols, occluder_edge = 0.15 * p_.marker_side_m;
+  auto near_edge = [&](double x) {
+    if (std::fabs(std::fabs(x) - half_plate) < reach) return true;
+    if (occ == Occluder::Corner && std::fabs(x - occluder_edge) < reach) return true;
+    if (occ == Occluder::Full || std::fabs(x) > half_marker + reach) return false;
+    const double t = (x + half_marker) / cell;  // cell edges at integer t
+    return std::fabs(t - std::round(t)) * cell < reach;
+  };
+  cv::parallel_for_(cv::Range(region.y, region.y + region.height), [&](const cv::Range& rows) {
+    for (int v = rows.start; v < rows.end; ++v) {
+      float* out = acc.ptr<float>(v - region.y) - region.x;
+      const uint8_t* in_plate = mask.ptr<uint8_t>(v - region.y) - region.x;
+      const float* bg = background_.ptr<float>(v);
+      const cv::Vec2d* centre = rays1_.ptr<cv::Vec2d>(v);
+      for (int u = region.x; u < region.x + region.width; ++u) {
+        if (!in_plate[u]) {
+          out[u] += bg[u];
+          continue;
         }
+        const Eigen::Vector3d q = Hm * Eigen::Vector3d(centre[u][0], centre[u][1], 1.0);
+        bool off_plate = false;  // every sub-pixel on the table
+        if (q.z() > 0) {
+          const double a = std::fabs(q.x() / q.z()), b = std::fabs(q.y() / q.z());
+          if (a < half_plate - reach && b < half_plate - reach && !near_edge(q.x() / q.z()) &&
+              !near_edge(q.y() / q.z())) {
+            out[u] += static_cast<float>(plate_value(Hm, Eigen::Vector3d(centre[u][0], centre[u][1], 1.0), occ));
+            continue;
+          }
+          off_plate = a > half_plate + reach || b > half_plate + reach;
+        }
+        double sum = 0;
+        for (int sv = 0; sv < s; ++sv) {
+          const cv::Vec2d* sub = rays_.ptr<cv::Vec2d>(v * s + sv) + u * s;
+          for (int su = 0; su < s; ++su) {
+            const double pv = off_plate ? -1 : plate_value(Hm, Eigen::Vector3d(sub[su][0], sub[su][1], 1.0), occ);
+            sum += pv >= 0 ? pv : table_through(G, sub[su][0], sub[su][1]);
+          }
+        }
+        out[u] += static_cast<float>(sum / (s * s));
       }
-      out[u] += static_cast<float>(sum / (s * s));
     }
-  }
+  });
 }
 
 cv::Mat MarkerRenderer::render(const FrameRequest& f) {
@@ -336,25 +415,27 @@ cv::Mat MarkerRenderer::render(const FrameRequest& f) {
   const float read2 = static_cast<float>(p_.read_noise_dn * p_.read_noise_dn);
   const float shot2 = static_cast<float>(p_.shot_noise * p_.shot_noise);
   cv::Mat out(H, W, CV_8U);
-  lit_row_.resize(static_cast<size_t>(W));
-  normal_row_.resize(static_cast<size_t>(W));
-  for (int v = 0; v < H; ++v) {
-    const float* lit = background_lit_.ptr<float>(v);
-    if (v >= region.y && v < region.y + region.height) {
-      std::copy(lit, lit + W, lit_row_.begin());
-      const float* a = acc.ptr<float>(v - region.y);
-      const float* g = gain_.ptr<float>(v) + region.x;
-      for (int u = 0; u < region.width; ++u) lit_row_[static_cast<size_t>(region.x + u)] = a[u] * g[u];
-      lit = lit_row_.data();
+  // rows in parallel, each with its own generator seeded by frame and row: the same image
+  // whatever the threads
+  const uint64_t frame_seed = noise_seed_ + (static_cast<uint64_t>(stats_.frames) << 20);
+  cv::parallel_for_(cv::Range(0, H), [&](const cv::Range& rows) {
+    std::vector<float> lit_row(static_cast<size_t>(W)), z(static_cast<size_t>(W));
+    for (int v = rows.start; v < rows.end; ++v) {
+      const float* lit = background_lit_.ptr<float>(v);
+      if (v >= region.y && v < region.y + region.height) {
+        std::copy(lit, lit + W, lit_row.begin());
+        const float* a = acc.ptr<float>(v - region.y);
+        const float* g = gain_.ptr<float>(v) + region.x;
+        for (int u = 0; u < region.width; ++u) lit_row[static_cast<size_t>(region.x + u)] = a[u] * g[u];
+        lit = lit_row.data();
+      }
+      FastNormal normal(frame_seed + static_cast<uint64_t>(v));
+      normal.fill(z.data(), W);
+      for (int u = 0; u < W; ++u) z[u] = lit[u] + std::sqrt(read2 + shot2 * std::max(lit[u], 0.f)) * z[u];
+      // rounds and saturates, as convertTo did for the whole frame
+      cv::Mat(1, W, CV_32F, z.data()).convertTo(out.row(v), CV_8U);
     }
-    noise_.fill(normal_row_.data(), W);
-    const float* z = normal_row_.data();
-    uint8_t* o = out.ptr<uint8_t>(v);
-    for (int u = 0; u < W; ++u) {
-      const float l = lit[u];
-      o[u] = cv::saturate_cast<uint8_t>(l + std::sqrt(read2 + shot2 * std::max(l, 0.f)) * z[u]);
-    }
-  }
+  });
   return out;
 }
 

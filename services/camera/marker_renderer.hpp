@@ -88,25 +88,28 @@ class MarkerRenderer {
   cv::Rect plate_box(const Eigen::Isometry3d& T_C_A) const;
   double table_albedo(double x, double y) const;  // at a point of the table plane (m)
   double texel(double u, double v) const;         // bilinear, at texel coordinates
+  float texel_f(float u, float v) const;          // the same in float (the background)
   // texel coordinates from normalised image coordinates, for this camera pose
   Eigen::Matrix3d texels_from_image(const Eigen::Isometry3d& T_C_U) const;
   double table_through(const Eigen::Matrix3d& G, double x, double y) const;  // the table along a ray
+  // how far (m, on the plate) a sub-pixel may lie from its pixel's centre, bounded over the plate
+  double subsample_reach(const Eigen::Isometry3d& T_C_A) const;
   // 1 where a sub-exposure's plate may cover a pixel of `region` (CV_8U, region-sized)
   cv::Mat plate_mask(const Eigen::Isometry3d& T_C_A, const cv::Rect& region) const;
   SceneParams p_;
   Rng rng_;
   cv::RNG noise_rng_;
-  cv::Mat rays_;                    // CV_64FC2, supersampled grid of undistorted normalised coordinates
-  cv::Mat rays1_;                   // CV_64FC2, one ray per pixel centre
-  cv::Mat marker_img_;              // CV_8U marker with its black border, one pixel per cell sub-square
-  std::vector<float> table_pairs_;  // the table's albedo, 1 texel = 1 mm, as (row i, row i + 1) pairs
-  cv::Mat gain_;                    // CV_32F illumination per output pixel
-  FastNormal noise_;
+  cv::Mat rays_;                       // CV_64FC2, supersampled grid of undistorted normalised coordinates
+  cv::Mat rays1_;                      // CV_64FC2, one ray per pixel centre
+  cv::Mat ray_x_, ray_y_;              // CV_32F, the same as two planes (the background's loop)
+  cv::Mat marker_img_;                 // CV_8U marker with its black border, one pixel per cell sub-square
+  std::vector<uint16_t> table_pairs_;  // the table's albedo (1/256 grey), 1 texel = 1 mm, (row i, row i + 1) pairs
+  cv::Mat gain_;                       // CV_32F illumination per output pixel
+  uint64_t noise_seed_;
   RenderStats stats_;
   std::optional<Eigen::Matrix4d> background_pose_;  // T_C_U the background was traced for
   cv::Mat background_;                              // CV_32F table albedo at each pixel centre
   cv::Mat background_lit_;                          // ... times the illumination
-  std::vector<float> lit_row_, normal_row_;
 };
 
 }  // namespace tandem::camera

@@ -223,7 +223,7 @@ TEST_CASE("background only: no false detection over 1000 frames") {
   auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_5X5_250);
   auto params = vision::detector_parameters();
   Rng rng(23);
-  int false_detections = 0;
+  int false_detections = 0, false_cold = 0;
   for (int k = 0; k < 1000; ++k) {
     // looking down at the table from 0.3-2 m, tilted up to 30 degrees, anywhere over it
     const double h = rng.uniform(0.3, 2.0), tilt = rng.uniform(0, 30) * M_PI / 180, az = rng.uniform(0, 2 * M_PI);
@@ -240,9 +240,16 @@ TEST_CASE("background only: no false detection over 1000 frames") {
     std::vector<int> ids;
     cv::aruco::detectMarkers(img, dict, corners, ids, params);
     false_detections += static_cast<int>(ids.size());
+    // the service's cold path (the decimated search) on the same frame
+    vision::TrackerParams cold;
+    cold.roi_tracking = false;
+    vision::MarkerTracker tracker(cold, cell_for_tests());
+    false_cold += tracker.process(img, 1000000, T_U_C).reason != "absent";
   }
-  std::printf("background only: %d false detections in 1000 frames\n", false_detections);
+  std::printf("background only: %d false detections in 1000 frames, %d from the cold path\n", false_detections,
+              false_cold);
   CHECK(false_detections == 0);
+  CHECK(false_cold == 0);
 }
 
 TEST_CASE("ROI from a ROBOT_POSITION hint: a wrong hint costs a full-frame search, never a different detection") {

@@ -36,8 +36,11 @@ MarkerTracker::MarkerTracker(const TrackerParams& p, const CellGeometry& cell)
       params_(detector_parameters()),
       roi_params_(detector_parameters()),
       decimated_params_(detector_parameters()) {
-  // corners are refined in the full image (detect_decimated), not in the decimated one
+  // corners are refined in the full image (detect_decimated), not in the decimated one; two
+  // threshold windows (3 and 23 px, i.e. 6 and 46 at full size) instead of three find the same
+  // markers on the accuracy grid
   decimated_params_->cornerRefinementMethod = cv::aruco::CORNER_REFINE_NONE;
+  decimated_params_->adaptiveThreshWinSizeStep = 20;
   K_ = cv::Mat(cell.camera.K).clone();
   D_ = cv::Mat(cell.camera.distortion).clone();
 }

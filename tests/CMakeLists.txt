@@ -21,7 +21,7 @@ tandem_catch_tests(tandem_unit_tests unit
 # the acceptance figures on the simulated cell in simulated time
 tandem_catch_tests(tandem_sim_tests sim test_acceptance_sim.cpp test_vision_accuracy.cpp test_vision_cell.cpp test_calibration.cpp
   test_arm_cell.cpp
-  test_camera_sources.cpp test_switching_cell.cpp test_time_sanity.cpp)
+  test_camera_sources.cpp test_renderer.cpp test_switching_cell.cpp test_time_sanity.cpp)
 # replay determinism and regression on the committed live recording
 tandem_catch_tests(tandem_replay_tests replay test_replay.cpp)
 
@@ -69,6 +69,20 @@ if(TANDEM_BUILD_BENCHMARKS)
     COMMAND tandem_bench --benchmark_filter=BM_Replay --benchmark_min_time=0.05)
   set_tests_properties(bench_replay_beside_read_only PROPERTIES
     PASS_REGULAR_EXPRESSION "% of the read speed" FAIL_REGULAR_EXPRESSION "ERROR OCCURRED")
+  # AprilTag 3 (Debian's libapriltag-dev) only as the vision benchmark's peer; optional
+  find_path(APRILTAG_INCLUDE_DIR apriltag/apriltag.h)
+  find_library(APRILTAG_LIBRARY apriltag)
+  set(expect_apriltag "")
+  if(APRILTAG_INCLUDE_DIR AND APRILTAG_LIBRARY)
+    target_compile_definitions(tandem_bench PRIVATE TANDEM_HAVE_APRILTAG)
+    target_link_libraries(tandem_bench PRIVATE ${APRILTAG_LIBRARY})
+    set(expect_apriltag 1)
+  else()
+    message(STATUS "libapriltag not found: the vision benchmark runs without its AprilTag 3 peer")
+  endif()
+  add_test(NAME vision_benchmarks_run COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bench/run_vision_bench_smoke.sh
+    $<TARGET_FILE:tandem_bench>)
+  set_tests_properties(vision_benchmarks_run PROPERTIES TIMEOUT 300 ENVIRONMENT "TANDEM_EXPECT_APRILTAG=${expect_apriltag}")
 endif()
 
 # libFuzzer targets (clang-14): guarded decode of every lcmtype, the log reader, the config

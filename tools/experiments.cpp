@@ -1,11 +1,13 @@
 #include "experiments.hpp"
 
 #include "evaluation.hpp"
+#include "interaction_figure.hpp"
 #include "offline.hpp"
 
 #include <tandem/bounded_decode.hpp>
 #include <tandem/channels.hpp>
 #include <tandem/ekf_state_t.hpp>
+#include <tandem/interaction_t.hpp>
 #include <tandem/log_io.hpp>
 #include <tandem/pose_t.hpp>
 #include <tandem/position_fix_t.hpp>
@@ -178,7 +180,7 @@ class Experiment {
       else
         gp << "set terminal svg size " << w << "," << h << " font 'DejaVu Sans,11' dynamic\n";
       gp << "set output '" << dir_ << "/" << stem << ".tmp." << kind << "'\n"
-         << "set encoding utf8\nset datafile separator ','\nset grid\n"
+         << "set encoding utf8\nset termoption noenhanced\nset datafile separator ','\nset grid\n"
          << body << "\nunset output\n";
       gp.close();
       const std::string cmd = "gnuplot '" + script + "' 2> '" + dir_ + "/" + stem + ".gnuplot.log'";
@@ -499,6 +501,176 @@ ExperimentOutcome convergence(const ExperimentOptions& o, const std::string& dir
   return x.finish("Convergence (Sect. 5.2, Fig. 11)", "The EKF's way back from a 5 cm position error.");
 }
 
+// The switching figures of a run with ROBOT_POSITION, beside the naive switch rebuilt on it.
+const SwitchingMetrics& switching_of(const Run& r) {
+  if (!r.report.switching) throw std::runtime_error(r.name + ": no ROBOT_POSITION to evaluate");
+  return *r.report.switching;
+}
+
+ExperimentOutcome occlusion(const ExperimentOptions& o, const std::string& dir) {
+  Experiment x(o, dir);
+  // the profile's occlusions: the marker covered at 13 s (4 s) and 28 s (4.5 s), a one-frame
+  // flicker at 20 s, the camera frozen at 37 s
+  const Run& r = x.simulate("occlusion", {}, 45, kCellNodes);
+  const SwitchingMetrics& sw = switching_of(r);
+  auto& md = x.md();
+  md << "\n## Occlusion: the marker covered in two phases, the switch to the EKF and back\n\n"
+     << "| | tandem (ROBOT_POSITION) | naive switch (the paper's rule, rebuilt on the same log) |\n|---|---|---|\n";
+  auto row = [&](const std::string& label, const std::function<std::string(const SwitchSeriesMetrics&)>& f) {
+    md << "| " << label << " | " << f(sw.robot_position) << " | " << (sw.naive ? f(*sw.naive) : "–") << " |\n";
+  };
+  const char* names[] = {"NONE", "VISION", "EKF"};
+  for (int k : {1, 2, 0})
+    row(std::string(names[k]) + " share of time",
+        [&](const SwitchSeriesMetrics& s) { return f1(100 * s.sources[k].share) + " %"; });
+  for (int k : {1, 2})
+    row(std::string(names[k]) + " RMSE [m]", [&](const SwitchSeriesMetrics& s) { return m4(s.sources[k].rmse); });
+  row("RMSE, all but NONE [m]", [&](const SwitchSeriesMetrics& s) { return m4(s.rmse); });
+  row("switches", [&](const SwitchSeriesMetrics& s) { return std::to_string(s.switches); });
+  row("largest step at a switch [m]", [&](const SwitchSeriesMetrics& s) { return m4(s.at_switch.step_m); });
+  row("largest step within 0.5 s after [m]", [&](const SwitchSeriesMetrics& s) { return m4(s.after_switch.step_m); });
+  const auto& vis = x.metrics(r, channel::kMarkerDetection);
+  md << "\nVision alone (MARKER_DETECTION while detected): RMSE " << m4(vis.rmse) << " m (the paper: 0.015 m).\n";
+  const double step = sw.robot_position.at_switch.step_m;
+  x.target("largest step at a switch < 2 mm", std::isfinite(step) && step < 0.002);
+  if (sw.naive)
+    x.target("jump-free switch beats the naive one at the handover",
+             std::isfinite(step) && step <= sw.naive->at_switch.step_m);
+  x.target("every phase switched (>= 4 source changes)", sw.robot_position.switches >= 4);
+  const std::string rp = x.csv(r, "ROBOT_POSITION.csv"), gt = x.csv(r, "GROUND_TRUTH.csv"),
+                    nv = x.csv(r, "NAIVE_SWITCH.csv");
+  auto band = [&](int source, const char* color, const char* title) {
+    return "'" + rp + "' using 1:($7==" + std::to_string(source) +
+           " ? 1 : NaN) skip 1 axes x1y2 with impulses lw 1 lc rgb '" + color + "' title '" + title + "'";
+  };
+  x.plot("occlusion_x_time",
+         "set title 'x against time; the bands show the active source'\nset xlabel 't [s]'\nset ylabel 'x [m]'\n"
+         "set y2range [0:1]\nunset y2tics\nset key outside right\nplot " +
+             band(1, "#ffd8b0", "source VISION") + ", " + band(2, "#e0d0f0", "source EKF") + ", " +
+             band(0, "#d0d0d0", "source NONE") + ", '" + gt +
+             "' using 1:2 skip 1 with lines lw 2 lc rgb '#d62728' title 'ground truth', '" + rp +
+             "' using 1:2 skip 1 with lines lw 1.5 lc rgb '#1f1f1f' title 'ROBOT_POSITION'");
+  x.plot("occlusion_error",
+         "set title 'position error: jump-free switch against the naive switch'\nset xlabel 't [s]'\n"
+         "set ylabel 'x-y error [m]'\nset logscale y\nset format y '%g'\nset key outside right\nplot '" +
+             nv + "' using 1:($6 > 1e-5 ? $6 : 1e-5) skip 1 with lines lc rgb '#ff7f0e' title 'naive switch', '" + rp +
+             "' using 1:($6 > 1e-5 ? $6 : 1e-5) skip 1 with lines lc rgb '#1f77b4' title 'ROBOT_POSITION'");
+  return x.finish("Occlusion and switching (Sect. 4.2, 5.3)",
+                  "The whole cell with the eye-in-hand camera; the marker is covered twice, flickers once and the "
+                  "camera freezes. ROBOT_POSITION against the paper's naive switch rebuilt on the same log.");
+}
+
+ExperimentOutcome interaction(const ExperimentOptions& o, const std::string& dir) {
+  Experiment x(o, dir);
+  auto& md = x.md();
+  md << "\n## The interaction mode past the two-link arm (Figs. 2–3)\n\n| direction | modes in order | first STOP at "
+        "d_rel [m] |\n"
+     << "|---|---|---|\n";
+  for (const char* direction : {"vertical", "horizontal"}) {
+    const InteractionRun r = run_interaction_figure(direction);
+    const std::string csv = dir + "/interaction_" + direction + ".csv";
+    write_csv(r, csv);
+    std::string order;
+    arm_control::Mode last = arm_control::Mode::Failsafe;
+    bool first = true;
+    double stop_d = std::nan("");
+    for (const auto& smp : r.samples) {
+      if (first || smp.mode != last) order += std::string(first ? "" : " → ") + arm_control::to_string(smp.mode);
+      if (smp.mode == arm_control::Mode::Stop && std::isnan(stop_d)) stop_d = smp.d_rel;
+      last = smp.mode;
+      first = false;
+    }
+    md << "| " << direction << " | " << order << " | " << m4(stop_d) << " |\n";
+    x.target(std::string(direction) + ": both stop at d_rel <= d_stop (" + m4(r.params.d_stop_m) + " m)",
+             std::isfinite(stop_d) && stop_d <= r.params.d_stop_m + 1e-9);
+    x.plot(std::string("interaction_") + direction,
+           "set title 'Figs. 2-3, " + std::string(direction) +
+               ": interaction mode and d_rel'\nset xlabel 't [s]'\nset ylabel 'd_rel [m]'\nset y2label 'mode'\n"
+               "set y2range [-0.5:5.5]\nset y2tics ('OUT' 0, 'APPR' 1, 'STOP' 2, 'FAIL' 3, 'WDRAW' 4, 'FEED' 5)\n"
+               "set key outside right\nplot '" +
+               csv + "' using 1:7 skip 1 with lines lw 2 lc rgb '#1f77b4' title 'd_rel', '" + csv +
+               "' using 1:6 skip 1 axes x1y2 with steps lw 2 lc rgb '#2ca02c' title 'mode', " + m4(r.params.d_stop_m) +
+               " with lines dt 2 lc rgb '#7f7f7f' title 'd_stop'");
+  }
+  return x.finish("Interaction mode (Sect. 3.1, Figs. 2–3)",
+                  "A point passes the planar two-link arm vertically and horizontally at 0.1 m/s; the same "
+                  "InteractionController as the arm_control service decides the mode from d_rel (eq. 1).");
+}
+
+// Grasp cycles and time per mode of a run, from its INTERACTION messages.
+struct Cycles {
+  int32_t grasps = 0;
+  std::map<int, double> mode_s;
+  double robot_path_m = 0;
+};
+Cycles cycles_of(const Run& r) {
+  Cycles c;
+  Utime last_t = 0;
+  int last_mode = -1;
+  bool have_gt = false;
+  double gx = 0, gy = 0;
+  read_log(r.log, [&](const LogEvent& e) {
+    if (e.channel == channel::kInteraction) {
+      interaction_t m{};
+      if (!decode_bounded(m, e.data.data(), e.data.size())) return;
+      if (last_mode >= 0) c.mode_s[last_mode] += to_seconds(m.utime - last_t);
+      last_t = m.utime;
+      last_mode = m.mode;
+      c.grasps = m.grasps;
+    } else if (e.channel == channel::kGroundTruth) {
+      pose_t g{};
+      if (!decode_bounded(g, e.data.data(), e.data.size())) return;
+      if (have_gt) c.robot_path_m += std::hypot(g.position[0] - gx, g.position[1] - gy);
+      gx = g.position[0];
+      gy = g.position[1];
+      have_gt = true;
+    }
+  });
+  return c;
+}
+
+ExperimentOutcome feeding(const ExperimentOptions& o, const std::string& dir) {
+  Experiment x(o, dir);
+  const double seconds = 36;  // three grasp cycles of each kind
+  const Run& stop = x.simulate("feeding_stop", {"arm_control.feeding=stop"}, seconds, kCellNodes);
+  const Run& ride = x.simulate("feeding_non_stop", {"arm_control.feeding=non_stop"}, seconds, kCellNodes);
+  const Cycles cs = cycles_of(stop), cn = cycles_of(ride);
+  auto& md = x.md();
+  md << "\n## Grasp cycles in " << f1(seconds) << " s: stop (the paper) against non-stop feeding\n\n"
+     << "| | stop | non-stop |\n|---|---|---|\n"
+     << "| grasp cycles | " << cs.grasps << " | " << cn.grasps << " |\n"
+     << "| robot path driven [m] | " << m4(cs.robot_path_m) << " | " << m4(cn.robot_path_m) << " |\n";
+  const char* names[] = {"OUT_OF_SCOPE", "APPROACH", "STOP", "FAILSAFE", "WITHDRAW", "FEED"};
+  for (int k = 0; k < 6; ++k)
+    md << "| time in " << names[k] << " [s] | " << f1(cs.mode_s.count(k) ? cs.mode_s.at(k) : 0.0) << " | "
+       << f1(cn.mode_s.count(k) ? cn.mode_s.at(k) : 0.0) << " |\n";
+  x.target("stop feeding completes grasp cycles", cs.grasps >= 1);
+  x.target("non-stop feeding completes grasp cycles", cn.grasps >= 1);
+  x.target("non-stop feeding drives the robot further in the same time", cn.robot_path_m > cs.robot_path_m);
+  x.json() << ", \"grasps\": {\"stop\": " << cs.grasps << ", \"non_stop\": " << cn.grasps
+           << "}, \"robot_path_m\": {\"stop\": " << cs.robot_path_m << ", \"non_stop\": " << cn.robot_path_m << "}";
+  x.plot("feeding_modes",
+         "set title 'interaction mode and d_rel, stop against non-stop feeding'\nset xlabel 't [s]'\n"
+         "set ylabel 'd_rel [m]'\nset y2label 'mode'\nset y2range [-0.5:5.5]\n"
+         "set y2tics ('OUT' 0, 'APPR' 1, 'STOP' 2, 'FAIL' 3, 'WDRAW' 4, 'FEED' 5)\nset key outside right\nplot '" +
+             x.csv(stop, "INTERACTION.csv") + "' using 1:3 skip 1 with lines lc rgb '#1f77b4' title 'd_rel, stop', '" +
+             x.csv(ride, "INTERACTION.csv") +
+             "' using 1:3 skip 1 with lines lc rgb '#ff7f0e' title 'd_rel, non-stop', '" +
+             x.csv(stop, "INTERACTION.csv") +
+             "' using 1:2 skip 1 axes x1y2 with steps lw 2 lc rgb '#1f77b4' title 'mode, stop', '" +
+             x.csv(ride, "INTERACTION.csv") +
+             "' using 1:2 skip 1 axes x1y2 with steps lw 2 dt 2 lc rgb '#ff7f0e' title 'mode, non-stop'");
+  x.plot("feeding_trajectory",
+         "set title 'robot and end-effector, stop feeding'\nset xlabel 'x [m]'\nset ylabel 'y [m]'\nset size ratio -1\n"
+         "set key outside right\nplot '" +
+             x.csv(stop, "GROUND_TRUTH.csv") + "' using 2:3 skip 1 with lines lw 2 lc rgb '#d62728' title 'robot', '" +
+             x.csv(stop, "ARM_STATE.csv") + "' using 2:3 skip 1 with lines lc rgb '#bcbd22' title 'end-effector'",
+         1000, 800);
+  return x.finish("Feeding: the whole cell's grasp cycles (Sect. 3.1)",
+                  "The whole cell with the arm following the robot; the paper's stop-for-the-grasp against "
+                  "non-stop feeding, where the arm rides along and the robot drives on.");
+}
+
 using Runner = std::function<ExperimentOutcome(const ExperimentOptions&, const std::string&)>;
 const std::vector<std::tuple<std::string, std::string, Runner>>& table() {
   static const std::vector<std::tuple<std::string, std::string, Runner>> t = {
@@ -506,6 +678,10 @@ const std::vector<std::tuple<std::string, std::string, Runner>>& table() {
       {"convergence", "from a 5 cm error: Fig. 11", convergence},
       {"outliers", "10 % outliers on a figure-eight, both gates: Fig. 12", outliers},
       {"dynamic", "lines and U-turns; gates and latency compensation compared: Figs. 13-16", dynamic_path},
+      {"occlusion", "the marker covered in two phases: the switch to the EKF and back, beside the naive switch",
+       occlusion},
+      {"interaction", "the interaction mode past the two-link arm: Figs. 2-3", interaction},
+      {"feeding", "the whole cell's grasp cycles, stop against non-stop feeding", feeding},
   };
   return t;
 }

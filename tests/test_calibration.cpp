@@ -74,3 +74,27 @@ TEST_CASE("tandem calibrate: a folder without the board is a clear error") {
   std::string err((std::istreambuf_iterator<char>(e)), std::istreambuf_iterator<char>());
   CHECK(err.find("found in only 0 views") != std::string::npos);
 }
+
+TEST_CASE("tandem calibrate: an implausible result is named (the fx 12033, k2 84.8 of poor views), a good one passes") {
+  CalibrationResult good;
+  good.camera.width = 640;
+  good.camera.height = 480;
+  good.camera.K = cv::Matx33d(600.06, 0, 321.61, 0, 600.12, 241.82, 0, 0, 1);
+  good.camera.distortion = {-0.12, 0.05, 0.0004, -0.0003, 0.0};
+  good.rms_px = 0.21;
+  good.views = 24;
+  CHECK(implausible(good).empty());
+
+  CalibrationResult poor = good;
+  poor.camera.K = cv::Matx33d(12033, 0, 320, 0, 11890, 240, 0, 0, 1);
+  poor.camera.distortion = {-3.1, 84.8, 0.0, 0.0, 0.0};
+  const auto why = implausible(poor);
+  REQUIRE(why.size() == 2);
+  CHECK_THAT(why[0], Catch::Contains("focal length fx 12033.0"));
+  CHECK_THAT(why[1], Catch::Contains("distortion coefficient 1 is 84.8"));
+
+  CalibrationResult off = good;
+  off.rms_px = 2.5;
+  off.camera.K(0, 2) = 40;  // principal point at the image's edge
+  CHECK(implausible(off).size() == 2);
+}

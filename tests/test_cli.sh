@@ -65,6 +65,13 @@ expect_usage_error info /no/such/log.lcm
 expect_usage_error sim --duration abc --out "$work/x.lcm"
 expect_usage_error sim --duration -1 --out "$work/x.lcm"
 expect_usage_error detect --size -1 "$ROOT/README.md"
+photo="$ROOT/tests/data/aruco/tag_01_d7_14cm.png" ost="$ROOT/tests/data/aruco/ost.yaml"
+expect_usage_error detect --refine edges "$photo"
+expect_usage_error detect --size 0.14 "$photo"
+expect_usage_error calibrate --square -1 --images "$work" --out "$work/c.yaml"
+expect_usage_error calibrate --squares-x 1 --images "$work" --out "$work/c.yaml"
+expect_usage_error calibrate --square 0.04 --marker 0.05 --images "$work" --out "$work/c.yaml"
+expect_usage_error calibrate --frames 2 --camera /dev/null --out "$work/c.yaml"
 expect_usage_error bench-ekf --count 0
 # config: no profile, an unknown section or profile, a bad value in --set
 expect_usage_error config show
@@ -81,6 +88,15 @@ run config show sim --set ekf.r_sigma=0.008
 expect_usage_error eval "$ROOT/logs/dynamic_live.lcm" --from 30 --to 10
 run frobnicate
 [ "$rc" -eq 2 ] && grep -q "unknown command 'frobnicate'" <<<"$err" || fail "unknown command: exit $rc, $err"
+
+# detect: a calibration made for another image size is refused, not used for a wrong pose; the
+# pose says its frame and gives the quaternion in both orders
+convert "$photo" -resize 50% "$work/half.png"
+expect_failure detect --dict DICT_5X5_1000 --size 0.14 --calib "$ost" "$work/half.png"
+grep -q "but the calibration" <<<"$err" || fail "detect with another size's calibration: $err"
+run detect --dict DICT_5X5_1000 --size 0.14 --calib "$ost" "$photo"
+[ "$rc" -eq 0 ] && grep -q '"orientation_xyzw"' <<<"$out" && grep -q '"frame": "marker in camera' <<<"$out" ||
+  fail "detect pose: exit $rc, $out"
 
 # experiments: help, usage errors, a report that is never written over
 expect_help experiment --help

@@ -7,6 +7,8 @@
 #include <opencv2/videoio.hpp>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <stdexcept>
 
@@ -121,6 +123,34 @@ CalibrationResult calibrate_from_camera(const std::string& device, int frames, c
     images.push_back(gray.clone());
   }
   return calibrate_from_images(images, t);
+}
+
+std::vector<std::string> implausible(const CalibrationResult& r) {
+  std::vector<std::string> why;
+  const auto& c = r.camera;
+  char b[160];
+  if (r.rms_px > 1.0) {
+    std::snprintf(b, sizeof b, "RMS reprojection error %.2f px (over 1 px)", r.rms_px);
+    why.emplace_back(b);
+  }
+  const double w = c.width, h = c.height;
+  if (c.fx() < 0.2 * w || c.fx() > 5 * w || c.fy() < 0.2 * w || c.fy() > 5 * w) {
+    std::snprintf(b, sizeof b, "focal length fx %.1f fy %.1f px for a %dx%d image", c.fx(), c.fy(), c.width, c.height);
+    why.emplace_back(b);
+  } else if (std::fabs(c.fx() - c.fy()) > 0.1 * std::max(c.fx(), c.fy())) {
+    std::snprintf(b, sizeof b, "fx %.1f and fy %.1f differ by over 10 %%", c.fx(), c.fy());
+    why.emplace_back(b);
+  }
+  if (std::fabs(c.cx() - w / 2) > w / 4 || std::fabs(c.cy() - h / 2) > h / 4) {
+    std::snprintf(b, sizeof b, "principal point (%.1f, %.1f) far from the image centre", c.cx(), c.cy());
+    why.emplace_back(b);
+  }
+  for (size_t k = 0; k < c.distortion.size(); ++k)
+    if (!std::isfinite(c.distortion[k]) || std::fabs(c.distortion[k]) > 10) {
+      std::snprintf(b, sizeof b, "distortion coefficient %zu is %.3g", k, c.distortion[k]);
+      why.emplace_back(b);
+    }
+  return why;
 }
 
 }  // namespace tandem

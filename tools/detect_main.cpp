@@ -31,7 +31,7 @@ std::string json_escape(const std::string& s) {
 
 int main(int argc, char** argv) {
   CLI::App app{"Detect ArUco markers in images; prints one JSON object per image"};
-  std::string dict_name = "DICT_4X4_50", calib;
+  std::string dict_name = "DICT_5X5_250", calib;  // the profile's and calibrate's dictionary
   int id = -1;
   double size = 0;
   std::vector<std::string> images;
@@ -61,7 +61,14 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  if ((size > 0) != cam.has_value()) std::cerr << "tandem detect: the pose needs both --size and --calib\n";
+  if (refine == "edges" && !cam) {
+    std::cerr << "tandem detect: --refine edges needs --calib (the edge lines are fitted in undistorted pixels)\n";
+    return 2;
+  }
+  if ((size > 0) != cam.has_value()) {
+    std::cerr << "tandem detect: the pose needs both --size and --calib\n";
+    return 2;
+  }
   auto dict = cv::aruco::getPredefinedDictionary(dict_id);
   auto params = tandem::vision::detector_parameters();
   int failures = 0;
@@ -69,6 +76,13 @@ int main(int argc, char** argv) {
     cv::Mat img = cv::imread(path, cv::IMREAD_GRAYSCALE);
     if (img.empty()) {
       std::cerr << "tandem detect: cannot read image '" << path << "'\n";
+      ++failures;
+      continue;
+    }
+    if (cam && (img.cols != cam->width || img.rows != cam->height)) {
+      // intrinsics of another resolution would give a wrong pose without a word
+      std::cerr << "tandem detect: '" << path << "' is " << img.cols << "x" << img.rows << " but the calibration '"
+                << calib << "' is for " << cam->width << "x" << cam->height << "\n";
       ++failures;
       continue;
     }
@@ -98,10 +112,13 @@ int main(int argc, char** argv) {
         if (!cands.empty()) {
           const auto& T = cands[0].T_C_A;
           const Eigen::Quaterniond q(T.linear());
-          o << ", \"pose\": {\"position\": [" << T.translation().x() << ", " << T.translation().y() << ", "
-            << T.translation().z() << "], \"orientation\": [" << q.w() << ", " << q.x() << ", " << q.y() << ", "
-            << q.z() << "], \"distance\": " << T.translation().norm()
-            << ", \"reprojection_error_px\": " << cands[0].rms_px;
+          // the marker frame A in the camera frame C (OpenCV: x right, y down, z along the optical axis);
+          // the quaternion in both orders, named, since ROS users read x,y,z,w
+          o << ", \"pose\": {\"frame\": \"marker in camera (OpenCV optical: x right, y down, z forward)\", "
+            << "\"position\": [" << T.translation().x() << ", " << T.translation().y() << ", " << T.translation().z()
+            << "], \"orientation_wxyz\": [" << q.w() << ", " << q.x() << ", " << q.y() << ", " << q.z()
+            << "], \"orientation_xyzw\": [" << q.x() << ", " << q.y() << ", " << q.z() << ", " << q.w()
+            << "], \"distance\": " << T.translation().norm() << ", \"reprojection_error_px\": " << cands[0].rms_px;
           if (cands.size() > 1) o << ", \"alternative_reprojection_error_px\": " << cands[1].rms_px;
           o << "}";
         }

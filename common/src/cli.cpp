@@ -35,6 +35,21 @@ CLI::Validator number_check(bool strictly_positive) {
 }  // namespace
 
 CLI::Validator positive_number() { return number_check(true); }
+CLI::Validator integer_in(int64_t lo, int64_t hi) {
+  return CLI::Validator(
+      [lo, hi](std::string& s) -> std::string {
+        try {
+          size_t used = 0;
+          const long long v = std::stoll(s, &used);
+          if (used != s.size()) return "'" + s + "' is not an integer";
+          if (v < lo || v > hi) return "must be from " + std::to_string(lo) + " to " + std::to_string(hi);
+          return "";
+        } catch (const std::exception&) {
+          return "'" + s + "' is not an integer";
+        }
+      },
+      "INTEGER " + std::to_string(lo) + ".." + std::to_string(hi));
+}
 CLI::Validator non_negative_number() { return number_check(false); }
 
 void parse(CLI::App& app, int argc, const char* const* argv) {

@@ -4,6 +4,7 @@
 // "NAME: reason (NAME --help)" on stderr and exits kUsageExit — never CLI11's own exit codes.
 #include <CLI/CLI.hpp>
 
+#include <cstdint>
 #include <string>
 
 namespace tandem::cli {
@@ -16,5 +17,6 @@ void parse(CLI::App& app, int argc, const char* const* argv);
 // Number checks with plain messages ("'abc' is not a number", "must be > 0").
 CLI::Validator positive_number();
 CLI::Validator non_negative_number();
+CLI::Validator integer_in(int64_t lo, int64_t hi);  // "must be from lo to hi"
 
 }  // namespace tandem::cli

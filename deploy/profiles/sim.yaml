@@ -5,7 +5,7 @@ bus:
   # ttl=0: nothing leaves this host; a 4 MB receive buffer holds several raw camera frames
   lcm_url: "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
 
-# the cell's fixed geometry, shared by camera and vision (frames: DESIGN.md)
+# the cell's fixed geometry, shared by camera and vision (frames: README, "Channels")
 cell:
   camera:
     calibration_file: ""            # OpenCV or ROS ost.yaml; empty: the values below

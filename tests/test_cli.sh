@@ -98,6 +98,16 @@ run detect --dict DICT_5X5_1000 --size 0.14 --calib "$ost" "$photo"
 [ "$rc" -eq 0 ] && grep -q '"orientation_xyzw"' <<<"$out" && grep -q '"frame": "marker in camera' <<<"$out" ||
   fail "detect pose: exit $rc, $out"
 
+# report: any log; a non-log is a usage error naming the file, a truncated log is reported with its damage
+expect_help report --help
+expect_usage_error report
+expect_usage_error report "$ROOT/README.md" --out "$work/rep_readme"
+head -c 300000 "$ROOT/logs/dynamic_live.lcm" >"$work/cut.lcm"
+run report "$work/cut.lcm" --out "$work/rep_cut"
+[ "$rc" -eq 0 ] && grep -q "DAMAGED" "$work/rep_cut/report.md" && [ -s "$work/rep_cut/errors.png" ] ||
+  fail "report of a truncated log: exit $rc, $err"
+expect_failure report "$work/cut.lcm" --out "$work/rep_cut"
+
 # experiments: help, usage errors, a report that is never written over
 expect_help experiment --help
 expect_usage_error experiment

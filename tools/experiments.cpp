@@ -2,6 +2,7 @@
 
 #include "evaluation.hpp"
 #include "interaction_figure.hpp"
+#include "log_tools.hpp"
 #include "offline.hpp"
 
 #include <tandem/bounded_decode.hpp>
@@ -13,6 +14,7 @@
 #include <tandem/position_fix_t.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <deque>
@@ -160,6 +162,8 @@ class Experiment {
     replay_log(r);
     return evaluate(name, r.out, window);
   }
+  // A log recorded elsewhere (live, hardware), evaluated as it is.
+  Run& adopt(const std::string& name, const std::string& log) { return evaluate(name, log, {}); }
   const ChannelMetrics& metrics(const Run& r, const std::string& ch) const {
     const ChannelMetrics* m = r.report.find(ch);
     if (!m || m->count == 0) throw std::runtime_error(r.name + ": no " + ch + " to evaluate");
@@ -199,9 +203,12 @@ class Experiment {
 
   ExperimentOutcome finish(const std::string& title, const std::string& intro) {
     std::ofstream rep(dir_ + "/report.md");
-    rep << "# " << title << "\n\n" << intro << "\n\nSeed " << o_.seed << "; profile `" << o_.config << "`.\n\n";
-    rep << "## Targets\n\n| target | met |\n|---|---|\n";
-    for (const auto& [what, met] : targets_) rep << "| " << what << " | " << (met ? "yes" : "**no**") << " |\n";
+    rep << "# " << title << "\n\n" << intro << "\n\n";
+    if (!o_.config.empty()) rep << "Seed " << o_.seed << "; profile `" << o_.config << "`.\n\n";
+    if (!targets_.empty()) {
+      rep << "## Targets\n\n| target | met |\n|---|---|\n";
+      for (const auto& [what, met] : targets_) rep << "| " << what << " | " << (met ? "yes" : "**no**") << " |\n";
+    }
     rep << md_.str();
     rep << "\n## Files\n\nLogs (lcm-logger format): ";
     for (const auto& r : runs_) rep << '`' << fs::path(r.log).filename().string() << "` ";
@@ -263,6 +270,20 @@ std::string cdf_plot(const std::vector<std::pair<std::string, std::string>>& fil
     g << (k ? ", " : "") << "'" << files_titles[k].first
       << "' using ($6 > 1e-5 ? $6 : 1e-5):(1.0) skip 1 smooth cnormal lw 2 title '" << files_titles[k].second << "'";
   return g.str();
+}
+
+// x against time with the active source of ROBOT_POSITION as bands (its CSV's 7th column), and
+// the ground truth when there is one.
+std::string source_bands_plot(const std::string& rp, const std::string& gt) {
+  auto band = [&](int source, const char* color, const char* title) {
+    return "'" + rp + "' using 1:($7==" + std::to_string(source) +
+           " ? 1 : NaN) skip 1 axes x1y2 with impulses lw 1 lc rgb '" + color + "' title '" + title + "', ";
+  };
+  return "set title 'x against time; the bands show the active source'\nset xlabel 't [s]'\nset ylabel 'x [m]'\n"
+         "set y2range [0:1]\nunset y2tics\nset key outside right\nplot " +
+         band(1, "#ffd8b0", "source VISION") + band(2, "#e0d0f0", "source EKF") + band(0, "#d0d0d0", "source NONE") +
+         (gt.empty() ? "" : "'" + gt + "' using 1:2 skip 1 with lines lw 2 lc rgb '#d62728' title 'ground truth', ") +
+         "'" + rp + "' using 1:2 skip 1 with lines lw 1.5 lc rgb '#1f1f1f' title 'ROBOT_POSITION'";
 }
 
 // Max EKF error in the U-turn windows of the dynamic path (s after start).
@@ -539,17 +560,7 @@ ExperimentOutcome occlusion(const ExperimentOptions& o, const std::string& dir) 
   x.target("every phase switched (>= 4 source changes)", sw.robot_position.switches >= 4);
   const std::string rp = x.csv(r, "ROBOT_POSITION.csv"), gt = x.csv(r, "GROUND_TRUTH.csv"),
                     nv = x.csv(r, "NAIVE_SWITCH.csv");
-  auto band = [&](int source, const char* color, const char* title) {
-    return "'" + rp + "' using 1:($7==" + std::to_string(source) +
-           " ? 1 : NaN) skip 1 axes x1y2 with impulses lw 1 lc rgb '" + color + "' title '" + title + "'";
-  };
-  x.plot("occlusion_x_time",
-         "set title 'x against time; the bands show the active source'\nset xlabel 't [s]'\nset ylabel 'x [m]'\n"
-         "set y2range [0:1]\nunset y2tics\nset key outside right\nplot " +
-             band(1, "#ffd8b0", "source VISION") + ", " + band(2, "#e0d0f0", "source EKF") + ", " +
-             band(0, "#d0d0d0", "source NONE") + ", '" + gt +
-             "' using 1:2 skip 1 with lines lw 2 lc rgb '#d62728' title 'ground truth', '" + rp +
-             "' using 1:2 skip 1 with lines lw 1.5 lc rgb '#1f1f1f' title 'ROBOT_POSITION'");
+  x.plot("occlusion_x_time", source_bands_plot(rp, gt));
   x.plot("occlusion_error",
          "set title 'position error: jump-free switch against the naive switch'\nset xlabel 't [s]'\n"
          "set ylabel 'x-y error [m]'\nset logscale y\nset format y '%g'\nset key outside right\nplot '" +
@@ -671,6 +682,135 @@ ExperimentOutcome feeding(const ExperimentOptions& o, const std::string& dir) {
                   "non-stop feeding, where the arm rides along and the robot drives on.");
 }
 
+// ---------------------------------------------------------------------------------------------
+// Any log: what it holds, and every figure the log allows.
+
+struct Agreement {
+  int64_t pairs = 0;
+  double median = std::nan(""), p95 = std::nan(""), max = std::nan("");
+};
+
+// EKF against vision while both are present: each detection beside the EKF sample nearest in
+// time (within 10 ms), from the eval CSVs (t_s, x, y first).
+Agreement ekf_vision_agreement(const std::string& ekf_csv, const std::string& vision_csv) {
+  auto load = [](const std::string& f) {
+    std::vector<std::array<double, 3>> v;
+    std::ifstream in(f);
+    std::string line;
+    std::getline(in, line);
+    while (std::getline(in, line)) {
+      double t, x, y;
+      if (std::sscanf(line.c_str(), "%lf,%lf,%lf", &t, &x, &y) == 3 && std::isfinite(x)) v.push_back({t, x, y});
+    }
+    return v;
+  };
+  const auto ekf = load(ekf_csv), vis = load(vision_csv);
+  std::vector<double> d;
+  for (const auto& m : vis) {
+    auto it = std::lower_bound(ekf.begin(), ekf.end(), m[0],
+                               [](const std::array<double, 3>& a, double t) { return a[0] < t; });
+    const std::array<double, 3>* best = nullptr;
+    for (auto c : {it, it == ekf.begin() ? it : it - 1})
+      if (c != ekf.end() && (!best || std::fabs((*c)[0] - m[0]) < std::fabs((*best)[0] - m[0]))) best = &*c;
+    if (best && std::fabs((*best)[0] - m[0]) <= 0.010) d.push_back(std::hypot((*best)[1] - m[1], (*best)[2] - m[2]));
+  }
+  Agreement a;
+  a.pairs = static_cast<int64_t>(d.size());
+  if (d.empty()) return a;
+  std::sort(d.begin(), d.end());
+  a.median = d[d.size() / 2];
+  a.p95 = d[std::min(d.size() - 1, static_cast<size_t>(0.95 * static_cast<double>(d.size())))];
+  a.max = d.back();
+  return a;
+}
+
+ExperimentOutcome report_of_log(const std::string& log, const std::string& dir) {
+  ExperimentOptions o;
+  o.name = "report";
+  Experiment x(o, dir);
+  const LogInfo info = log_info(log);
+  const Run& r = x.adopt(fs::path(log).stem().string(), log);
+  auto& md = x.md();
+  md << "\n## What the log holds\n\n```\n" << to_text(info) << "```\n";
+  if (info.read.damaged())
+    x.target("the log is complete (" + std::to_string(info.read.bytes_skipped) + " bytes skipped)", false);
+  const bool gt = r.report.has_ground_truth;
+  auto has = [&](const char* ch) {
+    const ChannelMetrics* m = r.report.find(ch);
+    return m && m->count > 0;
+  };
+  if (gt) {
+    md << "\n## Errors against GROUND_TRUTH (x-y)\n\n```\n" << to_table(r.report) << "```\n";
+    std::string traj =
+        "'" + x.csv(r, "GROUND_TRUTH.csv") + "' using 2:3 skip 1 with lines lw 3 lc rgb '#d62728' title 'ground truth'";
+    std::string err;
+    std::vector<std::pair<std::string, std::string>> cdf;
+    for (const auto& c : r.report.channels) {
+      if (c.count == 0 || c.channel == "NAIVE_SWITCH") continue;
+      const std::string f = x.csv(r, c.channel + ".csv");
+      traj += ", '" + f + "' using 2:3 skip 1 with lines title '" + c.channel + "'";
+      err += std::string(err.empty() ? "" : ", ") + "'" + f +
+             "' using 1:($6 > 1e-5 ? $6 : 1e-5) skip 1 with lines title '" + c.channel + "'";
+      cdf.push_back({f, c.channel});
+    }
+    x.plot("trajectory",
+           "set title 'trajectories in U'\nset xlabel 'x [m]'\nset ylabel 'y [m]'\nset size ratio -1\n"
+           "set key outside right\nplot " +
+               traj,
+           1000, 800);
+    if (!err.empty()) {
+      x.plot("errors",
+             "set title 'x-y error against ground truth'\nset xlabel 't [s]'\nset ylabel 'error [m]'\n"
+             "set logscale y\nset format y '%g'\nset key outside right\nplot " +
+                 err);
+      x.plot("error_cdf", "set title 'error CDF per estimate channel'\n" + cdf_plot(cdf, true));
+    }
+  } else {
+    md << "\n## Without GROUND_TRUTH\n\nNo error figures (a live or hardware recording); counts and rates:\n\n```\n"
+       << to_table(r.report) << "```\n";
+  }
+  if (has(channel::kEkfState) && has(channel::kMarkerDetection)) {
+    const Agreement a = ekf_vision_agreement(x.csv(r, "EKF_STATE.csv"), x.csv(r, "MARKER_DETECTION.csv"));
+    md << "\n## EKF against vision while both are present\n\n| pairs (within 10 ms) | median [m] | p95 [m] | max [m] "
+          "|\n"
+       << "|---|---|---|---|\n| " << a.pairs << " | " << m4(a.median) << " | " << m4(a.p95) << " | " << m4(a.max)
+       << " |\n";
+    x.json() << ", \"ekf_vision_agreement\": {\"pairs\": " << a.pairs
+             << ", \"median_m\": " << (std::isfinite(a.median) ? a.median : -1) << "}";
+  }
+  if (r.report.switching) {
+    const SwitchSeriesMetrics& s = r.report.switching->robot_position;
+    md << "\n## Switching (ROBOT_POSITION)\n\n| source | share of time | RMSE [m] |\n|---|---|---|\n";
+    const char* names[] = {"NONE", "VISION", "EKF"};
+    for (int k : {1, 2, 0})
+      md << "| " << names[k] << " | " << f1(100 * s.sources[k].share) << " % | " << m4(s.sources[k].rmse) << " |\n";
+    md << "\n" << s.switches << " switches; largest step at a switch " << m4(s.at_switch.step_m) << " m. Events:\n\n";
+    for (const auto& e : s.events)
+      md << "- " << f1(e.at_s) << " s: " << names[e.from] << " → " << names[e.to] << " (step " << m4(e.step_m)
+         << " m)\n";
+    const std::string rp = x.csv(r, "ROBOT_POSITION.csv");
+    x.plot("source_x_time", source_bands_plot(rp, gt ? x.csv(r, "GROUND_TRUTH.csv") : std::string()));
+  }
+  if (fs::exists(x.csv(r, "INTERACTION.csv"))) {
+    const Cycles c = cycles_of(r);
+    md << "\n## Interaction\n\n" << c.grasps << " grasp cycles.\n\n| mode | time [s] |\n|---|---|\n";
+    const char* names[] = {"OUT_OF_SCOPE", "APPROACH", "STOP", "FAILSAFE", "WITHDRAW", "FEED"};
+    for (const auto& [k, t] : c.mode_s) md << "| " << (k >= 0 && k < 6 ? names[k] : "?") << " | " << f1(t) << " |\n";
+    const std::string f = x.csv(r, "INTERACTION.csv");
+    x.plot("interaction",
+           "set title 'interaction mode and d_rel'\nset xlabel 't [s]'\nset ylabel 'd_rel [m]'\n"
+           "set y2label 'mode'\nset y2range [-0.5:5.5]\n"
+           "set y2tics ('OUT' 0, 'APPR' 1, 'STOP' 2, 'FAIL' 3, 'WDRAW' 4, 'FEED' 5)\n"
+           "set key outside right\nplot '" +
+               f + "' using 1:3 skip 1 with lines title 'd_rel', '" + f +
+               "' using 1:2 skip 1 axes x1y2 with steps lw 2 title 'mode'");
+  }
+  return x.finish("Report of " + fs::path(log).filename().string(),
+                  "`" + log +
+                      "`, analysed by `tandem report` (times in s after the first GROUND_TRUTH, or the first "
+                      "estimate without it).");
+}
+
 using Runner = std::function<ExperimentOutcome(const ExperimentOptions&, const std::string&)>;
 const std::vector<std::tuple<std::string, std::string, Runner>>& table() {
   static const std::vector<std::tuple<std::string, std::string, Runner>> t = {
@@ -702,6 +842,14 @@ std::string describe_experiments() {
   for (const auto& e : table())
     o << "  " << std::get<0>(e) << std::string(14 - std::get<0>(e).size(), ' ') << std::get<1>(e) << "\n";
   return o.str();
+}
+
+ExperimentOutcome report_log(const std::string& log, const std::string& out_dir) {
+  const std::string dir = out_dir;
+  if (fs::exists(dir) && !fs::is_empty(dir))
+    throw std::runtime_error(dir + " exists and is not empty: not overwritten (choose another --out)");
+  fs::create_directories(dir);
+  return report_of_log(log, dir);
 }
 
 std::vector<std::string> seed_overrides(uint64_t seed) {

@@ -30,6 +30,11 @@ std::string describe_experiments();
 // Throws std::runtime_error (unknown name, folder not empty, gnuplot failing) or ConfigError.
 ExperimentOutcome run_experiment(const ExperimentOptions& o);
 
+// `tandem report LOG`: the same analysis for any log (live, hardware): what it holds, errors
+// and plots when it has GROUND_TRUTH, switching, interaction cycles, EKF against vision.
+// Throws NotALogError (not a log) or std::runtime_error.
+ExperimentOutcome report_log(const std::string& log, const std::string& out_dir);
+
 // The seed overrides for a run: empty for seed 1, otherwise every simulated sensor's seed shifted.
 std::vector<std::string> seed_overrides(uint64_t seed);
 

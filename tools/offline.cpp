@@ -13,6 +13,7 @@
 #include <memory>
 #include <set>
 #include <stdexcept>
+#include <unordered_map>
 
 namespace tandem {
 namespace {
@@ -61,6 +62,12 @@ ReplaySummary Replayer::run() {
     ++sum.events_out;
   });
   std::set<std::string> replaced;
+  // per channel name, looked up once per event: its number on the host and what replay does with it
+  struct Channel {
+    int32_t number = 0;
+    bool replaced = false, status = false;
+  };
+  std::unordered_map<std::string, Channel> channels;
   Utime first = 0, last = 0;
   // The replay clock follows the events' times but never jumps: an event more than kMaxJump from
   // the clock (a damaged stamp, or a gap between appended recordings) is delivered at the clock;
@@ -97,11 +104,19 @@ ReplaySummary Replayer::run() {
     }
     t -= offset;
     last = std::max(last, t);
-    if (replaced.count(e.channel)) {
+    auto ch = channels.find(e.channel);
+    if (ch == channels.end()) {
+      Channel c;
+      c.number = host.channel_number(e.channel);
+      c.replaced = replaced.count(e.channel) > 0;
+      c.status = e.channel == channel::kStatus;
+      ch = channels.emplace(e.channel, c).first;
+    }
+    if (ch->second.replaced) {
       ++sum.events_replaced;  // the hosted node produces this channel anew
       return;
     }
-    if (e.channel == channel::kStatus) {
+    if (ch->second.status) {
       status_t s;
       // a malformed STATUS is passed on like any other input
       const bool hosted_status = decode_bounded(s, e.data.data(), e.data.size()) && hosted.count(s.service);
@@ -111,7 +126,7 @@ ReplaySummary Replayer::run() {
       }
     }
     ++sum.events_passed;
-    host.push(e.channel, e.data, t);
+    host.push(ch->second.number, e.data.data(), e.data.size(), t);
   };
   std::error_code ec;
   const auto file_bytes = static_cast<double>(std::filesystem::file_size(o.in, ec));

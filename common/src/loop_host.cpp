@@ -5,6 +5,8 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <stdexcept>
+#include <string>
 
 namespace tandem {
 
@@ -84,7 +86,7 @@ int32_t LoopHost::channel_id(const std::string& channel) {
   return id;
 }
 
-void LoopHost::publish_from(const std::string& channel, const uint8_t* data, size_t size) {
+void LoopHost::publish_from(int32_t channel, const uint8_t* data, size_t size) {
   uint32_t slot;
   if (!free_payloads_.empty()) {
     slot = free_payloads_.back();
@@ -94,7 +96,7 @@ void LoopHost::publish_from(const std::string& channel, const uint8_t* data, siz
     payloads_.emplace_back();
   }
   payloads_[slot].assign(data, data + size);
-  messages_.push_back(Message{now_, seq_++, channel_id(channel), slot});
+  messages_.push_back(Message{now_, seq_++, channel, slot});
 }
 
 void LoopHost::deliver(int32_t channel, uint32_t payload) {
@@ -107,6 +109,13 @@ void LoopHost::deliver(int32_t channel, uint32_t payload) {
 }
 
 void LoopHost::push(const std::string& channel, const uint8_t* data, size_t size, Utime time) {
+  run_until(std::max(time, now_));
+  publish_from(channel, data, size);
+}
+
+void LoopHost::push(int32_t channel, const uint8_t* data, size_t size, Utime time) {
+  if (channel < 0 || static_cast<size_t>(channel) >= channel_names_.size())
+    throw std::out_of_range("LoopHost::push: no channel number " + std::to_string(channel));
   run_until(std::max(time, now_));
   publish_from(channel, data, size);
 }

@@ -393,9 +393,15 @@ FixVerdict EkfFilter::apply_now(const Fix& f) {
 
 FixVerdict EkfFilter::apply_late(const Fix& f) {
   // last history entry at or before the fix
-  auto it =
-      std::upper_bound(history_.begin(), history_.end(), f.utime, [](Utime t, const Entry& e) { return t < e.utime; });
-  const size_t k = static_cast<size_t>(std::distance(history_.begin(), it)) - 1;
+  size_t lo = 0, hi = history_.size();  // upper bound: the first entry after the fix
+  while (lo < hi) {
+    const size_t mid = lo + (hi - lo) / 2;
+    if (f.utime < history_[mid].utime)
+      hi = mid;
+    else
+      lo = mid + 1;
+  }
+  const size_t k = lo - 1;
   VecN x = history_[k].x;
   MatN P = history_[k].P;
   Utime t = history_[k].utime;

@@ -19,11 +19,47 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <deque>
 #include <optional>
 #include <vector>
 
 namespace tandem::ekf {
+
+// A FIFO in one growing ring of slots: push_back and pop_front reuse the slots, so a history of
+// ~500-byte entries costs no allocation per sample (std::deque allocated a block for each one).
+template <class T>
+class Ring {
+ public:
+  size_t size() const { return size_; }
+  bool empty() const { return size_ == 0; }
+  void clear() { head_ = size_ = 0; }
+  T& operator[](size_t i) { return slots_[(head_ + i) % slots_.size()]; }
+  const T& operator[](size_t i) const { return slots_[(head_ + i) % slots_.size()]; }
+  T& front() { return (*this)[0]; }
+  const T& front() const { return (*this)[0]; }
+  T& back() { return (*this)[size_ - 1]; }
+  void pop_front() {
+    head_ = (head_ + 1) % slots_.size();
+    --size_;
+  }
+  void push_back(const T& v) {
+    if (size_ == slots_.size()) {  // full: the same entries, in order, in twice the slots
+      std::vector<T> grown;
+      grown.reserve(std::max<size_t>(16, 2 * slots_.size()));
+      for (size_t i = 0; i < size_; ++i) grown.push_back((*this)[i]);
+      grown.resize(grown.capacity());
+      slots_.swap(grown);
+      head_ = 0;
+    }
+    slots_[(head_ + size_) % slots_.size()] = v;
+    ++size_;
+  }
+
+ private:
+  std::vector<T> slots_;
+  size_t head_ = 0, size_ = 0;
+};
 
 // P <- F P F' for the EKF's transition F = I + dt at (0,2) and (1,3) + G in rows 0-3, columns
 // 4-6 (bias and yaw error into position and velocity). Rows and columns that F leaves alone are
@@ -230,7 +266,7 @@ class EkfFilter {
                   block_g_ = Eigen::Vector3d::Zero();
   Utime window_end_ = 0;
   std::vector<Fix> calib_fixes_;
-  std::deque<Entry> history_;
+  Ring<Entry> history_;
   std::deque<Fix> applied_;                  // accepted fixes inside the history window
   std::deque<Eigen::Vector2d> innovations_;  // per axis, y^2 - (H P H') of accepted fixes (bounded)
   std::deque<bool> gate_log_;                // recent gate decisions (true = accepted)

@@ -36,6 +36,9 @@ class LoopHost {
   void push(const std::string& channel, const std::vector<uint8_t>& bytes, Utime time) {
     push(channel, bytes.data(), bytes.size(), time);
   }
+  // The same by the channel's number (channel_number: made on first use), no name looked up.
+  void push(int32_t channel, const uint8_t* data, size_t size, Utime time);
+  int32_t channel_number(const std::string& channel) { return channel_id(channel); }
   // Processes every queued event with time <= t, then sets the clock to t.
   void run_until(Utime t);
   // Processes queued events at the current time only (after the last push).
@@ -70,7 +73,10 @@ class LoopHost {
   using Subscriber = std::function<void(const uint8_t*, size_t)>;
   void schedule(Utime time, std::function<void()> fn);
   int32_t channel_id(const std::string& channel);
-  void publish_from(const std::string& channel, const uint8_t* data, size_t size);
+  void publish_from(const std::string& channel, const uint8_t* data, size_t size) {
+    publish_from(channel_id(channel), data, size);
+  }
+  void publish_from(int32_t channel, const uint8_t* data, size_t size);
   void deliver(int32_t channel, uint32_t payload);
 
   Utime now_ = 0;

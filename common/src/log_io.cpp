@@ -257,24 +257,23 @@ LogWriter::~LogWriter() {
 
 void LogWriter::write(const std::string& channel, const uint8_t* data, size_t size, Utime timestamp) {
   if (fd_ < 0) throw std::runtime_error("log '" + path_ + "' written after close");
-  uint8_t h[kHeader];
-  auto put = [&h](size_t at, uint64_t v, int n) {
-    for (int i = 0; i < n; ++i) h[at + static_cast<size_t>(i)] = static_cast<uint8_t>(v >> (8 * (n - 1 - i)));
-  };
-  put(0, kMagic, 4);
-  put(4, static_cast<uint64_t>(eventnum_++), 8);
-  put(12, static_cast<uint64_t>(timestamp), 8);
-  put(20, channel.size(), 4);
-  put(24, size, 4);
   const size_t n = kHeader + channel.size() + size;
   if (used_ + n > buf_.size()) {
     flush();
     if (n > buf_.size()) buf_.resize(n);  // an event larger than the buffer
   }
+  // the header straight into the buffer, big-endian
   uint8_t* p = buf_.data() + used_;
-  std::memcpy(p, h, kHeader);
-  std::memcpy(p + kHeader, channel.data(), channel.size());
-  if (size) std::memcpy(p + kHeader + channel.size(), data, size);
+  auto put = [&p](uint64_t v, int bytes) {
+    for (int i = 0; i < bytes; ++i) *p++ = static_cast<uint8_t>(v >> (8 * (bytes - 1 - i)));
+  };
+  put(kMagic, 4);
+  put(static_cast<uint64_t>(eventnum_++), 8);
+  put(static_cast<uint64_t>(timestamp), 8);
+  put(channel.size(), 4);
+  put(size, 4);
+  std::memcpy(p, channel.data(), channel.size());
+  if (size) std::memcpy(p + channel.size(), data, size);
   used_ += n;
 }
 

@@ -32,7 +32,12 @@ class LoopHost::Context : public NodeContext {
 
  protected:
   void publish_raw(const std::string& channel, const uint8_t* data, size_t size) override {
-    host_.publish_from(channel, data, size);
+    // a node publishes one or two channels: the last one's number is kept, no hash per message
+    if (last_number_ < 0 || channel != last_channel_) {
+      last_number_ = host_.channel_id(channel);
+      last_channel_ = channel;
+    }
+    host_.publish_from(last_number_, data, size);
   }
   void subscribe_raw(const std::string& channel, std::function<void(const uint8_t*, size_t)> fn) override {
     host_.subscribers_[static_cast<size_t>(host_.channel_id(channel))].push_back(std::move(fn));
@@ -40,6 +45,8 @@ class LoopHost::Context : public NodeContext {
 
  private:
   LoopHost& host_;
+  std::string last_channel_;
+  int32_t last_number_ = -1;
   std::vector<std::shared_ptr<std::function<void(Utime)>>> timers_;
 };
 

@@ -126,7 +126,7 @@ ReplaySummary Replayer::run() {
       }
     }
     ++sum.events_passed;
-    host.push(ch->second.number, e.data.data(), e.data.size(), t);
+    host.push(ch->second.number, e.data, t);
   };
   std::error_code ec;
   const auto file_bytes = static_cast<double>(std::filesystem::file_size(o.in, ec));

@@ -107,12 +107,15 @@ void LoopHost::publish_from(int32_t channel, const uint8_t* data, size_t size) {
 }
 
 void LoopHost::deliver(int32_t channel, uint32_t payload) {
-  const std::vector<uint8_t>& bytes = payloads_[payload];
+  deliver_bytes(channel, payloads_[payload]);  // a deque: the buffer stays put while others are added
+  free_payloads_.push_back(payload);
+}
+
+void LoopHost::deliver_bytes(int32_t channel, const std::vector<uint8_t>& bytes) {
   if (tap_) tap_(channel_names_[static_cast<size_t>(channel)], bytes, now_);
   // by index: a subscriber may subscribe or publish (new channels) while this runs
   const size_t n = subscribers_[static_cast<size_t>(channel)].size();
   for (size_t i = 0; i < n; ++i) subscribers_[static_cast<size_t>(channel)][i](bytes.data(), bytes.size());
-  free_payloads_.push_back(payload);
 }
 
 void LoopHost::push(const std::string& channel, const uint8_t* data, size_t size, Utime time) {
@@ -120,11 +123,15 @@ void LoopHost::push(const std::string& channel, const uint8_t* data, size_t size
   publish_from(channel, data, size);
 }
 
-void LoopHost::push(int32_t channel, const uint8_t* data, size_t size, Utime time) {
+void LoopHost::push(int32_t channel, const std::vector<uint8_t>& bytes, Utime time) {
   if (channel < 0 || static_cast<size_t>(channel) >= channel_names_.size())
     throw std::out_of_range("LoopHost::push: no channel number " + std::to_string(channel));
   run_until(std::max(time, now_));
-  publish_from(channel, data, size);
+  // run_until has delivered every message (all are at times <= now): queued, this one would be
+  // the next delivery anyway (callbacks left are later), so it is delivered now, from `bytes`
+  if (!messages_.empty()) return publish_from(channel, bytes.data(), bytes.size());
+  ++seq_;  // the sequence number it would have had
+  deliver_bytes(channel, bytes);
 }
 
 void LoopHost::run_until(Utime t) {

@@ -36,8 +36,10 @@ class LoopHost {
   void push(const std::string& channel, const std::vector<uint8_t>& bytes, Utime time) {
     push(channel, bytes.data(), bytes.size(), time);
   }
-  // The same by the channel's number (channel_number: made on first use), no name looked up.
-  void push(int32_t channel, const uint8_t* data, size_t size, Utime time);
+  // The same by the channel's number (channel_number: made on first use), no name looked up;
+  // delivered from `bytes` at once (no copy into the queue) when nothing is queued before it,
+  // which is always so after run_until: the same order as queued.
+  void push(int32_t channel, const std::vector<uint8_t>& bytes, Utime time);
   int32_t channel_number(const std::string& channel) { return channel_id(channel); }
   // Processes every queued event with time <= t, then sets the clock to t.
   void run_until(Utime t);
@@ -78,6 +80,7 @@ class LoopHost {
   }
   void publish_from(int32_t channel, const uint8_t* data, size_t size);
   void deliver(int32_t channel, uint32_t payload);
+  void deliver_bytes(int32_t channel, const std::vector<uint8_t>& bytes);
 
   Utime now_ = 0;
   uint64_t seq_ = 0;

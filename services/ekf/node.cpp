@@ -267,19 +267,8 @@ class EkfNode : public Node {
       fix_lost_.see(m.seq, ctx.status());
       if (m.flags & position_fix_t::FLAG_NOT_AVAILABLE) return ctx.status().count("fix_not_available");
       filter_.on_fix(Fix{m.utime, Eigen::Vector2d(m.position[0], m.position[1])});
-      if (const auto& in = filter_.last_innovation()) {
-        consistency_.add(in->nis, in->accepted);
-        // summarised per fix (a few Hz), not on every 200 Hz EKF_STATE
-        ctx.status().set("nis_mean_x1000", consistency_.nis_mean_x1000());
-        ctx.status().set("gate_accepted_permille", consistency_.accepted_permille());
-        consistency_text_.clear();
-        if (consistency_.count() >= GateMonitor::kWindow / 2) {
-          char b[96];
-          std::snprintf(b, sizeof b, ", NIS %.2f, %.0f %% of fixes accepted", consistency_.nis_mean(),
-                        100 * consistency_.accepted_share());
-          consistency_text_ = b;
-        }
-      }
+      // summarised at the 1 Hz report (report_status), from the window as the last fix left it
+      if (const auto& in = filter_.last_innovation()) consistency_.add(in->nis, in->accepted);
     });
   }
 
@@ -307,6 +296,12 @@ class EkfNode : public Node {
 
   // STATUS's counters and state, at its 1 Hz report (not on every 200 Hz EKF_STATE)
   void report_status(StatusCounters& st) {
+    // consistency in operation: mean NIS of the last gated fixes (2 for a filter whose
+    // covariance describes its error) and the share the gate accepted, once a fix was gated
+    if (consistency_.count() > 0) {
+      st.set("nis_mean_x1000", consistency_.nis_mean_x1000());
+      st.set("gate_accepted_permille", consistency_.accepted_permille());
+    }
     if (!imu_gate_.last()) return;  // nothing to say before the first IMU sample
     const Counters& c = filter_.counters();
     st.set("fixes_accepted", c.accepted);
@@ -316,8 +311,6 @@ class EkfNode : public Node {
     st.set("reacquisitions", c.reacquisitions);
     st.set("imu_gaps", c.imu_gaps);
     st.set("covariance_inflations", c.inflations);
-    // consistency in operation: mean NIS of the last gated fixes (2 for a filter whose
-    // covariance describes its error) and the share the gate accepted
     const Eigen::Vector3d b = filter_.bias();
     st.set("bias_x_um_s2", std::lround(b.x() * 1e6));
     st.set("bias_y_um_s2", std::lround(b.y() * 1e6));
@@ -330,8 +323,15 @@ class EkfNode : public Node {
         st.set_state(status_t::DEGRADED, "no accepted fix: dead reckoning");
         break;
       case Phase::Running: {
-        st.set_state(status_t::OK, (c.calibration_fallback ? "running (calibration fell back to config)" : "running") +
-                                       consistency_text_);
+        std::string consistency;  // ", NIS …, … % of fixes accepted" once the window is half full
+        if (consistency_.count() >= GateMonitor::kWindow / 2) {
+          char b[96];
+          std::snprintf(b, sizeof b, ", NIS %.2f, %.0f %% of fixes accepted", consistency_.nis_mean(),
+                        100 * consistency_.accepted_share());
+          consistency = b;
+        }
+        st.set_state(status_t::OK,
+                     (c.calibration_fallback ? "running (calibration fell back to config)" : "running") + consistency);
         break;
       }
     }
@@ -359,7 +359,6 @@ class EkfNode : public Node {
   UtimeGate fix_gate_{channel::kUltrasonic, {120.0, 2.0, 5, true}};
   SeqGapCounter imu_lost_{channel::kImu}, fix_lost_{channel::kUltrasonic};
   GateMonitor consistency_;
-  std::string consistency_text_;  // ", NIS …, … % of fixes accepted" for the STATUS message
 };
 
 }  // namespace

@@ -58,8 +58,8 @@ void read_log_bytes(const std::vector<uint8_t>& buf, const std::function<void(co
 // The same through lcm::LogFile (the reference reader; slower, see log_io.cpp).
 void read_log_with_lcm(const std::string& path, const std::function<void(const LogEvent&)>& fn);
 
-// Writes the lcm-logger format (byte for byte what lcm::LogFile writes) through a 64 KiB buffer:
-// one write() per 64 KiB, not stdio's one per 4 KiB. Replaces an existing file.
+// Writes the lcm-logger format (byte for byte what lcm::LogFile writes) through a 256 KiB buffer:
+// one write() per 256 KiB, not stdio's one per 4 KiB. Replaces an existing file.
 class LogWriter {
  public:
   explicit LogWriter(const std::string& path);  // throws std::runtime_error

@@ -55,6 +55,37 @@ TEST_CASE("loop host: events in time order, time never goes back, heartbeat at 1
   CHECK(host.advertised().count("OUT") == 1);
 }
 
+TEST_CASE("loop host: push by channel number (delivered straight away) gives what push by name (queued) gives") {
+  // the same inputs, with timers and the node's outputs in between, through both kinds of push
+  auto run = [](bool by_number) {
+    LoopHost host;
+    host.add_node("echo", std::make_unique<Echo>());
+    std::vector<std::pair<std::string, Utime>> tapped;
+    host.set_tap([&](const std::string& ch, const std::vector<uint8_t>&, Utime t) { tapped.push_back({ch, t}); });
+    host.start(1000000);
+    const int32_t in = host.channel_number("IN");
+    mobile_command_t m{};
+    for (int i = 0; i < 50; ++i) {
+      m.utime = 1000000 + 37000 * (i % 17 == 3 ? i - 2 : i);  // some late
+      m.stop = i % 2;
+      const std::vector<uint8_t> b = i % 13 == 5 ? std::vector<uint8_t>{1, 2} : encode(m);  // some undecodable
+      if (by_number)
+        host.push(in, b, m.utime);
+      else
+        host.push("IN", b, m.utime);
+    }
+    host.drain();
+    return std::make_pair(tapped, host.status_of("echo")->in());
+  };
+  const auto queued = run(false), direct = run(true);
+  CHECK(queued.first.size() > 60);  // inputs, outputs, heartbeats
+  CHECK(queued.second == 46);
+  CHECK(direct.first == queued.first);
+  CHECK(direct.second == queued.second);
+  LoopHost host;
+  CHECK_THROWS_AS(host.push(7, std::vector<uint8_t>{1}, 0), std::out_of_range);
+}
+
 namespace {
 class ImageSink : public Node {
  public:

@@ -5,6 +5,8 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <stdexcept>
+#include <string>
 
 namespace tandem {
 
@@ -30,7 +32,12 @@ class LoopHost::Context : public NodeContext {
 
  protected:
   void publish_raw(const std::string& channel, const uint8_t* data, size_t size) override {
-    host_.publish_from(channel, data, size);
+    // a node publishes one or two channels: the last one's number is kept, no hash per message
+    if (last_number_ < 0 || channel != last_channel_) {
+      last_number_ = host_.channel_id(channel);
+      last_channel_ = channel;
+    }
+    host_.publish_from(last_number_, data, size);
   }
   void subscribe_raw(const std::string& channel, std::function<void(const uint8_t*, size_t)> fn) override {
     host_.subscribers_[static_cast<size_t>(host_.channel_id(channel))].push_back(std::move(fn));
@@ -38,6 +45,8 @@ class LoopHost::Context : public NodeContext {
 
  private:
   LoopHost& host_;
+  std::string last_channel_;
+  int32_t last_number_ = -1;
   std::vector<std::shared_ptr<std::function<void(Utime)>>> timers_;
 };
 
@@ -84,7 +93,7 @@ int32_t LoopHost::channel_id(const std::string& channel) {
   return id;
 }
 
-void LoopHost::publish_from(const std::string& channel, const uint8_t* data, size_t size) {
+void LoopHost::publish_from(int32_t channel, const uint8_t* data, size_t size) {
   uint32_t slot;
   if (!free_payloads_.empty()) {
     slot = free_payloads_.back();
@@ -94,21 +103,35 @@ void LoopHost::publish_from(const std::string& channel, const uint8_t* data, siz
     payloads_.emplace_back();
   }
   payloads_[slot].assign(data, data + size);
-  messages_.push_back(Message{now_, seq_++, channel_id(channel), slot});
+  messages_.push_back(Message{now_, seq_++, channel, slot});
 }
 
 void LoopHost::deliver(int32_t channel, uint32_t payload) {
-  const std::vector<uint8_t>& bytes = payloads_[payload];
+  deliver_bytes(channel, payloads_[payload]);  // a deque: the buffer stays put while others are added
+  free_payloads_.push_back(payload);
+}
+
+void LoopHost::deliver_bytes(int32_t channel, const std::vector<uint8_t>& bytes) {
   if (tap_) tap_(channel_names_[static_cast<size_t>(channel)], bytes, now_);
   // by index: a subscriber may subscribe or publish (new channels) while this runs
   const size_t n = subscribers_[static_cast<size_t>(channel)].size();
   for (size_t i = 0; i < n; ++i) subscribers_[static_cast<size_t>(channel)][i](bytes.data(), bytes.size());
-  free_payloads_.push_back(payload);
 }
 
 void LoopHost::push(const std::string& channel, const uint8_t* data, size_t size, Utime time) {
   run_until(std::max(time, now_));
   publish_from(channel, data, size);
+}
+
+void LoopHost::push(int32_t channel, const std::vector<uint8_t>& bytes, Utime time) {
+  if (channel < 0 || static_cast<size_t>(channel) >= channel_names_.size())
+    throw std::out_of_range("LoopHost::push: no channel number " + std::to_string(channel));
+  run_until(std::max(time, now_));
+  // run_until has delivered every message (all are at times <= now): queued, this one would be
+  // the next delivery anyway (callbacks left are later), so it is delivered now, from `bytes`
+  if (!messages_.empty()) return publish_from(channel, bytes.data(), bytes.size());
+  ++seq_;  // the sequence number it would have had
+  deliver_bytes(channel, bytes);
 }
 
 void LoopHost::run_until(Utime t) {

@@ -157,3 +157,32 @@ TEST_CASE("renderer: its noise has the reference's statistics, dark and bright")
   }
   CHECK(cv::norm(a1, a2, cv::NORM_L1) > 0);  // a new draw per frame
 }
+
+TEST_CASE("renderer: its rays are OpenCV's undistortion, pixel centres and sub-pixels") {
+  for (int s : {1, 2}) {
+    for (const auto& distortion :
+         {std::vector<double>{-0.12, 0.05, 0.0004, -0.0003, 0.0}, std::vector<double>{0.2, -0.3, -0.001, 0.002, 0.1},
+          std::vector<double>{0, 0, 0, 0}}) {
+      CameraIntrinsics c = test::sim_camera();
+      c.distortion = distortion;
+      const cv::Mat rays = camera::undistorted_grid(c, s);
+      REQUIRE(rays.rows == c.height * s);
+      REQUIRE(rays.cols == c.width * s);
+      std::vector<cv::Point2d> pix, und;
+      for (int v = 0; v < rays.rows; v += 7)
+        for (int u = 0; u < rays.cols; u += 5) pix.emplace_back((u + 0.5) / s - 0.5, (v + 0.5) / s - 0.5);
+      pix.emplace_back(rays.cols / double(s) - 0.5 - 0.5 / s, rays.rows / double(s) - 0.5 - 0.5 / s);  // last corner
+      cv::undistortPoints(pix, und, cv::Mat(c.K), c.distortion, cv::noArray(), cv::noArray(),
+                          cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 50, 1e-12));
+      double worst = 0;
+      for (size_t i = 0; i < pix.size(); ++i) {
+        const int u = static_cast<int>(std::lround((pix[i].x + 0.5) * s - 0.5));
+        const int v = static_cast<int>(std::lround((pix[i].y + 0.5) * s - 0.5));
+        const cv::Vec2d r = rays.at<cv::Vec2d>(v, u);
+        worst = std::max({worst, std::fabs(r[0] - und[i].x), std::fabs(r[1] - und[i].y)});
+      }
+      INFO("s " << s << ", k1 " << distortion[0]);
+      CHECK(worst < 1e-12);  // normalised: ~6e-10 px
+    }
+  }
+}

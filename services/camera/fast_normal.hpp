@@ -33,9 +33,33 @@ class FastNormal {
     return tail(hz, iz);
   }
 
-  // n standard normal deviates into out.
+  // n standard normal deviates into out: the same sequence as n calls, with the generator's
+  // state and the tables in registers (the build has no strict aliasing: stores through out
+  // would otherwise make the compiler reload them every draw).
   void fill(float* out, int n) {
-    for (int i = 0; i < n; ++i) out[i] = (*this)();
+    uint64_t s0 = s_[0], s1 = s_[1], s2 = s_[2], s3 = s_[3];
+    const uint32_t* const kn = t_.kn.data();
+    const float* const wn = t_.wn.data();
+    for (int i = 0; i < n; ++i) {
+      const uint64_t x = s0 + s3;
+      const uint64_t t = s1 << 17;
+      s2 ^= s0;
+      s3 ^= s1;
+      s1 ^= s2;
+      s0 ^= s3;
+      s2 ^= t;
+      s3 = (s3 << 45) | (s3 >> 19);
+      const auto hz = static_cast<int32_t>(x >> 32);
+      const auto iz = static_cast<unsigned>(x & 127);
+      if (static_cast<uint32_t>(std::abs(static_cast<int64_t>(hz))) < kn[iz]) {
+        out[i] = static_cast<float>(hz) * wn[iz];
+        continue;
+      }
+      s_ = {s0, s1, s2, s3};  // the rare tail draws from the member state
+      out[i] = tail(hz, iz);
+      s0 = s_[0], s1 = s_[1], s2 = s_[2], s3 = s_[3];
+    }
+    s_ = {s0, s1, s2, s3};
   }
 
   uint64_t next() {

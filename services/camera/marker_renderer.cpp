@@ -5,7 +5,10 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <sys/mman.h>
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 
 namespace tandem::camera {
 namespace {
@@ -22,28 +25,97 @@ Eigen::Matrix3d plane_from_image(const Eigen::Isometry3d& T_C_P) {
   H.col(2) = T_C_P.translation();
   return H.inverse();
 }
+
+// The table's texture, bilinear, at texel coordinates (float): the background's look-up.
+inline float texel_at(const uint16_t* tex, float u, float v) {
+  if (!(u >= 0 && v >= 0 && u < kTableTexPx - 1 && v < kTableTexPx - 1)) return 60.f;  // floor beyond the table
+  const int iu = static_cast<int>(u), iv = static_cast<int>(v);
+  const float fu = u - static_cast<float>(iu), fv = v - static_cast<float>(iv);
+  const uint16_t* p = &tex[(static_cast<size_t>(iv) * kTableTexPx + iu) * 2];
+  return ((1 - fv) * ((1 - fu) * p[0] + fu * p[2]) + fv * ((1 - fu) * p[1] + fu * p[3])) * (1.f / 256);
+}
+
 }  // namespace
+
+namespace detail {
+void* alloc_huge(size_t bytes) {
+  // 2 MB aligned and, where the kernel allows, on huge pages: the frame's texture look-ups run
+  // along a texture row or down a column, and 4 kB pages would make most of them a TLB miss
+  constexpr size_t kHuge = size_t{1} << 21;
+  const size_t rounded = (bytes + kHuge - 1) / kHuge * kHuge;
+  void* p = std::aligned_alloc(kHuge, rounded);
+  if (!p) throw std::bad_alloc();
+#ifdef MADV_HUGEPAGE
+  madvise(p, rounded, MADV_HUGEPAGE);  // advice only: without it, ordinary pages
+#endif
+  return p;
+}
+}  // namespace detail
+
+cv::Mat undistorted_grid(const CameraIntrinsics& c, int s) {
+  const int W = c.width * s, H = c.height * s;
+  cv::Mat out(H, W, CV_64FC2);
+  auto pixel = [s](int i) { return (i + 0.5) / s - 0.5; };
+  std::vector<double> k(c.distortion);
+  k.resize(std::max<size_t>(k.size(), 5), 0.0);
+  const bool plumb_bob = std::all_of(k.begin() + 5, k.end(), [](double x) { return x == 0; });
+  if (!plumb_bob) {  // the rational model: OpenCV's iteration
+    std::vector<cv::Point2d> pix, und;
+    pix.reserve(static_cast<size_t>(W) * H);
+    for (int v = 0; v < H; ++v)
+      for (int u = 0; u < W; ++u) pix.emplace_back(pixel(u), pixel(v));
+    cv::undistortPoints(pix, und, cv::Mat(c.K), c.distortion, cv::noArray(), cv::noArray(),
+                        cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 20, 1e-10));
+    std::memcpy(out.data, und.data(), und.size() * sizeof(cv::Point2d));
+    return out;
+  }
+  // Plumb-bob: Newton's method on the distortion (analytic Jacobian), each pixel started from its
+  // left neighbour's solution moved by the neighbours' last step, so that two iterations
+  // usually suffice; stopped after a step below 1e-10 (what is left is of its square).
+  const double k1 = k[0], k2 = k[1], p1 = k[2], p2 = k[3], k3 = k[4];
+  const double fx = c.K(0, 0), fy = c.K(1, 1), cx = c.K(0, 2), cy = c.K(1, 2), skew = c.K(0, 1);
+  cv::parallel_for_(cv::Range(0, H), [&](const cv::Range& rows) {
+    for (int v = rows.start; v < rows.end; ++v) {
+      auto* row = out.ptr<cv::Vec2d>(v);
+      const double yd = (pixel(v) - cy) / fy;
+      for (int u = 0; u < W; ++u) {
+        const double xd = (pixel(u) - cx - skew * yd) / fx;
+        double x = xd, y = yd;
+        if (u >= 2) {
+          x = 2 * row[u - 1][0] - row[u - 2][0];
+          y = 2 * row[u - 1][1] - row[u - 2][1];
+        } else if (u == 1) {
+          x = row[0][0] + (xd - (pixel(0) - cx - skew * yd) / fx);
+          y = row[0][1];
+        }
+        for (int it = 0; it < 30; ++it) {
+          const double r2 = x * x + y * y;
+          const double radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3));
+          const double dradial = k1 + r2 * (2 * k2 + 3 * k3 * r2);  // d radial / d r2
+          const double ex = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x) - xd;
+          const double ey = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y - yd;
+          const double jxx = radial + 2 * x * x * dradial + 2 * p1 * y + 6 * p2 * x;
+          const double jxy = 2 * x * y * dradial + 2 * p1 * x + 2 * p2 * y;
+          const double jyy = radial + 2 * y * y * dradial + 6 * p1 * y + 2 * p2 * x;
+          const double det = jxx * jyy - jxy * jxy;
+          const double dx = (jyy * ex - jxy * ey) / det, dy = (jxx * ey - jxy * ex) / det;
+          x -= dx;
+          y -= dy;
+          if (std::fabs(dx) + std::fabs(dy) < 1e-10) break;  // the next step would be ~1e-20
+        }
+        row[u] = cv::Vec2d(x, y);
+      }
+    }
+  });
+  return out;
+}
 
 MarkerRenderer::MarkerRenderer(const SceneParams& p)
     : p_(p), rng_(p.seed), noise_rng_(p.seed * 2654435761ULL + 1), noise_seed_(p.seed * 0x9e3779b97f4a7c15ULL + 3) {
   const int W = p.camera.width, H = p.camera.height, s = std::max(1, p.supersample);
-  // one ray per sub-pixel, through the inverse of the distortion model
-  std::vector<cv::Point2d> pix;
-  pix.reserve(static_cast<size_t>(W) * H * s * s);
-  for (int v = 0; v < H * s; ++v)
-    for (int u = 0; u < W * s; ++u) pix.emplace_back((u + 0.5) / s - 0.5, (v + 0.5) / s - 0.5);
-  std::vector<cv::Point2d> und;
-  cv::undistortPoints(pix, und, cv::Mat(p.camera.K), p.camera.distortion, cv::noArray(), cv::noArray(),
-                      cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 20, 1e-10));
-  rays_ = cv::Mat(H * s, W * s, CV_64FC2);
-  std::memcpy(rays_.data, und.data(), und.size() * sizeof(cv::Point2d));
-  pix.clear();
-  for (int v = 0; v < H; ++v)
-    for (int u = 0; u < W; ++u) pix.emplace_back(u, v);
-  cv::undistortPoints(pix, und, cv::Mat(p.camera.K), p.camera.distortion, cv::noArray(), cv::noArray(),
-                      cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 20, 1e-10));
-  rays1_ = cv::Mat(H, W, CV_64FC2);
-  std::memcpy(rays1_.data, und.data(), und.size() * sizeof(cv::Point2d));
+  // one ray per sub-pixel and one per pixel centre, through the inverse of the distortion model
+  rays_ = undistorted_grid(p.camera, s);
+  rays1_ = undistorted_grid(p.camera, 1);
   std::vector<cv::Mat> xy;
   cv::split(rays1_, xy);
   xy[0].convertTo(ray_x_, CV_32F);
@@ -63,21 +135,31 @@ MarkerRenderer::MarkerRenderer(const SceneParams& p)
   cv::GaussianBlur(grain, grain, cv::Size(0, 0), 1.5);
   table_tex = 120.f + 25.f * table_tex + 6.f * grain;
   // wood-like stripes
+  // sin(j * 0.05 + phase(i)) by the angle sum: two tables instead of a sine per texel
+  std::vector<double> sin_j(static_cast<size_t>(table_tex.cols)), cos_j(sin_j.size());
+  for (int j = 0; j < table_tex.cols; ++j) {
+    sin_j[static_cast<size_t>(j)] = std::sin(j * 0.05);
+    cos_j[static_cast<size_t>(j)] = std::cos(j * 0.05);
+  }
   for (int i = 0; i < table_tex.rows; ++i) {
     float* row = table_tex.ptr<float>(i);
+    const double phase = 3 * std::sin(i * 0.004), sp = std::sin(phase), cp = std::cos(phase);
     for (int j = 0; j < table_tex.cols; ++j)
-      row[j] += 8.f * static_cast<float>(std::sin(j * 0.05 + 3 * std::sin(i * 0.004)));
+      row[j] += 8.f * static_cast<float>(sin_j[static_cast<size_t>(j)] * cp + cos_j[static_cast<size_t>(j)] * sp);
   }
   // Each texel beside the one below it, so that a bilinear look-up reads 8 contiguous bytes,
   // in 1/256 grey levels: the part of the table a frame sees then fits the CPU's cache.
-  table_pairs_.resize(static_cast<size_t>(kTableTexPx) * kTableTexPx * 2);
+  table_pairs_ = HugeBuffer<uint16_t>(static_cast<size_t>(kTableTexPx) * kTableTexPx * 2);
   auto fixed = [](float albedo) { return static_cast<uint16_t>(std::clamp(albedo * 256.f + 0.5f, 0.f, 65535.f)); };
-  for (int i = 0; i + 1 < kTableTexPx; ++i)
+  for (int i = 0; i + 1 < kTableTexPx; ++i) {
+    const float* row = table_tex.ptr<float>(i);
+    const float* below = table_tex.ptr<float>(i + 1);
+    uint16_t* pair = &table_pairs_[static_cast<size_t>(i) * kTableTexPx * 2];
     for (int j = 0; j < kTableTexPx; ++j) {
-      uint16_t* pair = &table_pairs_[(static_cast<size_t>(i) * kTableTexPx + j) * 2];
-      pair[0] = fixed(table_tex.at<float>(i, j));
-      pair[1] = fixed(table_tex.at<float>(i + 1, j));
+      pair[2 * j] = fixed(row[j]);
+      pair[2 * j + 1] = fixed(below[j]);
     }
+  }
 
   gain_ = cv::Mat(H, W, CV_32F);
   const double r_max = std::hypot(W / 2.0, H / 2.0);
@@ -116,14 +198,6 @@ inline double MarkerRenderer::table_through(const Eigen::Matrix3d& G, double x, 
   return texel((G(0, 0) * x + G(0, 1) * y + G(0, 2)) / qz, (G(1, 0) * x + G(1, 1) * y + G(1, 2)) / qz);
 }
 
-inline float MarkerRenderer::texel_f(float u, float v) const {
-  if (!(u >= 0 && v >= 0 && u < kTableTexPx - 1 && v < kTableTexPx - 1)) return 60.f;  // floor beyond the table
-  const int iu = static_cast<int>(u), iv = static_cast<int>(v);
-  const float fu = u - static_cast<float>(iu), fv = v - static_cast<float>(iv);
-  const uint16_t* p = &table_pairs_[(static_cast<size_t>(iv) * kTableTexPx + iu) * 2];
-  return ((1 - fv) * ((1 - fu) * p[0] + fu * p[2]) + fv * ((1 - fu) * p[1] + fu * p[3])) * (1.f / 256);
-}
-
 inline double MarkerRenderer::texel(double u, double v) const {
   if (!(u >= 0 && v >= 0 && u < kTableTexPx - 1 && v < kTableTexPx - 1)) return 60.0;  // floor beyond the table
   const int iu = static_cast<int>(u), iv = static_cast<int>(v);
@@ -143,7 +217,10 @@ Eigen::Matrix3d MarkerRenderer::texels_from_image(const Eigen::Isometry3d& T_C_U
 double MarkerRenderer::plate_value(const Eigen::Matrix3d& Hm, const Eigen::Vector3d& r, Occluder occ) const {
   const Eigen::Vector3d q = Hm * r;
   if (q.z() <= 0) return -1;  // behind the camera
-  const double a = q.x() / q.z(), b = q.y() / q.z();
+  return plate_value_at(q.x() / q.z(), q.y() / q.z(), occ);
+}
+
+double MarkerRenderer::plate_value_at(double a, double b, Occluder occ) const {
   if (!p_.board.empty()) {
     const double hw = p_.board_width_m / 2, hh = p_.board_height_m / 2;
     if (std::fabs(a) >= hw || std::fabs(b) >= hh) return -1;
@@ -263,17 +340,20 @@ void MarkerRenderer::update_background(const Eigen::Isometry3d& T_C_U) {
   // In float: the texel coordinates of a row first (a loop the compiler vectorises), then the
   // look-ups. Float puts a texel coordinate within 1e-4 texel, a grey level within 1e-3.
   const Eigen::Matrix3f G = texels_from_image(T_C_U).cast<float>();
-  const float g00 = G(0, 0), g01 = G(0, 1), g02 = G(0, 2), g10 = G(1, 0), g11 = G(1, 1), g12 = G(1, 2), g20 = G(2, 0),
-              g21 = G(2, 1), g22 = G(2, 2);
   const int W = p_.camera.width;
   background_.create(p_.camera.height, W, CV_32F);
+  background_lit_.create(p_.camera.height, W, CV_32F);
   cv::parallel_for_(cv::Range(0, background_.rows), [&](const cv::Range& rows) {
+    // locals and restrict: the build has no strict aliasing, and the compiler would reload them
+    const float g00 = G(0, 0), g01 = G(0, 1), g02 = G(0, 2), g10 = G(1, 0), g11 = G(1, 1), g12 = G(1, 2), g20 = G(2, 0),
+                g21 = G(2, 1), g22 = G(2, 2);
+    const uint16_t* const tex = table_pairs_.data();
     std::vector<float> tex_u(static_cast<size_t>(W)), tex_v(static_cast<size_t>(W));
-    float* tu = tex_u.data();
-    float* tv = tex_v.data();
+    float* __restrict tu = tex_u.data();
+    float* __restrict tv = tex_v.data();
     for (int v = rows.start; v < rows.end; ++v) {
-      const float* x = ray_x_.ptr<float>(v);
-      const float* y = ray_y_.ptr<float>(v);
+      const float* __restrict x = ray_x_.ptr<float>(v);
+      const float* __restrict y = ray_y_.ptr<float>(v);
       for (int u = 0; u < W; ++u) {
         const float qz = g20 * x[u] + g21 * y[u] + g22;
         const float inv = 1.f / qz;
@@ -282,11 +362,15 @@ void MarkerRenderer::update_background(const Eigen::Isometry3d& T_C_U) {
         tu[u] = qz > 0 ? pu : -1.f;
         tv[u] = qz > 0 ? pv : -1.f;
       }
-      float* out = background_.ptr<float>(v);
-      for (int u = 0; u < W; ++u) out[u] = texel_f(tu[u], tv[u]);
+      float* __restrict out = background_.ptr<float>(v);
+      float* __restrict lit = background_lit_.ptr<float>(v);
+      const float* __restrict gain = gain_.ptr<float>(v);
+      for (int u = 0; u < W; ++u) {
+        out[u] = texel_at(tex, tu[u], tv[u]);
+        lit[u] = out[u] * gain[u];
+      }
     }
   });
-  background_lit_ = background_.mul(gain_);
 }
 
 cv::Mat MarkerRenderer::plate_mask(const Eigen::Isometry3d& T_C_A, const cv::Rect& region) const {
@@ -342,12 +426,13 @@ void MarkerRenderer::add_plate_region(const Eigen::Isometry3d& T_C_U, const std:
   const double reach = p_.board.empty() ? subsample_reach(*T_C_A) : INFINITY;
   const double half_plate = p_.plate_side_m / 2, half_marker = p_.marker_side_m / 2;
   const double cell = p_.marker_side_m / marker_img_.cols, occluder_edge = 0.15 * p_.marker_side_m;
+  const double inv_cell = 1 / cell;
   auto near_edge = [&](double x) {
     if (std::fabs(std::fabs(x) - half_plate) < reach) return true;
     if (occ == Occluder::Corner && std::fabs(x - occluder_edge) < reach) return true;
     if (occ == Occluder::Full || std::fabs(x) > half_marker + reach) return false;
-    const double t = (x + half_marker) / cell;  // cell edges at integer t
-    return std::fabs(t - std::round(t)) * cell < reach;
+    const double t = (x + half_marker) * inv_cell;  // cell edges at integer t
+    return std::fabs(t - std::floor(t + 0.5)) * cell < reach;
   };
   cv::parallel_for_(cv::Range(region.y, region.y + region.height), [&](const cv::Range& rows) {
     for (int v = rows.start; v < rows.end; ++v) {
@@ -363,10 +448,10 @@ void MarkerRenderer::add_plate_region(const Eigen::Isometry3d& T_C_U, const std:
         const Eigen::Vector3d q = Hm * Eigen::Vector3d(centre[u][0], centre[u][1], 1.0);
         bool off_plate = false;  // every sub-pixel on the table
         if (q.z() > 0) {
-          const double a = std::fabs(q.x() / q.z()), b = std::fabs(q.y() / q.z());
-          if (a < half_plate - reach && b < half_plate - reach && !near_edge(q.x() / q.z()) &&
-              !near_edge(q.y() / q.z())) {
-            out[u] += static_cast<float>(plate_value(Hm, Eigen::Vector3d(centre[u][0], centre[u][1], 1.0), occ));
+          const double inv = 1 / q.z(), x = q.x() * inv, y = q.y() * inv;
+          const double a = std::fabs(x), b = std::fabs(y);
+          if (a < half_plate - reach && b < half_plate - reach && !near_edge(x) && !near_edge(y)) {
+            out[u] += static_cast<float>(plate_value_at(x, y, occ));
             continue;
           }
           off_plate = a > half_plate + reach || b > half_plate + reach;

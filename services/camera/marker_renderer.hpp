@@ -18,6 +18,9 @@
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 
+#include <algorithm>
+#include <cstdlib>
+#include <memory>
 #include <optional>
 #include <vector>
 
@@ -43,6 +46,34 @@ struct SceneParams {
   cv::Mat board;
   double board_width_m = 0, board_height_m = 0;
 };
+
+namespace detail {
+void* alloc_huge(size_t bytes);
+}
+// A zeroed array on 2 MB pages where the kernel allows (madvise): for the table's texture.
+template <class T>
+class HugeBuffer {
+ public:
+  HugeBuffer() = default;
+  explicit HugeBuffer(size_t n) : p_(static_cast<T*>(detail::alloc_huge(n * sizeof(T)))), n_(n) {
+    std::fill(p_.get(), p_.get() + n, T{});
+  }
+  T& operator[](size_t i) { return p_.get()[i]; }
+  const T& operator[](size_t i) const { return p_.get()[i]; }
+  const T* data() const { return p_.get(); }
+  size_t size() const { return n_; }
+
+ private:
+  struct Free {
+    void operator()(T* p) const { std::free(p); }
+  };
+  std::unique_ptr<T, Free> p_;
+  size_t n_ = 0;
+};
+
+// The undistorted normalised coordinates of a grid of s x s points per pixel (pixel centres for
+// s = 1; sub-pixel centres at (i + 0.5) / s - 0.5): CV_64FC2, (height * s) x (width * s).
+cv::Mat undistorted_grid(const CameraIntrinsics& c, int s);
 
 enum class Occluder { None, Full, Corner };
 
@@ -85,10 +116,10 @@ class MarkerRenderer {
   void accumulate(const Eigen::Isometry3d& T_C_U, const std::optional<Eigen::Isometry3d>& T_C_A, Occluder occ,
                   const cv::Rect& plate_box, cv::Mat& acc) const;
   double plate_value(const Eigen::Matrix3d& Hm, const Eigen::Vector3d& r, Occluder occ) const;
+  double plate_value_at(double a, double b, Occluder occ) const;  // at a point of the plate (m, in A)
   cv::Rect plate_box(const Eigen::Isometry3d& T_C_A) const;
   double table_albedo(double x, double y) const;  // at a point of the table plane (m)
   double texel(double u, double v) const;         // bilinear, at texel coordinates
-  float texel_f(float u, float v) const;          // the same in float (the background)
   // texel coordinates from normalised image coordinates, for this camera pose
   Eigen::Matrix3d texels_from_image(const Eigen::Isometry3d& T_C_U) const;
   double table_through(const Eigen::Matrix3d& G, double x, double y) const;  // the table along a ray
@@ -99,12 +130,12 @@ class MarkerRenderer {
   SceneParams p_;
   Rng rng_;
   cv::RNG noise_rng_;
-  cv::Mat rays_;                       // CV_64FC2, supersampled grid of undistorted normalised coordinates
-  cv::Mat rays1_;                      // CV_64FC2, one ray per pixel centre
-  cv::Mat ray_x_, ray_y_;              // CV_32F, the same as two planes (the background's loop)
-  cv::Mat marker_img_;                 // CV_8U marker with its black border, one pixel per cell sub-square
-  std::vector<uint16_t> table_pairs_;  // the table's albedo (1/256 grey), 1 texel = 1 mm, (row i, row i + 1) pairs
-  cv::Mat gain_;                       // CV_32F illumination per output pixel
+  cv::Mat rays_;                      // CV_64FC2, supersampled grid of undistorted normalised coordinates
+  cv::Mat rays1_;                     // CV_64FC2, one ray per pixel centre
+  cv::Mat ray_x_, ray_y_;             // CV_32F, the same as two planes (the background's loop)
+  cv::Mat marker_img_;                // CV_8U marker with its black border, one pixel per cell sub-square
+  HugeBuffer<uint16_t> table_pairs_;  // the table's albedo (1/256 grey), 1 texel = 1 mm, (row i, row i + 1) pairs
+  cv::Mat gain_;                      // CV_32F illumination per output pixel
   uint64_t noise_seed_;
   RenderStats stats_;
   std::optional<Eigen::Matrix4d> background_pose_;  // T_C_U the background was traced for

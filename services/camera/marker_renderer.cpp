@@ -6,6 +6,9 @@
 #include <opencv2/imgproc.hpp>
 
 #include <sys/mman.h>
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -26,13 +29,76 @@ Eigen::Matrix3d plane_from_image(const Eigen::Isometry3d& T_C_P) {
   return H.inverse();
 }
 
-// The table's texture, bilinear, at texel coordinates (float): the background's look-up.
-inline float texel_at(const uint16_t* tex, float u, float v) {
-  if (!(u >= 0 && v >= 0 && u < kTableTexPx - 1 && v < kTableTexPx - 1)) return 60.f;  // floor beyond the table
-  const int iu = static_cast<int>(u), iv = static_cast<int>(v);
-  const float fu = u - static_cast<float>(iu), fv = v - static_cast<float>(iv);
-  const uint16_t* p = &tex[(static_cast<size_t>(iv) * kTableTexPx + iu) * 2];
-  return ((1 - fv) * ((1 - fu) * p[0] + fu * p[2]) + fv * ((1 - fu) * p[1] + fu * p[3])) * (1.f / 256);
+// The table's texture, bilinear, in float (the background's look-up), in two steps: where a
+// look-up reads (the texel's index, -1 off the table) with its bilinear weights, then the look-up.
+inline float texel_from(const uint16_t* tex, int32_t idx, float fu, float fv) {
+  if (idx < 0) return 60.f;  // floor beyond the table
+  const uint16_t* p = tex + idx;
+  const uint16_t* q = p + kTableTexPx;  // the row below
+  return ((1 - fv) * ((1 - fu) * p[0] + fu * p[1]) + fv * ((1 - fu) * q[0] + fu * q[1])) * (1.f / 256);
+}
+
+// A row's look-ups for the texel-from-image homography g (row-major 3x3) at rays (x, y).
+void texel_coordinates(const float* g, const float* x, const float* y, int n, int32_t* idx, float* fu, float* fv) {
+  int u = 0;
+#ifdef __SSE2__
+  const __m128 g00 = _mm_set1_ps(g[0]), g01 = _mm_set1_ps(g[1]), g02 = _mm_set1_ps(g[2]), g10 = _mm_set1_ps(g[3]),
+               g11 = _mm_set1_ps(g[4]), g12 = _mm_set1_ps(g[5]), g20 = _mm_set1_ps(g[6]), g21 = _mm_set1_ps(g[7]),
+               g22 = _mm_set1_ps(g[8]);
+  const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.f), minus_one = _mm_set1_ps(-1.f);
+  const __m128 last = _mm_set1_ps(static_cast<float>(kTableTexPx - 1)), row = _mm_set1_ps(kTableTexPx);
+  for (; u + 4 <= n; u += 4) {
+    const __m128 xs = _mm_loadu_ps(x + u), ys = _mm_loadu_ps(y + u);
+    const __m128 qz = _mm_add_ps(_mm_add_ps(_mm_mul_ps(g20, xs), _mm_mul_ps(g21, ys)), g22);
+    const __m128 inv = _mm_div_ps(one, qz);
+    const __m128 ahead = _mm_cmpgt_ps(qz, zero);
+    // a ray that misses the table plane reads the floor (-1 is outside the texture)
+    auto pick = [&](__m128 a) { return _mm_or_ps(_mm_and_ps(ahead, a), _mm_andnot_ps(ahead, minus_one)); };
+    const __m128 pu = pick(_mm_mul_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(g00, xs), _mm_mul_ps(g01, ys)), g02), inv));
+    const __m128 pv = pick(_mm_mul_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(g10, xs), _mm_mul_ps(g11, ys)), g12), inv));
+    const __m128 inside = _mm_and_ps(_mm_and_ps(_mm_cmpge_ps(pu, zero), _mm_cmpge_ps(pv, zero)),
+                                     _mm_and_ps(_mm_cmplt_ps(pu, last), _mm_cmplt_ps(pv, last)));
+    const __m128i iu = _mm_cvttps_epi32(pu), iv = _mm_cvttps_epi32(pv);
+    const __m128 fiu = _mm_cvtepi32_ps(iu), fiv = _mm_cvtepi32_ps(iv);
+    _mm_storeu_ps(fu + u, _mm_sub_ps(pu, fiu));
+    _mm_storeu_ps(fv + u, _mm_sub_ps(pv, fiv));
+    // iv * kTableTexPx + iu is below 2^22: exact in float
+    const __m128i i = _mm_cvttps_epi32(_mm_add_ps(_mm_mul_ps(fiv, row), fiu));
+    const __m128i in = _mm_castps_si128(inside);
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(idx + u),
+                     _mm_or_si128(_mm_and_si128(in, i), _mm_andnot_si128(in, _mm_set1_epi32(-1))));
+  }
+#endif
+  for (; u < n; ++u) {
+    const float qz = g[6] * x[u] + g[7] * y[u] + g[8];
+    const float inv = 1.f / qz;
+    const float pu = qz > 0 ? (g[0] * x[u] + g[1] * y[u] + g[2]) * inv : -1.f;
+    const float pv = qz > 0 ? (g[3] * x[u] + g[4] * y[u] + g[5]) * inv : -1.f;
+    if (!(pu >= 0 && pv >= 0 && pu < kTableTexPx - 1 && pv < kTableTexPx - 1)) {
+      idx[u] = -1;
+      fu[u] = fv[u] = 0;
+      continue;
+    }
+    const int iu = static_cast<int>(pu), iv = static_cast<int>(pv);
+    fu[u] = pu - static_cast<float>(iu);
+    fv[u] = pv - static_cast<float>(iv);
+    idx[u] = iv * kTableTexPx + iu;
+  }
+}
+
+// z[u] = lit[u] + sigma(lit[u]) * z[u] with sigma^2 = read2 + shot2 * max(lit, 0): four at a
+// time where SSE is (the same operations, the same results: sqrt rounds correctly)
+void add_noise(const float* lit, float* z, int n, float read2, float shot2) {
+  int u = 0;
+#ifdef __SSE2__
+  const __m128 r = _mm_set1_ps(read2), k = _mm_set1_ps(shot2), zero = _mm_setzero_ps();
+  for (; u + 4 <= n; u += 4) {
+    const __m128 l = _mm_loadu_ps(lit + u);
+    const __m128 sigma = _mm_sqrt_ps(_mm_add_ps(r, _mm_mul_ps(k, _mm_max_ps(l, zero))));
+    _mm_storeu_ps(z + u, _mm_add_ps(l, _mm_mul_ps(sigma, _mm_loadu_ps(z + u))));
+  }
+#endif
+  for (; u < n; ++u) z[u] = lit[u] + std::sqrt(read2 + shot2 * std::max(lit[u], 0.f)) * z[u];
 }
 
 }  // namespace
@@ -147,18 +213,14 @@ MarkerRenderer::MarkerRenderer(const SceneParams& p)
     for (int j = 0; j < table_tex.cols; ++j)
       row[j] += 8.f * static_cast<float>(sin_j[static_cast<size_t>(j)] * cp + cos_j[static_cast<size_t>(j)] * sp);
   }
-  // Each texel beside the one below it, so that a bilinear look-up reads 8 contiguous bytes,
-  // in 1/256 grey levels: the part of the table a frame sees then fits the CPU's cache.
-  table_pairs_ = HugeBuffer<uint16_t>(static_cast<size_t>(kTableTexPx) * kTableTexPx * 2);
+  // in 1/256 grey levels, 2 bytes a texel: the part of the table a frame sees then stays in the
+  // CPU's cache between frames
+  table_ = HugeBuffer<uint16_t>(static_cast<size_t>(kTableTexPx) * kTableTexPx);
   auto fixed = [](float albedo) { return static_cast<uint16_t>(std::clamp(albedo * 256.f + 0.5f, 0.f, 65535.f)); };
-  for (int i = 0; i + 1 < kTableTexPx; ++i) {
+  for (int i = 0; i < kTableTexPx; ++i) {
     const float* row = table_tex.ptr<float>(i);
-    const float* below = table_tex.ptr<float>(i + 1);
-    uint16_t* pair = &table_pairs_[static_cast<size_t>(i) * kTableTexPx * 2];
-    for (int j = 0; j < kTableTexPx; ++j) {
-      pair[2 * j] = fixed(row[j]);
-      pair[2 * j + 1] = fixed(below[j]);
-    }
+    uint16_t* out = &table_[static_cast<size_t>(i) * kTableTexPx];
+    for (int j = 0; j < kTableTexPx; ++j) out[j] = fixed(row[j]);
   }
 
   gain_ = cv::Mat(H, W, CV_32F);
@@ -202,8 +264,9 @@ inline double MarkerRenderer::texel(double u, double v) const {
   if (!(u >= 0 && v >= 0 && u < kTableTexPx - 1 && v < kTableTexPx - 1)) return 60.0;  // floor beyond the table
   const int iu = static_cast<int>(u), iv = static_cast<int>(v);
   const double fu = u - iu, fv = v - iv;
-  const uint16_t* p = &table_pairs_[(static_cast<size_t>(iv) * kTableTexPx + iu) * 2];
-  return ((1 - fv) * ((1 - fu) * p[0] + fu * p[2]) + fv * ((1 - fu) * p[1] + fu * p[3])) / 256;
+  const uint16_t* p = &table_[static_cast<size_t>(iv) * kTableTexPx + iu];
+  const uint16_t* q = p + kTableTexPx;  // the row below
+  return ((1 - fv) * ((1 - fu) * p[0] + fu * p[1]) + fv * ((1 - fu) * q[0] + fu * q[1])) / 256;
 }
 
 Eigen::Matrix3d MarkerRenderer::texels_from_image(const Eigen::Isometry3d& T_C_U) const {
@@ -347,26 +410,28 @@ void MarkerRenderer::update_background(const Eigen::Isometry3d& T_C_U) {
     // locals and restrict: the build has no strict aliasing, and the compiler would reload them
     const float g00 = G(0, 0), g01 = G(0, 1), g02 = G(0, 2), g10 = G(1, 0), g11 = G(1, 1), g12 = G(1, 2), g20 = G(2, 0),
                 g21 = G(2, 1), g22 = G(2, 2);
-    const uint16_t* const tex = table_pairs_.data();
-    std::vector<float> tex_u(static_cast<size_t>(W)), tex_v(static_cast<size_t>(W));
-    float* __restrict tu = tex_u.data();
-    float* __restrict tv = tex_v.data();
+    const uint16_t* const tex = table_.data();
+    const float g[9] = {g00, g01, g02, g10, g11, g12, g20, g21, g22};
+    std::vector<int32_t> index(static_cast<size_t>(W));
+    std::vector<float> frac_u(static_cast<size_t>(W)), frac_v(static_cast<size_t>(W));
+    int32_t* __restrict idx = index.data();
+    float* __restrict fu = frac_u.data();
+    float* __restrict fv = frac_v.data();
     for (int v = rows.start; v < rows.end; ++v) {
-      const float* __restrict x = ray_x_.ptr<float>(v);
-      const float* __restrict y = ray_y_.ptr<float>(v);
-      for (int u = 0; u < W; ++u) {
-        const float qz = g20 * x[u] + g21 * y[u] + g22;
-        const float inv = 1.f / qz;
-        const float pu = (g00 * x[u] + g01 * y[u] + g02) * inv, pv = (g10 * x[u] + g11 * y[u] + g12) * inv;
-        // a ray that misses the table plane reads the floor (-1 is outside the texture)
-        tu[u] = qz > 0 ? pu : -1.f;
-        tv[u] = qz > 0 ? pv : -1.f;
-      }
+      texel_coordinates(g, ray_x_.ptr<float>(v), ray_y_.ptr<float>(v), W, idx, fu, fv);
       float* __restrict out = background_.ptr<float>(v);
       float* __restrict lit = background_lit_.ptr<float>(v);
       const float* __restrict gain = gain_.ptr<float>(v);
+      // The look-ups walk the texture along a line at any angle: down a column each is a new
+      // cache line that the hardware prefetchers do not foresee, so they are prefetched here a
+      // few dozen pixels ahead (the coordinates are known), both rows of the bilinear look-up.
+      constexpr int kAhead = 24;
       for (int u = 0; u < W; ++u) {
-        out[u] = texel_at(tex, tu[u], tv[u]);
+        if (u + kAhead < W && idx[u + kAhead] >= 0) {
+          __builtin_prefetch(tex + idx[u + kAhead]);
+          __builtin_prefetch(tex + idx[u + kAhead] + kTableTexPx);
+        }
+        out[u] = texel_from(tex, idx[u], fu[u], fv[u]);
         lit[u] = out[u] * gain[u];
       }
     }
@@ -516,7 +581,7 @@ cv::Mat MarkerRenderer::render(const FrameRequest& f) {
       }
       FastNormal normal(frame_seed + static_cast<uint64_t>(v));
       normal.fill(z.data(), W);
-      for (int u = 0; u < W; ++u) z[u] = lit[u] + std::sqrt(read2 + shot2 * std::max(lit[u], 0.f)) * z[u];
+      add_noise(lit, z.data(), W, read2, shot2);
       // rounds and saturates, as convertTo did for the whole frame
       cv::Mat(1, W, CV_32F, z.data()).convertTo(out.row(v), CV_8U);
     }

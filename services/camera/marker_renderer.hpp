@@ -130,12 +130,12 @@ class MarkerRenderer {
   SceneParams p_;
   Rng rng_;
   cv::RNG noise_rng_;
-  cv::Mat rays_;                      // CV_64FC2, supersampled grid of undistorted normalised coordinates
-  cv::Mat rays1_;                     // CV_64FC2, one ray per pixel centre
-  cv::Mat ray_x_, ray_y_;             // CV_32F, the same as two planes (the background's loop)
-  cv::Mat marker_img_;                // CV_8U marker with its black border, one pixel per cell sub-square
-  HugeBuffer<uint16_t> table_pairs_;  // the table's albedo (1/256 grey), 1 texel = 1 mm, (row i, row i + 1) pairs
-  cv::Mat gain_;                      // CV_32F illumination per output pixel
+  cv::Mat rays_;                // CV_64FC2, supersampled grid of undistorted normalised coordinates
+  cv::Mat rays1_;               // CV_64FC2, one ray per pixel centre
+  cv::Mat ray_x_, ray_y_;       // CV_32F, the same as two planes (the background's loop)
+  cv::Mat marker_img_;          // CV_8U marker with its black border, one pixel per cell sub-square
+  HugeBuffer<uint16_t> table_;  // the table's albedo (1/256 grey), 1 texel = 1 mm, row-major
+  cv::Mat gain_;                // CV_32F illumination per output pixel
   uint64_t noise_seed_;
   RenderStats stats_;
   std::optional<Eigen::Matrix4d> background_pose_;  // T_C_U the background was traced for

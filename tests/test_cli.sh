@@ -145,6 +145,10 @@ run sim --config "$work/other.yaml" --out "$work/s.lcm" --duration 0.5 --nodes s
 [ "$rc" -eq 0 ] && [ -s "$work/s.lcm" ] || fail "sim --config F: exit $rc: $err"
 run sim --config="$work/other.yaml" --out "$work/s2.lcm" --duration 0.5 --nodes sim_world,imu
 [ "$rc" -eq 0 ] && [ -s "$work/s2.lcm" ] || fail "sim --config=F: exit $rc: $err"
+# sim --exclude: the channel is still published (the nodes get it) but left out of the log
+run sim --config "$work/other.yaml" --out "$work/s3.lcm" --duration 0.5 --nodes sim_world,imu --exclude IMU
+[ "$rc" -eq 0 ] && grep -q 'of excluded channels left out' <<<"$out" || fail "sim --exclude: exit $rc: $out $err"
+[ "$(stat -c %s "$work/s3.lcm")" -lt "$(stat -c %s "$work/s.lcm")" ] || fail "sim --exclude IMU: the log is not smaller"
 
 # the services: --help, a missing --config, a bad --lcm-url: exit 0, 2, 2 (no restart loop)
 for s in sim_world imu ultrasonic wheel_odometry ekf camera vision switcher arm arm_control; do

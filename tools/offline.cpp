@@ -136,9 +136,14 @@ SimSummary run_simulation(const SimOptions& o) {
   SimSummary sum;
   std::unique_ptr<LogWriter> writer;
   if (!o.out.empty()) writer = std::make_unique<LogWriter>(o.out);
+  const std::set<std::string> excluded(o.exclude.begin(), o.exclude.end());
   host.set_tap([&](const std::string& ch, const std::vector<uint8_t>& bytes, Utime t) {
-    if (writer) writer->write(ch, bytes, t);
     ++sum.events_out;
+    if (!excluded.empty() && excluded.count(ch)) {
+      ++sum.events_excluded;
+      return;
+    }
+    if (writer) writer->write(ch, bytes, t);
   });
   host.start(o.start_utime);
   const Utime end = o.start_utime + from_seconds(o.duration_s);

@@ -65,11 +65,13 @@ struct SimOptions {
   double duration_s = 50;
   Utime start_utime = 1700000000000000;  // 2023-11-14, fixed so runs repeat exactly
   std::string out;                       // log path
+  std::vector<std::string> exclude;      // channels not written to the log (still delivered to the nodes)
   ProgressFn progress;                   // optional
 };
 
 struct SimSummary {
-  int64_t events_out = 0;
+  int64_t events_out = 0;       // published (and delivered) events
+  int64_t events_excluded = 0;  // of those, not written to the log
 };
 
 SimSummary run_simulation(const SimOptions& o);

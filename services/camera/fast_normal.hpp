@@ -62,6 +62,47 @@ class FastNormal {
     s_ = {s0, s1, s2, s3};
   }
 
+  // a.fill(out_a, n) and b.fill(out_b, n) in one loop: two independent chains of the
+  // generator's state in flight at once (each draw of one waits on its last), the same deviates.
+  static void fill_two(FastNormal& a, float* out_a, FastNormal& b, float* out_b, int n) {
+    uint64_t a0 = a.s_[0], a1 = a.s_[1], a2 = a.s_[2], a3 = a.s_[3];
+    uint64_t b0 = b.s_[0], b1 = b.s_[1], b2 = b.s_[2], b3 = b.s_[3];
+    const uint32_t* const kn = a.t_.kn.data();
+    const float* const wn = a.t_.wn.data();
+    auto step = [](uint64_t& s0, uint64_t& s1, uint64_t& s2, uint64_t& s3) {
+      const uint64_t x = s0 + s3;
+      const uint64_t t = s1 << 17;
+      s2 ^= s0;
+      s3 ^= s1;
+      s1 ^= s2;
+      s0 ^= s3;
+      s2 ^= t;
+      s3 = (s3 << 45) | (s3 >> 19);
+      return x;
+    };
+    for (int i = 0; i < n; ++i) {
+      const uint64_t xa = step(a0, a1, a2, a3), xb = step(b0, b1, b2, b3);
+      const auto hza = static_cast<int32_t>(xa >> 32), hzb = static_cast<int32_t>(xb >> 32);
+      const auto iza = static_cast<unsigned>(xa & 127), izb = static_cast<unsigned>(xb & 127);
+      if (static_cast<uint32_t>(std::abs(static_cast<int64_t>(hza))) < kn[iza]) {
+        out_a[i] = static_cast<float>(hza) * wn[iza];
+      } else {
+        a.s_ = {a0, a1, a2, a3};  // the rare tail draws from the member state
+        out_a[i] = a.tail(hza, iza);
+        a0 = a.s_[0], a1 = a.s_[1], a2 = a.s_[2], a3 = a.s_[3];
+      }
+      if (static_cast<uint32_t>(std::abs(static_cast<int64_t>(hzb))) < kn[izb]) {
+        out_b[i] = static_cast<float>(hzb) * wn[izb];
+      } else {
+        b.s_ = {b0, b1, b2, b3};
+        out_b[i] = b.tail(hzb, izb);
+        b0 = b.s_[0], b1 = b.s_[1], b2 = b.s_[2], b3 = b.s_[3];
+      }
+    }
+    a.s_ = {a0, a1, a2, a3};
+    b.s_ = {b0, b1, b2, b3};
+  }
+
   uint64_t next() {
     const uint64_t result = s_[0] + s_[3];
     const uint64_t t = s_[1] << 17;

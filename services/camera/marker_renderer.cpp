@@ -569,21 +569,31 @@ cv::Mat MarkerRenderer::render(const FrameRequest& f) {
   // whatever the threads
   const uint64_t frame_seed = noise_seed_ + (static_cast<uint64_t>(stats_.frames) << 20);
   cv::parallel_for_(cv::Range(0, H), [&](const cv::Range& rows) {
-    std::vector<float> lit_row(static_cast<size_t>(W)), z(static_cast<size_t>(W));
-    for (int v = rows.start; v < rows.end; ++v) {
+    std::vector<float> lit_rows(2 * static_cast<size_t>(W)), z(2 * static_cast<size_t>(W));
+    // a row's illumination: the background's, or in the plate's region what was traced
+    auto lit_at = [&](int v, float* buffer) {
       const float* lit = background_lit_.ptr<float>(v);
-      if (v >= region.y && v < region.y + region.height) {
-        std::copy(lit, lit + W, lit_row.begin());
-        const float* a = acc.ptr<float>(v - region.y);
-        const float* g = gain_.ptr<float>(v) + region.x;
-        for (int u = 0; u < region.width; ++u) lit_row[static_cast<size_t>(region.x + u)] = a[u] * g[u];
-        lit = lit_row.data();
+      if (v < region.y || v >= region.y + region.height) return lit;
+      std::copy(lit, lit + W, buffer);
+      const float* a = acc.ptr<float>(v - region.y);
+      const float* g = gain_.ptr<float>(v) + region.x;
+      for (int u = 0; u < region.width; ++u) buffer[region.x + u] = a[u] * g[u];
+      return static_cast<const float*>(buffer);
+    };
+    // two rows at a time: their generators' draws interleaved (the same deviates as one by one)
+    for (int v = rows.start; v < rows.end; v += 2) {
+      const int n_rows = std::min(2, rows.end - v);
+      FastNormal first(frame_seed + static_cast<uint64_t>(v)), second(frame_seed + static_cast<uint64_t>(v) + 1);
+      if (n_rows == 2)
+        FastNormal::fill_two(first, z.data(), second, z.data() + W, W);
+      else
+        first.fill(z.data(), W);
+      for (int k = 0; k < n_rows; ++k) {
+        float* zk = z.data() + static_cast<size_t>(k) * W;
+        add_noise(lit_at(v + k, lit_rows.data() + static_cast<size_t>(k) * W), zk, W, read2, shot2);
+        // rounds and saturates, as convertTo did for the whole frame
+        cv::Mat(1, W, CV_32F, zk).convertTo(out.row(v + k), CV_8U);
       }
-      FastNormal normal(frame_seed + static_cast<uint64_t>(v));
-      normal.fill(z.data(), W);
-      add_noise(lit, z.data(), W, read2, shot2);
-      // rounds and saturates, as convertTo did for the whole frame
-      cv::Mat(1, W, CV_32F, z.data()).convertTo(out.row(v), CV_8U);
     }
   });
   return out;

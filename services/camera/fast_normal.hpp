@@ -41,14 +41,7 @@ class FastNormal {
     const uint32_t* const kn = t_.kn.data();
     const float* const wn = t_.wn.data();
     for (int i = 0; i < n; ++i) {
-      const uint64_t x = s0 + s3;
-      const uint64_t t = s1 << 17;
-      s2 ^= s0;
-      s3 ^= s1;
-      s1 ^= s2;
-      s0 ^= s3;
-      s2 ^= t;
-      s3 = (s3 << 45) | (s3 >> 19);
+      const uint64_t x = step(s0, s1, s2, s3);
       const auto hz = static_cast<int32_t>(x >> 32);
       const auto iz = static_cast<unsigned>(x & 127);
       if (static_cast<uint32_t>(std::abs(static_cast<int64_t>(hz))) < kn[iz]) {
@@ -69,17 +62,6 @@ class FastNormal {
     uint64_t b0 = b.s_[0], b1 = b.s_[1], b2 = b.s_[2], b3 = b.s_[3];
     const uint32_t* const kn = a.t_.kn.data();
     const float* const wn = a.t_.wn.data();
-    auto step = [](uint64_t& s0, uint64_t& s1, uint64_t& s2, uint64_t& s3) {
-      const uint64_t x = s0 + s3;
-      const uint64_t t = s1 << 17;
-      s2 ^= s0;
-      s3 ^= s1;
-      s1 ^= s2;
-      s0 ^= s3;
-      s2 ^= t;
-      s3 = (s3 << 45) | (s3 >> 19);
-      return x;
-    };
     for (int i = 0; i < n; ++i) {
       const uint64_t xa = step(a0, a1, a2, a3), xb = step(b0, b1, b2, b3);
       const auto hza = static_cast<int32_t>(xa >> 32), hzb = static_cast<int32_t>(xb >> 32);
@@ -103,19 +85,22 @@ class FastNormal {
     b.s_ = {b0, b1, b2, b3};
   }
 
-  uint64_t next() {
-    const uint64_t result = s_[0] + s_[3];
-    const uint64_t t = s_[1] << 17;
-    s_[2] ^= s_[0];
-    s_[3] ^= s_[1];
-    s_[1] ^= s_[2];
-    s_[0] ^= s_[3];
-    s_[2] ^= t;
-    s_[3] = (s_[3] << 45) | (s_[3] >> 19);
-    return result;
-  }
+  uint64_t next() { return step(s_[0], s_[1], s_[2], s_[3]); }
 
  private:
+  // xoshiro256+: the output, and the state one step on
+  static uint64_t step(uint64_t& s0, uint64_t& s1, uint64_t& s2, uint64_t& s3) {
+    const uint64_t x = s0 + s3;
+    const uint64_t t = s1 << 17;
+    s2 ^= s0;
+    s3 ^= s1;
+    s1 ^= s2;
+    s0 ^= s3;
+    s2 ^= t;
+    s3 = (s3 << 45) | (s3 >> 19);
+    return x;
+  }
+
   // uniform in (0, 1), never 0 (it goes into a log)
   double uniform() { return (static_cast<double>(next() >> 11) + 0.5) * 0x1.0p-53; }
 

@@ -20,6 +20,13 @@ set(TANDEM_SANITIZE "" CACHE STRING "sanitizers for every target, e.g. address,u
 if(TANDEM_SANITIZE)
   add_compile_options(-fsanitize=${TANDEM_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${TANDEM_SANITIZE})
+  if(TANDEM_SANITIZE MATCHES "undefined")
+    # GCC 12's vptr check breaks LCM 1.3.1's subscription callbacks (lcm-cpp-impl.hpp cb_func): a
+    # 25-line program that subscribes and handles one message reports "does not point to an object
+    # of type LCMMHSubscription" and then crashes in the handler; it runs clean with every other
+    # check, and with ASan alone. So UBSan here is everything but vptr.
+    add_compile_options(-fno-sanitize=vptr)
+  endif()
 endif()
 option(TANDEM_WERROR "Treat warnings as errors" OFF)
 if(TANDEM_WERROR)

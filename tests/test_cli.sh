@@ -49,6 +49,8 @@ for c in demo test setup build up down status record spy replay eval info export
   expect_help "$c" --help
 done
 expect_help help
+expect_help help replay
+grep -q -- "--nodes" <<<"$out" || fail "help replay did not print replay's help: $out"
 expect_help config describe --help
 expect_help config show --help
 expect_help --version

@@ -352,8 +352,13 @@ TEST_CASE("bus finding 2: the 76-byte ARM_STATE with num_joints 2^28: vision, ca
   put_be32(b, 16, 1u << 28);
   REQUIRE(b.size() == 8 + 8 + 4 + 7 * 8);  // 76 bytes
   for (int i = 0; i < 5; ++i) bus.publish_bytes(channel::kArmState, b);
-  const int64_t frames = bus.tally.count[channel::kCameraImage],
-                detections = bus.tally.count[channel::kMarkerDetection];
+  // the camera's own count of frames published: this test's socket has no large receive buffer,
+  // so 300 kB frames it receives itself are not a measure of what the camera sent
+  auto published = [&](const char* service) {
+    auto it = bus.tally.status.find(service);
+    return it == bus.tally.status.end() ? int64_t{0} : it->second.messages_out;
+  };
+  const int64_t frames = published("camera"), detections = bus.tally.count[channel::kMarkerDetection];
   CHECK(bus.until(4, [&] {
     return bus.tally.dropped("vision") == 5 && bus.tally.dropped("camera") == 5 &&
            bus.tally.dropped("arm_control") == 5;
@@ -362,7 +367,7 @@ TEST_CASE("bus finding 2: the 76-byte ARM_STATE with num_joints 2^28: vision, ca
   CHECK(bus.tally.dropped("vision") == 5);
   CHECK(bus.tally.dropped("camera") == 5);
   CHECK(bus.tally.dropped("arm_control") == 5);
-  CHECK(bus.tally.count[channel::kCameraImage] > frames + 20);  // 30 fps go on
+  CHECK(bus.until(2, [&] { return published("camera") > frames + 20; }));  // 30 fps go on
   CHECK(bus.tally.count[channel::kMarkerDetection] > detections + 10);
   CHECK(bus.tally.message("camera").find("ARM_STATE") != std::string::npos);
   CHECK(world.stop() == 0);

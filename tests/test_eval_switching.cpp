@@ -56,7 +56,7 @@ void put(LogWriter& w, const char* ch, const T& m) {
 }
 
 std::string make_log(const std::string& name, bool ground_truth = true, bool robot_position = true) {
-  const std::string path = out_path(name);
+  std::string path = out_path(name);
   LogWriter w(path);
   int32_t switches = 0;
   for (int k = 0; k < kSamples; ++k) {

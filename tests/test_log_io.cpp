@@ -82,7 +82,7 @@ TEST_CASE("log reader: events larger than its window, and many around the window
       for (size_t k = 0; k < std::size(sizes); ++k) {
         std::vector<uint8_t> data(sizes[k]);
         for (size_t i = 0; i < data.size(); ++i) data[i] = static_cast<uint8_t>((i * 131 + k * 7 + rep) & 0xff);
-        w.write(k % 2 ? "CAMERA_IMAGE" : "X", data, 1000 + static_cast<Utime>(rep * 100 + k));
+        w.write(k % 2 ? "CAMERA_IMAGE" : "X", data, 1000 + Utime{rep} * 100 + static_cast<Utime>(k));
       }
   }
   const auto a = all(log, false), b = all(log, true);

@@ -7,8 +7,8 @@
 
 namespace tandem {
 
-Config::Config(YAML::Node node, std::string path, std::shared_ptr<Shared> shared, YAML::Node out)
-    : node_(std::move(node)), path_(std::move(path)), shared_(std::move(shared)), out_(std::move(out)) {}
+Config::Config(const YAML::Node& node, std::string path, std::shared_ptr<Shared> shared, const YAML::Node& out)
+    : node_(node), path_(std::move(path)), shared_(std::move(shared)), out_(out) {}
 
 namespace {
 // yaml-cpp keeps both entries of a repeated key and answers with the first: `r_sigma: 50` then
@@ -268,7 +268,7 @@ std::string Config::string(const std::string& key, const KeyDoc& doc, std::optio
   YAML::Node n = require(key, def.has_value());
   YAML::Node o = out_;
   if (!n.IsDefined()) {
-    const std::string v = def.value_or("");
+    std::string v = def.value_or("");
     o[key] = YAML::Node(v);
     return v;
   }
@@ -316,7 +316,7 @@ std::vector<double> Config::numbers(const std::string& key, size_t count, double
   YAML::Node n = require(key, def.has_value());
   YAML::Node o = out_;
   if (!n.IsDefined()) {
-    const std::vector<double> v = def ? *def : std::vector<double>(count, std::clamp(0.0, lo, hi));
+    std::vector<double> v = def ? *def : std::vector<double>(count, std::clamp(0.0, lo, hi));
     o[key] = flow_list(v);
     return v;
   }
@@ -402,7 +402,7 @@ std::string profile_section_meaning(const std::string& section) {
 }
 
 namespace {
-std::string cell_text(std::string s) {
+std::string cell_text(const std::string& s) {
   std::string out;
   for (char ch : s) out += ch == '|' ? std::string("\\|") : std::string(1, ch);
   return out;

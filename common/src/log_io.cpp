@@ -272,7 +272,7 @@ void LogWriter::write(const std::string& channel, const uint8_t* data, size_t si
   put(static_cast<uint64_t>(timestamp), 8);
   put(channel.size(), 4);
   put(size, 4);
-  std::memcpy(p, channel.data(), channel.size());
+  std::memcpy(p, channel.data(), channel.size());  // NOLINT(bugprone-not-null-terminated-result): the format has no NUL
   if (size) std::memcpy(p + channel.size(), data, size);
   used_ += n;
 }

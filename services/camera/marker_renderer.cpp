@@ -342,7 +342,7 @@ void MarkerRenderer::accumulate(const Eigen::Isometry3d& T_C_U, const std::optio
       if (row_in_box && u >= box.x && u < box.x + box.width) {
         double sum = 0;
         for (int sv = 0; sv < s; ++sv) {
-          const cv::Vec2d* sub = rays_.ptr<cv::Vec2d>(v * s + sv) + u * s;
+          const cv::Vec2d* sub = rays_.ptr<cv::Vec2d>(v * s + sv) + static_cast<ptrdiff_t>(u) * s;
           for (int su = 0; su < s; ++su) {
             const double pv = plate_value(Hm, Eigen::Vector3d(sub[su][0], sub[su][1], 1.0), occ);
             sum += pv >= 0 ? pv : table(sub[su]);
@@ -523,7 +523,7 @@ void MarkerRenderer::add_plate_region(const Eigen::Isometry3d& T_C_U, const std:
         }
         double sum = 0;
         for (int sv = 0; sv < s; ++sv) {
-          const cv::Vec2d* sub = rays_.ptr<cv::Vec2d>(v * s + sv) + u * s;
+          const cv::Vec2d* sub = rays_.ptr<cv::Vec2d>(v * s + sv) + static_cast<ptrdiff_t>(u) * s;
           for (int su = 0; su < s; ++su) {
             const double pv = off_plate ? -1 : plate_value(Hm, Eigen::Vector3d(sub[su][0], sub[su][1], 1.0), occ);
             sum += pv >= 0 ? pv : table_through(G, sub[su][0], sub[su][1]);

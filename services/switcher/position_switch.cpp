@@ -194,7 +194,6 @@ void PositionSwitch::switch_to(Source s, SwitchReason why, Utime t) {
       ++c_.to_vision_reacquired;
       break;
     case SwitchReason::EkfUnusable:
-      break;
     case SwitchReason::EkfUsable:
       break;
   }

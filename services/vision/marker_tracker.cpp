@@ -85,6 +85,7 @@ bool MarkerTracker::detect_decimated(const cv::Mat& gray, std::array<cv::Point2f
   const float sx = static_cast<float>(gray.cols) / static_cast<float>(decimated_.cols);
   const float sy = static_cast<float>(gray.rows) / static_cast<float>(decimated_.rows);
   std::vector<cv::Point2f> full;
+  full.reserve(out.size());
   for (const auto& c : out) full.emplace_back((c.x + 0.5f) * sx - 0.5f, (c.y + 0.5f) * sy - 0.5f);
   // then what detectMarkers' CORNER_REFINE_SUBPIX does, in the full image
   const int win = params_->cornerRefinementWinSize;

@@ -105,7 +105,7 @@ class Config {
     std::map<std::string, size_t> schema_index;
     YAML::Node effective{YAML::NodeType::Map};
   };
-  Config(YAML::Node node, std::string path, std::shared_ptr<Shared> shared, YAML::Node out);
+  Config(const YAML::Node& node, std::string path, std::shared_ptr<Shared> shared, const YAML::Node& out);
   static Config make_root(const YAML::Node& root, const std::string& origin);
   // The key's node, or an undefined node if omitted (then `has_default` or fail "missing").
   YAML::Node require(const std::string& key, bool has_default) const;

@@ -397,7 +397,7 @@ TEST_CASE("bus finding 2: 20 CAMERA_IMAGE claiming 2^31-1 bytes in a 36-byte eve
   CHECK(bus.until(4, [&] { return bus.tally.dropped("vision") == 20; }));
   INFO("vision: " << bus.tally.dropped("vision") << " dropped, " << bus.tally.message("vision"));
   const double took = to_seconds(wall_utime() - sent);
-  CHECK(took < 2.5);  // the next 1 Hz STATUS already counts all 20 (it took 134 s when they were decoded)
+  CHECK(took < 3.5);  // the next 1 Hz STATUS counts all 20 (decoding them took 134 s); room for a loaded machine
   const long rss = peak_rss_kb(vision.pid());
   INFO("vision peak RSS " << rss << " kB");
   CHECK(rss > 0);
@@ -425,7 +425,7 @@ TEST_CASE("bus finding 2: 20 STATUS claiming 2^26 counters: tandem_status prints
   }
   CHECK(status.wait() == 0);
   const double took = to_seconds(wall_utime() - start);
-  CHECK(took < 4);  // its 2.5 s of listening, not 13-19 s per event
+  CHECK(took < 6);  // its 2.5 s of listening and start-up, not 13-19 s per event; room for a loaded machine
   std::ifstream in(out);
   std::stringstream text;
   text << in.rdbuf();

@@ -8,6 +8,13 @@ function(tandem_test_executable target)
     TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}" TANDEM_TEST_OUT="${CMAKE_BINARY_DIR}/test_out"
     TANDEM_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
 endfunction()
+# a test's time limit; a sanitizer build runs 2-5x slower, so its limits are 4x
+function(tandem_test_timeout test seconds)
+  if(TANDEM_SANITIZE)
+    math(EXPR seconds "${seconds} * 4")
+  endif()
+  set_tests_properties(${test} PROPERTIES TIMEOUT ${seconds})
+endfunction()
 function(tandem_catch_tests target prefix)
   tandem_test_executable(${target} ${ARGN})
   # --warn NoTests: a ctest entry whose name matches no test case fails instead of passing empty
@@ -41,7 +48,8 @@ add_dependencies(tandem_bus_tests tandem_ekf tandem_imu tandem_ultrasonic tandem
   tandem_camera tandem_vision tandem_switcher tandem_arm)
 add_test(NAME bus_services_on_lcm_in_netns
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh $<TARGET_FILE:tandem_bus_tests>)
-set_tests_properties(bus_services_on_lcm_in_netns PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
+set_tests_properties(bus_services_on_lcm_in_netns PROPERTIES RUN_SERIAL TRUE)
+tandem_test_timeout(bus_services_on_lcm_in_netns 120)
 
 # the hardening findings, each message that once froze, crashed or stalled a service, on the bus
 tandem_test_executable(tandem_bus_hardening_tests test_bus_hardening.cpp)
@@ -49,7 +57,8 @@ add_dependencies(tandem_bus_hardening_tests tandem_ekf tandem_imu tandem_ultraso
   tandem_wheel_odometry tandem_camera tandem_vision tandem_arm_control tandem_status)
 add_test(NAME bus_hardening_findings_in_netns
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh $<TARGET_FILE:tandem_bus_hardening_tests>)
-set_tests_properties(bus_hardening_findings_in_netns PROPERTIES TIMEOUT 180 RUN_SERIAL TRUE)
+set_tests_properties(bus_hardening_findings_in_netns PROPERTIES RUN_SERIAL TRUE)
+tandem_test_timeout(bus_hardening_findings_in_netns 180)
 
 # the whole cell under supervisord on the live bus: vision killed, the switch to the EKF and back
 tandem_test_executable(tandem_supervised_cell_tests test_supervised_cell.cpp)
@@ -57,7 +66,8 @@ add_dependencies(tandem_supervised_cell_tests tandem_ekf tandem_imu tandem_ultra
   tandem_wheel_odometry tandem_camera tandem_vision tandem_switcher tandem_arm tandem_arm_control tandem_check_config)
 add_test(NAME supervisor_kills_in_the_whole_cell
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh $<TARGET_FILE:tandem_supervised_cell_tests>)
-set_tests_properties(supervisor_kills_in_the_whole_cell PROPERTIES TIMEOUT 180 RUN_SERIAL TRUE)
+set_tests_properties(supervisor_kills_in_the_whole_cell PROPERTIES RUN_SERIAL TRUE)
+tandem_test_timeout(supervisor_kills_in_the_whole_cell 180)
 
 if(TANDEM_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
@@ -82,21 +92,23 @@ if(TANDEM_BUILD_BENCHMARKS)
   endif()
   add_test(NAME vision_benchmarks_run COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/bench/run_vision_bench_smoke.sh
     $<TARGET_FILE:tandem_bench>)
-  set_tests_properties(vision_benchmarks_run PROPERTIES TIMEOUT 300 ENVIRONMENT "TANDEM_EXPECT_APRILTAG=${expect_apriltag}")
+  set_tests_properties(vision_benchmarks_run PROPERTIES ENVIRONMENT "TANDEM_EXPECT_APRILTAG=${expect_apriltag}")
+  tandem_test_timeout(vision_benchmarks_run 300)
 endif()
 
 # libFuzzer targets (clang-14): guarded decode of every lcmtype, the log reader, the config
 # loader; a short smoke run here, longer ones with tests/fuzz/run_fuzzers.sh BUILD SECONDS
 add_test(NAME fuzz_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run_fuzzers.sh ${CMAKE_BINARY_DIR} 5)
-set_tests_properties(fuzz_smoke PROPERTIES TIMEOUT 240)
+tandem_test_timeout(fuzz_smoke 240)
 
 # every subcommand of tools/tandem as a person runs it: help, usage errors, data safety
 add_test(NAME cli_every_subcommand COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_cli.sh ${CMAKE_BINARY_DIR})
-set_tests_properties(cli_every_subcommand PROPERTIES TIMEOUT 120)
+tandem_test_timeout(cli_every_subcommand 120)
 
 add_test(NAME supervisor_restarts_crashed_service
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh ${CMAKE_CURRENT_SOURCE_DIR}/test_supervisor.sh ${CMAKE_BINARY_DIR})
-set_tests_properties(supervisor_restarts_crashed_service PROPERTIES TIMEOUT 90 RUN_SERIAL TRUE)
+set_tests_properties(supervisor_restarts_crashed_service PROPERTIES RUN_SERIAL TRUE)
+tandem_test_timeout(supervisor_restarts_crashed_service 90)
 
 # arm kinematics (common/arm_kinematics): unit tests and the IK benchmark
 include(${CMAKE_CURRENT_SOURCE_DIR}/kinematics_tests.cmake)

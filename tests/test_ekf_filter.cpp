@@ -278,11 +278,19 @@ TEST_CASE("a repeated position with a fresh stamp is a repeat too, also after ot
 }
 
 TEST_CASE("R calibrated too small from a few start-up fixes adapts to the real noise") {
-  // 7 start-up fixes that happen to agree within 1 mm: R calibrates to its floor, the true noise
-  // is 7 mm. Without adaptation the gate then rejects good fixes.
-  for (bool adapt : {false, true}) {
+  // 7 start-up fixes that happen to agree within 1 mm, the true noise is 7 mm. Taken alone
+  // (no prior weight) R calibrates to its floor and, without adaptation, the gate then rejects
+  // good fixes; the configured r_sigma weighted as r_prior_fixes fixes keeps R near the truth
+  // from the start, and adaptation mends what is left.
+  struct Variant {
+    bool adapt;
+    int prior_fixes;
+  };
+  for (const Variant variant : {Variant{false, 0}, Variant{false, 8}, Variant{true, 0}, Variant{true, 8}}) {
+    const bool adapt = variant.adapt;
     EkfParams params;
     params.adapt_r = adapt;
+    params.r_prior_fixes = variant.prior_fixes;
     EkfFilter f(params);
     Rng rng(3);
     Utime t = kT0;
@@ -298,9 +306,9 @@ TEST_CASE("R calibrated too small from a few start-up fixes adapts to the real n
     }
     const double share = static_cast<double>(accepted) / (fixes - 40);
     const double r = std::sqrt(f.measurement_noise()(0, 0));
-    std::printf("R adaptation %s: R sigma %.1f mm, %.1f %% of good fixes accepted\n", adapt ? "on " : "off", 1e3 * r,
-                100 * share);
-    if (adapt) {
+    std::printf("R adaptation %s, prior %d fixes: R sigma %.1f mm, %.1f %% of good fixes accepted\n",
+                adapt ? "on " : "off", variant.prior_fixes, 1e3 * r, 100 * share);
+    if (adapt || variant.prior_fixes > 0) {
       CHECK(r == Approx(0.007).epsilon(0.3));
       CHECK(share >= 0.98);
     } else {

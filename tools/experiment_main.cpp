@@ -21,7 +21,7 @@ int main(int argc, char** argv) {
       tandem::describe_experiments() + "  all           every one, and an index page"};
   std::string name, out = "run/experiments", config = std::string(TANDEM_SOURCE_DIR) + "/deploy/profiles/sim.yaml";
   uint64_t seed = 1;
-  bool strict = false;
+  bool strict = false, with_images = false;
   app.add_option("name", name, "experiment name, or all")->required();
   app.add_option("--seed", seed, "1: the profile's seeds; others shift every simulated sensor's seed")
       ->check(tandem::cli::positive_number())
@@ -29,6 +29,9 @@ int main(int argc, char** argv) {
   app.add_option("--out", out, "reports go to OUT/NAME (which must not hold files yet)")->capture_default_str();
   app.add_option("--config", config, "profile")->check(CLI::ExistingFile)->capture_default_str();
   app.add_flag("--strict", strict, "exit 1 when a target is missed (default: listed, exit 0)");
+  app.add_flag("--with-images", with_images,
+               "keep CAMERA_IMAGE in the logs (default: the frames reach vision but are left out of the log, "
+               "~9 MB per simulated second)");
   tandem::cli::parse(app, argc, argv);
 
   std::vector<std::string> names = tandem::experiment_names();
@@ -46,7 +49,7 @@ int main(int argc, char** argv) {
   try {
     for (const auto& n : names) {
       const auto t0 = std::chrono::steady_clock::now();
-      const tandem::ExperimentOutcome r = tandem::run_experiment({n, config, out, seed});
+      const tandem::ExperimentOutcome r = tandem::run_experiment({n, config, out, seed, with_images});
       const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       std::cout << n << ": " << r.report << " (" << r.plots.size() << " plots, " << s << " s)";
       if (r.failed_targets.empty())

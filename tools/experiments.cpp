@@ -146,6 +146,8 @@ class Experiment {
     s.nodes = nodes;
     s.duration_s = seconds;
     s.out = dir_ + "/" + name + ".lcm";
+    // the frames still reach vision; only the log leaves them out unless asked (400 MB per run)
+    if (!o_.with_images) s.exclude = {channel::kCameraImage};
     run_simulation(s);
     return evaluate(name, s.out, window);
   }
@@ -212,6 +214,8 @@ class Experiment {
     rep << md_.str();
     rep << "\n## Files\n\nLogs (lcm-logger format): ";
     for (const auto& r : runs_) rep << '`' << fs::path(r.log).filename().string() << "` ";
+    if (!o_.with_images)
+      rep << "(without `CAMERA_IMAGE`: the frames reached vision but were not logged; `--with-images` keeps them)";
     rep << "\nCSVs per run under `csv/<run>/` (t_s from the first GROUND_TRUTH); `metrics.json` holds every "
            "figure.\n";
     std::ofstream js(dir_ + "/metrics.json");
@@ -478,48 +482,94 @@ ExperimentOutcome outliers(const ExperimentOptions& o, const std::string& dir) {
                   "same recorded fixes.");
 }
 
-ExperimentOutcome convergence(const ExperimentOptions& o, const std::string& dir) {
-  Experiment x(o, dir);
-  // the robot stands; at 10 s it is moved 5 cm at once (a kidnap), so the EKF starts from a 5 cm
-  // error as in the paper's Matlab simulation, with the real sensors and gate
-  const double kidnap_s = 10;
-  const Run& r = x.simulate("convergence",
-                            {"sim_world.script=static", "sim_world.start_pose=[0.8, -0.8, 0.0]",
-                             "sim_world.kidnaps=[{time_s: 10.0, dx: 0.05, dy: 0.0}]"},
-                            20, kBackupNodes);
-  // time from the kidnap until the error stays below 1 cm
-  std::ifstream in(x.csv(r, "EKF_STATE.csv"));
+// From t0 on: the largest EKF error; when, after the filter's first output, the error first
+// fell below `below`; the error `probe_s` after that first output; and the p95 of the error from
+// 1 s after the first fall below `below` on (the steady state).
+struct Settling {
+  double start_s = NAN, below_s = NAN, probe_m = NAN, peak_m = 0, steady_p95_m = NAN;
+};
+Settling settling_of(const std::string& ekf_csv, double t0, double below, double probe_s = 0.5) {
+  std::ifstream in(ekf_csv);
   std::string line;
   std::getline(in, line);
-  double last_bad = kidnap_s, peak = 0;
+  Settling s;
+  std::vector<double> steady;
   while (std::getline(in, line)) {
     double t, xx, yy, gx, gy, err;
-    if (std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf,%lf,%lf", &t, &xx, &yy, &gx, &gy, &err) != 6 || t < kidnap_s)
-      continue;
-    peak = std::max(peak, err);
-    if (err >= 0.01) last_bad = t;
+    if (std::sscanf(line.c_str(), "%lf,%lf,%lf,%lf,%lf,%lf", &t, &xx, &yy, &gx, &gy, &err) != 6 || t < t0) continue;
+    if (std::isnan(s.start_s)) s.start_s = t;
+    s.peak_m = std::max(s.peak_m, err);
+    if (std::isnan(s.below_s) && err < below) s.below_s = t - s.start_s;
+    if (std::isnan(s.probe_m) && t - s.start_s >= probe_s) s.probe_m = err;
+    if (std::isfinite(s.below_s) && t - s.start_s >= s.below_s + 1) steady.push_back(err);
   }
-  const double conv = last_bad - kidnap_s;
-  x.md() << "\n## Convergence from a 5 cm error (Fig. 11)\n\n| | tandem | paper |\n|---|---|---|\n"
-         << "| time until the error stays < 1 cm [s] | " << m4(conv) << " | ~0.5 |\n"
-         << "| largest error after the jump [m] | " << m4(peak) << " | 0.05 |\n"
+  if (!steady.empty()) {
+    std::sort(steady.begin(), steady.end());
+    s.steady_p95_m = steady[static_cast<size_t>(0.95 * static_cast<double>(steady.size() - 1))];
+  }
+  return s;
+}
+
+ExperimentOutcome convergence(const ExperimentOptions& o, const std::string& dir) {
+  Experiment x(o, dir);
+  // Fig. 11 as in the paper's Matlab run: the filter starts 5 cm from the truth (a known start
+  // given 5 cm off, sigma 5 cm) and the fixes pull it in. The restart confirmation is off so
+  // that the estimate is visible from its first moment, as in the figure.
+  const char* truth = "[0.8, -0.8, 0.0]";
+  const Run& r =
+      x.simulate("convergence",
+                 {"sim_world.script=static", std::string("sim_world.start_pose=") + truth, "ekf.start.known=true",
+                  "ekf.start.position=[0.85, -0.8]", "ekf.start.sigma_m=0.05", "ekf.confirm_fixes=0"},
+                 12, kBackupNodes);
+  // and a kidnap: the standing robot moved 5 cm at once at 8 s, with the real gate and its
+  // re-acquisition (issue 2's figure: within 2 cm in <= 2 s)
+  const double kidnap_s = 8;
+  const Run& k = x.simulate("kidnap",
+                            {"sim_world.script=static", std::string("sim_world.start_pose=") + truth,
+                             "sim_world.kidnaps=[{time_s: 8.0, dx: 0.05, dy: 0.0}]"},
+                            16, kBackupNodes);
+  const Settling c = settling_of(x.csv(r, "EKF_STATE.csv"), 0, 0.01);
+  const Settling kd = settling_of(x.csv(k, "EKF_STATE.csv"), kidnap_s, 0.02);
+  auto s4 = [](double v) { return std::isfinite(v) ? m4(v) : std::string("never"); };
+  x.md() << "\n## Convergence from a 5 cm initial error (Fig. 11)\n\n| | tandem | paper |\n|---|---|---|\n"
+         << "| time from the filter's start until the error is < 1 cm [s] | " << s4(c.below_s) << " | ~0.5 |\n"
+         << "| error 0.5 s after the start [m] | " << s4(c.probe_m) << " | < 0.01 (steady) |\n"
+         << "| error at the start [m] | " << m4(c.peak_m) << " | 0.05 |\n"
+         << "| steady state from then on: p95 error [m] | " << s4(c.steady_p95_m) << " | |\n"
+         << "\nThe filter starts when its 2 s calibration ends (t = " << f1(c.start_s)
+         << " s); the ultrasonic fixes come at 3.65 Hz with 0.1-0.2 s latency, so the first one lands 0.1-0.5 s "
+            "after the start. The steady state of a standing robot is about the fixes' own noise (their p95 "
+         << s4(x.metrics(r, channel::kUltrasonic).p95) << " m here).\n"
+         << "\n## A 5 cm kidnap of the standing robot\n\n| | tandem |\n|---|---|\n"
+         << "| time from the kidnap until the error is < 2 cm [s] | " << s4(kd.below_s + (kd.start_s - kidnap_s))
+         << " |\n"
+         << "| largest error after the kidnap [m] | " << m4(kd.peak_m) << " |\n"
+         << "| steady state from then on: p95 error [m] | " << s4(kd.steady_p95_m) << " |\n"
          << "\nA 5 cm jump is beyond the gate, so the first fixes after it are rejected until three agree on "
             "the new place (re-acquisition); the paper's Matlab run had no gate.\n";
-  x.target("converges within 2 s of a 5 cm error", conv <= 2.0);
-  x.json() << ", \"convergence_s\": " << conv << ", \"peak_error_m\": " << peak;
-  const std::string range = "set xrange [" + f1(kidnap_s - 2) + ":" + f1(kidnap_s + conv + 2) + "]\n";
-  x.plot("convergence",
-         "set title 'Fig. 11: EKF from a 5 cm error at t = 10 s'\nset xlabel 't [s]'\n"
-         "set ylabel 'x [m]'\n" +
-             range + "set key outside right\nplot '" + x.csv(r, "EKF_SIGMA.csv") +
-             "' using 1:($2-2*$4):($2+2*$4) skip 1 with filledcurves fc rgb '#d8c8e8' "
-             "title 'EKF ±2σ', '" +
-             x.csv(r, "GROUND_TRUTH.csv") +
-             "' using 1:2 skip 1 with lines lw 2 lc rgb '#d62728' title 'ground truth', '" +
-             x.csv(r, "FIX_VERDICTS.csv") +
-             "' using 1:2 skip 1 with points pt 7 ps 0.8 lc rgb '#2ca02c' title 'ultrasonic', '" +
-             x.csv(r, "EKF_STATE.csv") + "' using 1:2 skip 1 with lines lw 2 lc rgb '#9467bd' title 'EKF'");
-  return x.finish("Convergence (Sect. 5.2, Fig. 11)", "The EKF's way back from a 5 cm position error.");
+  const double recovery = kd.below_s + (kd.start_s - kidnap_s);
+  x.target("from a 5 cm initial error to < 1 cm within 0.5 s", c.below_s <= 0.5 && c.probe_m < 0.01);
+  x.target("back within 2 cm within 2 s of a 5 cm kidnap", recovery <= 2.0);
+  x.json() << ", \"convergence_s\": " << (std::isfinite(c.below_s) ? c.below_s : -1)
+           << ", \"error_after_0_5_s_m\": " << (std::isfinite(c.probe_m) ? c.probe_m : -1)
+           << ", \"kidnap_recovery_s\": " << (std::isfinite(recovery) ? recovery : -1)
+           << ", \"kidnap_peak_error_m\": " << kd.peak_m;
+  auto figure = [&](const Run& run, const std::string& stem, const std::string& title, double from, double to) {
+    x.plot(stem, "set title '" + title + "'\nset xlabel 't [s]'\nset ylabel 'x [m]'\nset xrange [" + f1(from) + ":" +
+                     f1(to) + "]\nset key outside right\nplot '" + x.csv(run, "EKF_SIGMA.csv") +
+                     "' using 1:($2-2*$4):($2+2*$4) skip 1 with filledcurves fc rgb '#d8c8e8' title 'EKF ±2σ', '" +
+                     x.csv(run, "GROUND_TRUTH.csv") +
+                     "' using 1:2 skip 1 with lines lw 2 lc rgb '#d62728' title 'ground truth', '" +
+                     x.csv(run, "FIX_VERDICTS.csv") +
+                     "' using 1:2 skip 1 with points pt 7 ps 0.8 lc rgb '#2ca02c' title 'ultrasonic', '" +
+                     x.csv(run, "EKF_STATE.csv") + "' using 1:2 skip 1 with lines lw 2 lc rgb '#9467bd' title 'EKF'");
+  };
+  const double cs = std::isfinite(c.start_s) ? c.start_s : 2;
+  figure(r, "convergence", "Fig. 11: EKF from a 5 cm initial error", cs - 0.5, cs + 4);
+  figure(k, "kidnap", "EKF after a 5 cm kidnap at t = 8 s", kidnap_s - 1, kidnap_s + 5);
+  return x.finish("Convergence (Sect. 5.2, Fig. 11)",
+                  "The EKF from a 5 cm initial error, as in the paper's simulation, and its way back after a 5 cm "
+                  "kidnap.");
 }
 
 // The switching figures of a run with ROBOT_POSITION, beside the naive switch rebuilt on it.

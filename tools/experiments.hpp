@@ -10,10 +10,11 @@
 namespace tandem {
 
 struct ExperimentOptions {
-  std::string name;     // one of experiment_names()
-  std::string config;   // the profile (deploy/profiles/sim.yaml)
-  std::string out_dir;  // the report folder is out_dir/name; refused if it exists and is not empty
-  uint64_t seed = 1;    // 1: the profile's own seeds (the figures the tests check); others shift them
+  std::string name;          // one of experiment_names()
+  std::string config;        // the profile (deploy/profiles/sim.yaml)
+  std::string out_dir;       // the report folder is out_dir/name; refused if it exists and is not empty
+  uint64_t seed = 1;         // 1: the profile's own seeds (the figures the tests check); others shift them
+  bool with_images = false;  // keep CAMERA_IMAGE in the logs (~9 MB per simulated second at 640x480)
 };
 
 struct ExperimentOutcome {

@@ -109,6 +109,11 @@ ekf:
   r_sigma: 0.007                    # m
   r_sigma_min: 0.0015               # m
   initial_velocity_sigma: 0.05      # m/s
+  still_velocity_sigma: 0.01        # m/s, when the calibration window ran up to the start (standing)
+  start:                            # a known start (a dock): begin there, not at the calibration fixes' median
+    known: false
+    position: [0.0, 0.0]            # m, x y in U
+    sigma_m: 0.05                   # m
   bias:                             # accelerometer bias (body x, y) as filter states
     estimate: true
     walk: 0.0005                    # m/s^2/sqrt(s), bias instability (random walk)

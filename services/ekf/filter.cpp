@@ -211,14 +211,26 @@ void EkfFilter::calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g) 
     window_end_ = s.utime;
     if (n_ >= p_.calibration_samples) {
       calibrated_at_ = s.utime;
-      finish_calibration(false);
+      finish_calibration(false, true);
       return;
     }
   }
   if (to_seconds(s.utime - calib_start_) > p_.calibration_timeout_s) finish_calibration(true);
 }
 
-void EkfFilter::finish_calibration(bool fallback) {
+Eigen::Matrix2d EkfFilter::calibrated_r() const {
+  // a spread from a handful of fixes is itself uncertain (7 fixes: +-27 % in sigma, and a
+  // median can land on the floor): the configured r_sigma counts as r_prior_fixes fixes of
+  // prior knowledge, so few fixes move R a little and a long calibration decides it
+  const Eigen::Vector2d sigma = robust_sigma(calib_fixes_).cwiseMax(p_.r_sigma_min);
+  const double n = static_cast<double>(calib_fixes_.size()), n0 = p_.r_prior_fixes;
+  const Eigen::Vector2d var =
+      (n0 * p_.r_sigma * p_.r_sigma * Eigen::Vector2d::Ones() + n * sigma.cwiseProduct(sigma)) / (n0 + n);
+  return var.asDiagonal();
+}
+
+void EkfFilter::finish_calibration(bool fallback, bool still) {
+  const double v_sigma = still ? p_.still_velocity_sigma : p_.initial_velocity_sigma;
   Eigen::Vector3d bias = p_.fallback_bias;
   if (fallback) {
     sigma_a_ = Eigen::Vector2d::Constant(p_.fallback_accel_sigma);
@@ -238,13 +250,19 @@ void EkfFilter::finish_calibration(bool fallback) {
   bias_z_ = bias.z();
   set_process_noise();
   calibrated_ = true;
-  if (!calib_fixes_.empty()) {
+  if (p_.start_position) {
+    // told where the robot stands: start there, unconfirmed until fixes agree with it; the
+    // calibration fixes still give R
+    if (p_.r_from_calibration && !fallback && static_cast<int>(calib_fixes_.size()) >= p_.min_calibration_fixes)
+      R_ = R0_ = calibrated_r();
+    start_at(*p_.start_position, Eigen::Vector2d::Zero(), Eigen::Matrix2d::Identity() * p_.start_sigma * p_.start_sigma,
+             false, v_sigma);
+  } else if (!calib_fixes_.empty()) {
     // median and MAD, not mean and variance: an outlier among the few calibration fixes must not
     // inflate R (which would open the Mahalanobis gate) or move the start
     const Eigen::Vector2d centre = robust_centre(calib_fixes_);
     if (p_.r_from_calibration && !fallback && static_cast<int>(calib_fixes_.size()) >= p_.min_calibration_fixes) {
-      const Eigen::Vector2d sigma = robust_sigma(calib_fixes_).cwiseMax(p_.r_sigma_min);
-      R_ = R0_ = sigma.cwiseProduct(sigma).asDiagonal();
+      R_ = R0_ = calibrated_r();
     }
     const Fix& newest = calib_fixes_.back();
     // two fixes that disagree: one of them is an outlier and a median cannot tell which; the
@@ -252,7 +270,8 @@ void EkfFilter::finish_calibration(bool fallback) {
     const bool undecided = calib_fixes_.size() == 2 && (calib_fixes_[0].z - calib_fixes_[1].z).norm() > 0.05;
     if (!undecided) {
       // the median of three or more still fixes is agreed; one fix (or a fallback) is not yet
-      start_at(fallback ? newest.z : centre, Eigen::Vector2d::Zero(), R_, !fallback && calib_fixes_.size() >= 3);
+      start_at(fallback ? newest.z : centre, Eigen::Vector2d::Zero(), R_, !fallback && calib_fixes_.size() >= 3,
+               v_sigma);
       last_accepted_ = LastAccepted{newest.utime, newest.z};
     }
   }
@@ -264,14 +283,14 @@ void EkfFilter::confirm(const Innovation& in) {
   confirmed_ = in.y.norm() <= p_.confirm_m ? confirmed_ + 1 : 0;
 }
 
-void EkfFilter::start_at(const Eigen::Vector2d& p, const Eigen::Vector2d& v, const Eigen::Matrix2d& P_pos,
-                         bool agreed) {
+void EkfFilter::start_at(const Eigen::Vector2d& p, const Eigen::Vector2d& v, const Eigen::Matrix2d& P_pos, bool agreed,
+                         double velocity_sigma) {
   confirmed_ = agreed ? p_.confirm_fixes : 0;
   x_.head<2>() = p;
   x_.segment<2>(2) = v;
   P_.setZero();
   P_.topLeftCorner<2, 2>() = P_pos;
-  P_.block<2, 2>(2, 2) = Eigen::Matrix2d::Identity() * p_.initial_velocity_sigma * p_.initial_velocity_sigma;
+  P_.block<2, 2>(2, 2) = Eigen::Matrix2d::Identity() * velocity_sigma * velocity_sigma;
   if (p_.estimate_bias) P_.block<2, 2>(4, 4) = Eigen::Matrix2d::Identity() * bias_var0_;
   if (p_.estimate_yaw) P_(6, 6) = p_.yaw_sigma0 * p_.yaw_sigma0;
   have_position_ = true;
@@ -460,7 +479,7 @@ FixVerdict EkfFilter::on_fix(const Fix& f) {
     return FixVerdict::Calibrating;
   }
   if (!have_position_) {
-    start_at(f.z, Eigen::Vector2d::Zero(), R_, false);
+    start_at(f.z, Eigen::Vector2d::Zero(), R_, false, p_.initial_velocity_sigma);
     accept(f);
     return FixVerdict::Initialised;
   }

@@ -89,6 +89,11 @@ struct EkfParams {
   double r_sigma_min = 0.003;  // m, floor for the calibrated value
   int min_calibration_fixes = 5;
   double initial_velocity_sigma = 0.05;  // m/s
+  double still_velocity_sigma = 0.01;    // m/s, after a calibration window that ran up to the start
+  // a known start (a dock, a taught pose): the filter begins there with this sigma after its
+  // calibration, not at the calibration fixes' median; the fixes then correct it (Fig. 11)
+  std::optional<Eigen::Vector2d> start_position;  // m, U
+  double start_sigma = 0.05;                      // m
   // online accelerometer bias (body x, y): random walk density, and its uncertainty at start
   bool estimate_bias = true;
   double bias_walk = 0.001;          // m/s^2 / sqrt(s)
@@ -99,7 +104,8 @@ struct EkfParams {
   double yaw_walk = 0.003;   // rad / sqrt(s)
   double yaw_sigma0 = 0.02;  // rad, at start
   // R adapted from the innovations of accepted fixes: a bounded mean of y y' - H P H' over the
-  // last `r_window` fixes, with the start-up R counted as `r_prior_fixes` fixes; one fix can
+  // last `r_window` fixes, with the start-up R counted as `r_prior_fixes` fixes (and r_sigma so
+  // counted against the calibration's fixes); one fix can
   // add at most 9 S (an outlier that slipped through cannot open the gate)
   bool adapt_r = true;
   int r_window = 40;
@@ -225,9 +231,12 @@ class EkfFilter {
     MatN P;
   };
   void calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g);
-  void finish_calibration(bool fallback);
+  // still: the window ran up to now, so the robot stands (its velocity is known to still_velocity_sigma)
+  void finish_calibration(bool fallback, bool still = false);
+  Eigen::Matrix2d calibrated_r() const;  // R from the calibration fixes, weighed against r_sigma
   void set_process_noise();
-  void start_at(const Eigen::Vector2d& p, const Eigen::Vector2d& v, const Eigen::Matrix2d& P_pos, bool agreed);
+  void start_at(const Eigen::Vector2d& p, const Eigen::Vector2d& v, const Eigen::Matrix2d& P_pos, bool agreed,
+                double velocity_sigma);
   void confirm(const Innovation& in);
   Eigen::Quaterniond orientation_of(const ImuSample& s, double dt);
   void predict(VecN& x, MatN& P, double dt, const Eigen::Vector2d& c, const Eigen::Matrix2d& M) const;

@@ -75,6 +75,15 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
   c.check(p.r_sigma_min <= p.r_sigma, "r_sigma_min", "must not exceed r_sigma (" + std::to_string(p.r_sigma) + ")");
   p.initial_velocity_sigma =
       c.number("initial_velocity_sigma", 0.0001, 10, {"m/s", "velocity sigma of the initial state"}, 0.05);
+  p.still_velocity_sigma = c.number(
+      "still_velocity_sigma", 0.0001, 10,
+      {"m/s", "velocity sigma of the initial state when the calibration window ran up to the start (standing)"}, 0.01);
+  Config st = c.section("start", "A known start (a dock, a taught pose) instead of the calibration fixes' median.");
+  const bool known = st.boolean("known", "begin at position after the calibration (the fixes then correct it)", false);
+  const auto sp = st.numbers("position", 2, -100, 100, {"m", "the start, x y in U"}, std::vector<double>{0, 0});
+  if (known) p.start_position = Eigen::Vector2d(sp[0], sp[1]);
+  p.start_sigma = st.number("sigma_m", 0.0001, 10, {"m", "position sigma of the known start"}, 0.05);
+  st.finish();
   Config b = c.section("bias", "Accelerometer bias (body x, y) as filter states.");
   p.estimate_bias = b.boolean("estimate", "estimate the bias as states (false: the calibrated bias is fixed)", true);
   p.bias_walk = b.number("walk", 0, 1, {"m/s^2/sqrt(s)", "bias instability (random walk)"}, 0.0005);

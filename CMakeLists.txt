@@ -44,6 +44,7 @@ find_package(yaml-cpp REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
 
+include(GNUInstallDirs)
 include(cmake/LcmTypes.cmake)
 tandem_lcm_types(tandem_lcmtypes ${CMAKE_SOURCE_DIR}/lcmtypes)
 

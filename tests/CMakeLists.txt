@@ -107,3 +107,9 @@ add_test(NAME config_reference_current COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/confi
 
 # every C++ file as .clang-format says
 add_test(NAME clang_format_clean COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/format_check.sh)
+
+# the Python types and the pure-Python log reader against the C++ reader, on the live recording
+find_program(TANDEM_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+find_program(TANDEM_PYTHON3 python3)
+add_test(NAME python_log_reader_and_types
+  COMMAND ${TANDEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_python_lcmlog.py ${CMAKE_BINARY_DIR})

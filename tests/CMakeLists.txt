@@ -113,3 +113,8 @@ find_program(TANDEM_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
 find_program(TANDEM_PYTHON3 python3)
 add_test(NAME python_log_reader_and_types
   COMMAND ${TANDEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_python_lcmlog.py ${CMAKE_BINARY_DIR})
+# bash completion of tools/tandem: subcommands, config's words, flags from --help, files
+add_test(NAME cli_bash_completion
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_completion.sh ${CMAKE_SOURCE_DIR}/tools/tandem.bash-completion
+  ${CMAKE_SOURCE_DIR}/tools/tandem)
+set_tests_properties(cli_bash_completion PROPERTIES ENVIRONMENT "TANDEM_BUILD=${CMAKE_BINARY_DIR}")

@@ -52,6 +52,9 @@ add_subdirectory(common)
 add_subdirectory(services)
 add_subdirectory(tools)
 
+# cmake --install: README, "Install, package, Python"
+include(cmake/Install.cmake)
+
 if(TANDEM_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

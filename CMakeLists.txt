@@ -52,8 +52,9 @@ add_subdirectory(common)
 add_subdirectory(services)
 add_subdirectory(tools)
 
-# cmake --install: README, "Install, package, Python"
+# cmake --install and the .deb (cpack): README, "Install, package, Python"
 include(cmake/Install.cmake)
+include(cmake/Package.cmake)
 
 if(TANDEM_BUILD_TESTS)
   enable_testing()

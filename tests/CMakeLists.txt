@@ -121,3 +121,8 @@ set_tests_properties(cli_bash_completion PROPERTIES ENVIRONMENT "TANDEM_BUILD=${
 # cmake --install into a scratch prefix, used from outside the checkout, find_package(tandem)
 add_test(NAME install_prefix_used_outside_checkout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(install_prefix_used_outside_checkout PROPERTIES TIMEOUT 300 LABELS install)
+# the .deb: cpack, dpkg -i, use, dpkg -r leaving nothing; installs a package, so only with
+# TANDEM_PACKAGE_TEST=1 in the environment (skipped otherwise)
+add_test(NAME package_deb_install_use_remove COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package_test.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(package_deb_install_use_remove PROPERTIES TIMEOUT 600 LABELS package RUN_SERIAL TRUE
+  SKIP_RETURN_CODE 77 ENVIRONMENT CTEST_RUN=1)

@@ -38,6 +38,8 @@ def load(path):
 
 def position_of(msg):
     """x, y of a message that carries a position (m, in U), else None."""
+    if isinstance(msg, tandem.marker_detection_t) and not msg.detected:  # the rest is meaningless
+        return None
     if isinstance(msg, tandem.ekf_state_t):  # state: x, y, vx, vy
         return msg.state[0], msg.state[1]
     if isinstance(msg, (tandem.pose_t, tandem.position_fix_t, tandem.robot_position_t, tandem.marker_detection_t)):

@@ -37,10 +37,15 @@ def load(path):
 
 
 def position_of(msg):
-    """x, y of a message that carries a position (m, in U), else None."""
-    if isinstance(msg, tandem.marker_detection_t) and not msg.detected:  # the rest is meaningless
+    """x, y of a message that carries a position (m, in U), else None; also None where the
+    position means nothing: no detection, the EKF calibrating, ROBOT_POSITION from NONE."""
+    if isinstance(msg, tandem.marker_detection_t) and not msg.detected:
+        return None
+    if isinstance(msg, tandem.robot_position_t) and msg.source == tandem.robot_position_t.NONE:
         return None
     if isinstance(msg, tandem.ekf_state_t):  # state: x, y, vx, vy
+        if msg.status == tandem.ekf_state_t.CALIBRATING:
+            return None
         return msg.state[0], msg.state[1]
     if isinstance(msg, (tandem.pose_t, tandem.position_fix_t, tandem.robot_position_t, tandem.marker_detection_t)):
         return msg.position[0], msg.position[1]

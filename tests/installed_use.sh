@@ -38,7 +38,7 @@ if [ "$prefix" != /usr ]; then export PYTHONPATH="$pydir"; fi
 mkdir -p "$HOME"
 set -x
 command -v tandem
-tandem --version
+env -u HOME tandem --version
 tandem sim --out sim.lcm --duration 5 --nodes sim_world,imu,ultrasonic,wheel_odometry,ekf
 tandem eval sim.lcm | tee eval.txt
 tandem info sim.lcm | tee info.txt

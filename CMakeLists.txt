@@ -44,12 +44,17 @@ find_package(yaml-cpp REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
 
+include(GNUInstallDirs)
 include(cmake/LcmTypes.cmake)
 tandem_lcm_types(tandem_lcmtypes ${CMAKE_SOURCE_DIR}/lcmtypes)
 
 add_subdirectory(common)
 add_subdirectory(services)
 add_subdirectory(tools)
+
+# cmake --install and the .deb (cpack): README, "Install, package, Python"
+include(cmake/Install.cmake)
+include(cmake/Package.cmake)
 
 if(TANDEM_BUILD_TESTS)
   enable_testing()

@@ -119,3 +119,22 @@ add_test(NAME config_reference_current COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/confi
 
 # every C++ file as .clang-format says
 add_test(NAME clang_format_clean COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/format_check.sh)
+
+# the Python types and the pure-Python log reader against the C++ reader, on the live recording
+find_program(TANDEM_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+find_program(TANDEM_PYTHON3 python3)
+add_test(NAME python_log_reader_and_types
+  COMMAND ${TANDEM_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_python_lcmlog.py ${CMAKE_BINARY_DIR})
+# bash completion of tools/tandem: subcommands, config's words, flags from --help, files
+add_test(NAME cli_bash_completion
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/test_completion.sh ${CMAKE_SOURCE_DIR}/tools/tandem.bash-completion
+  ${CMAKE_SOURCE_DIR}/tools/tandem)
+set_tests_properties(cli_bash_completion PROPERTIES ENVIRONMENT "TANDEM_BUILD=${CMAKE_BINARY_DIR}")
+# cmake --install into a scratch prefix, used from outside the checkout, find_package(tandem)
+add_test(NAME install_prefix_used_outside_checkout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(install_prefix_used_outside_checkout PROPERTIES TIMEOUT 300 LABELS install)
+# the .deb: cpack, dpkg -i, use, dpkg -r leaving nothing; installs a package, so only with
+# TANDEM_PACKAGE_TEST=1 in the environment (skipped otherwise)
+add_test(NAME package_deb_install_use_remove COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package_test.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(package_deb_install_use_remove PROPERTIES TIMEOUT 600 LABELS package RUN_SERIAL TRUE
+  SKIP_RETURN_CODE 77 ENVIRONMENT CTEST_RUN=1)

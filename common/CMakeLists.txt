@@ -24,11 +24,17 @@ add_library(tandem_common
   src/lcm_schema.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/lcm_type_sources.cpp)
 target_include_directories(tandem_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+# --version: the project version and the git revision, refreshed at every build
+add_custom_target(tandem_version_header
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${CMAKE_SOURCE_DIR} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/tandem_version.hpp
+          -DVERSION=${PROJECT_VERSION} -P ${CMAKE_SOURCE_DIR}/cmake/WriteVersion.cmake
+  BYPRODUCTS ${CMAKE_CURRENT_BINARY_DIR}/tandem_version.hpp)
+add_dependencies(tandem_common tandem_version_header)
+target_include_directories(tandem_common PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(tandem_common PUBLIC tandem_lcmtypes Eigen3::Eigen yaml-cpp spdlog::spdlog CLI11::CLI11)
 
 # camera model and calibration files, for the vision-stage services and tools
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d aruco)
-set_source_files_properties(src/cli.cpp PROPERTIES COMPILE_DEFINITIONS TANDEM_VERSION="${PROJECT_VERSION}")
 add_library(tandem_camera_model src/camera_model.cpp src/cell_geometry.cpp)
 target_include_directories(tandem_camera_model PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(tandem_camera_model PUBLIC tandem_common ${OpenCV_LIBS})

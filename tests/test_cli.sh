@@ -55,6 +55,9 @@ expect_help config describe --help
 expect_help config show --help
 expect_help --version
 grep -q '^tandem [0-9]' <<<"$out" || fail "--version: $out"
+if rev="$(git -C "$ROOT" rev-parse --short=7 HEAD 2>/dev/null)"; then
+  grep -q "+g$rev" <<<"$out" || fail "--version does not name the git revision $rev: $out"
+fi
 
 # missing arguments, bad flags, bad values
 for c in record replay eval info export plot detect calibrate interaction config; do expect_usage_error "$c"; done
@@ -141,6 +144,12 @@ run replay --in "$work/in.lcm" --out "$work/p.lcm"
 tty_err="$(cd "$work" && TANDEM_PROGRESS_AFTER=0 script -qec "$T replay --in in.lcm --out p2.lcm -q" /dev/null </dev/null)"
 grep -q 'tandem replay: [0-9]* events, [0-9.]* s simulated, .*real time.*ETA' <<<"$tty_err" ||
   fail "no progress line on a terminal: $tty_err"
+
+# a node with nothing to work on is said, also with -q: vision over a log without camera frames
+run replay --in "$work/in.lcm" --out "$work/v.lcm" --nodes vision,ekf -q
+[ "$rc" -eq 0 ] && grep -q 'warning: node vision got no input: .* CAMERA_IMAGE' <<<"$err" ||
+  fail "replay --nodes vision on a log without CAMERA_IMAGE: exit $rc, no warning: $err"
+grep -q 'node ekf' <<<"$err" && fail "replay warned about ekf, which had input: $err"
 
 # info: a good log, a truncated one, a non-log file (exit 2, the file named)
 run info "$work/p.lcm"  # the replay output: inputs, EKF_STATE, WHEEL_ODOMETRY, STATUS

@@ -142,6 +142,7 @@ ReplaySummary Replayer::run() {
   host.drain();
   writer.close();
   sum.log_seconds = to_seconds(last - first);
+  sum.starved = host.starved();
   return sum;
 }
 

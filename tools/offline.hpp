@@ -37,6 +37,8 @@ struct ReplaySummary {
   LogReadStats read;            // damage the reader skipped
   int64_t time_outliers = 0;    // events whose time was far from the log's (delivered at the current time)
   int64_t clock_reanchors = 0;  // gaps in the log closed up (a run of events agreeing on a new time)
+  // nodes that got nothing to work on (e.g. vision over a log without CAMERA_IMAGE): name, inputs
+  std::vector<std::pair<std::string, std::vector<std::string>>> starved;
 };
 
 // Throws ConfigError (bad config) or std::runtime_error (unreadable log, unknown node).

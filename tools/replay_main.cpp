@@ -45,6 +45,12 @@ int main(int argc, char** argv) {
                 << s.read.damaged_regions << " places, " << s.read.repaired_headers << " event headers repaired, "
                 << s.time_outliers << " events with a time far from the log's, " << s.clock_reanchors
                 << " gaps closed up\n";
+    // a node with nothing to work on replays "successfully" into nothing: said, also with -q
+    for (const auto& [node, inputs] : s.starved) {
+      std::cerr << "tandem_replay: warning: node " << node << " got no input: " << o.in << " has none of";
+      for (const auto& ch : inputs) std::cerr << ' ' << ch;
+      std::cerr << "\n";
+    }
     if (!quiet)
       std::cout << "replayed " << s.events_in << " events (" << s.log_seconds << " s of log) through " << o.nodes
                 << ": " << s.events_passed << " passed, " << s.events_replaced << " replaced, " << s.events_out

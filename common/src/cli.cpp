@@ -1,5 +1,7 @@
 #include <tandem/cli.hpp>
 
+#include "tandem_version.hpp"
+
 #include <cmath>
 #include <cstdlib>
 #include <iostream>

@@ -171,6 +171,14 @@ std::set<std::string> LoopHost::advertised() const {
   return out;
 }
 
+std::vector<std::pair<std::string, std::vector<std::string>>> LoopHost::starved() const {
+  std::vector<std::pair<std::string, std::vector<std::string>>> out;
+  for (const auto& c : contexts_)
+    if (!c->subscribed().empty() && c->status().in() == 0 && c->status().dropped_bad_input() == 0)
+      out.emplace_back(c->status().service(), c->subscribed());
+  return out;
+}
+
 const StatusCounters* LoopHost::status_of(const std::string& name) const {
   for (const auto& c : contexts_)
     if (c->status().service() == name) return &c->status();

@@ -50,6 +50,8 @@ class LoopHost {
   // Channels published by the hosted nodes.
   std::set<std::string> advertised() const;
   const StatusCounters* status_of(const std::string& name) const;
+  // Hosted nodes that subscribe to channels but were delivered no message, each with those channels.
+  std::vector<std::pair<std::string, std::vector<std::string>>> starved() const;
 
  private:
   class Context;

@@ -32,6 +32,8 @@ class NodeContext {
     on_advertise(channel);
   }
   const std::vector<std::string>& advertised() const { return advertised_; }
+  // Channels this node takes input from (replay warns when none of them was in the log).
+  const std::vector<std::string>& subscribed() const { return subscribed_; }
 
   template <class T>
   void publish(const std::string& channel, const T& msg) {
@@ -47,6 +49,7 @@ class NodeContext {
   // exception from decoding or from the handler ever leaves (live, it would cross LCM's C callback).
   template <class T>
   void subscribe(const std::string& channel, std::function<void(const T&)> handler) {
+    subscribed_.push_back(channel);
     subscribe_raw(channel, [this, channel, handler](const uint8_t* data, size_t size) {
       T msg;
       if (!decode_bounded(msg, data, size)) {
@@ -78,7 +81,7 @@ class NodeContext {
 
  private:
   StatusCounters status_;
-  std::vector<std::string> advertised_;
+  std::vector<std::string> advertised_, subscribed_;
   std::vector<uint8_t> scratch_;
 };
 

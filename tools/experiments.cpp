@@ -608,44 +608,12 @@ ExperimentOutcome interaction(const ExperimentOptions& o, const std::string& dir
                   "InteractionController as the arm_control service decides the mode from d_rel (eq. 1).");
 }
 
-// Grasp cycles and time per mode of a run, from its INTERACTION messages.
-struct Cycles {
-  int32_t grasps = 0;
-  std::map<int, double> mode_s;
-  double robot_path_m = 0;
-};
-Cycles cycles_of(const Run& r) {
-  Cycles c;
-  Utime last_t = 0;
-  int last_mode = -1;
-  bool have_gt = false;
-  double gx = 0, gy = 0;
-  read_log(r.log, [&](const LogEvent& e) {
-    if (e.channel == channel::kInteraction) {
-      interaction_t m{};
-      if (!decode_bounded(m, e.data.data(), e.data.size())) return;
-      if (last_mode >= 0) c.mode_s[last_mode] += to_seconds(m.utime - last_t);
-      last_t = m.utime;
-      last_mode = m.mode;
-      c.grasps = m.grasps;
-    } else if (e.channel == channel::kGroundTruth) {
-      pose_t g{};
-      if (!decode_bounded(g, e.data.data(), e.data.size())) return;
-      if (have_gt) c.robot_path_m += std::hypot(g.position[0] - gx, g.position[1] - gy);
-      gx = g.position[0];
-      gy = g.position[1];
-      have_gt = true;
-    }
-  });
-  return c;
-}
-
 ExperimentOutcome feeding(const ExperimentOptions& o, const std::string& dir) {
   Experiment x(o, dir);
   const double seconds = 36;  // three grasp cycles of each kind
   const Run& stop = x.simulate("feeding_stop", {"arm_control.feeding=stop"}, seconds, kCellNodes);
   const Run& ride = x.simulate("feeding_non_stop", {"arm_control.feeding=non_stop"}, seconds, kCellNodes);
-  const Cycles cs = cycles_of(stop), cn = cycles_of(ride);
+  const InteractionCycles cs = interaction_cycles(stop.log), cn = interaction_cycles(ride.log);
   auto& md = x.md();
   md << "\n## Grasp cycles in " << f1(seconds) << " s: stop (the paper) against non-stop feeding\n\n"
      << "| | stop | non-stop |\n|---|---|---|\n"
@@ -792,7 +760,7 @@ ExperimentOutcome report_of_log(const std::string& log, const std::string& dir) 
     x.plot("source_x_time", source_bands_plot(rp, gt ? x.csv(r, "GROUND_TRUTH.csv") : std::string()));
   }
   if (fs::exists(x.csv(r, "INTERACTION.csv"))) {
-    const Cycles c = cycles_of(r);
+    const InteractionCycles c = interaction_cycles(r.log);
     md << "\n## Interaction\n\n" << c.grasps << " grasp cycles.\n\n| mode | time [s] |\n|---|---|\n";
     const char* names[] = {"OUT_OF_SCOPE", "APPROACH", "STOP", "FAILSAFE", "WITHDRAW", "FEED"};
     for (const auto& [k, t] : c.mode_s) md << "| " << (k >= 0 && k < 6 ? names[k] : "?") << " | " << f1(t) << " |\n";
@@ -850,6 +818,35 @@ ExperimentOutcome report_log(const std::string& log, const std::string& out_dir)
     throw std::runtime_error(dir + " exists and is not empty: not overwritten (choose another --out)");
   fs::create_directories(dir);
   return report_of_log(log, dir);
+}
+
+InteractionCycles interaction_cycles(const std::string& log) {
+  InteractionCycles c;
+  Utime last_t = 0;
+  int last_mode = -1;
+  bool have_gt = false;
+  double gx = 0, gy = 0;
+  read_log(log, [&](const LogEvent& e) {
+    if (e.channel == channel::kInteraction) {
+      interaction_t m{};
+      if (!decode_bounded(m, e.data.data(), e.data.size())) return;
+      ++c.messages;
+      if (last_mode >= 0) c.mode_s[last_mode] += to_seconds(m.utime - last_t);
+      if (m.mode == static_cast<int>(arm_control::Mode::Stop) && std::isnan(c.first_stop_d_rel))
+        c.first_stop_d_rel = m.relative_distance;
+      last_t = m.utime;
+      last_mode = m.mode;
+      c.grasps = m.grasps;
+    } else if (e.channel == channel::kGroundTruth) {
+      pose_t g{};
+      if (!decode_bounded(g, e.data.data(), e.data.size())) return;
+      if (have_gt) c.robot_path_m += std::hypot(g.position[0] - gx, g.position[1] - gy);
+      gx = g.position[0];
+      gy = g.position[1];
+      have_gt = true;
+    }
+  });
+  return c;
 }
 
 std::vector<std::string> seed_overrides(uint64_t seed) {

@@ -4,6 +4,8 @@
 // as PNG and SVG, report.md with tandem's figures beside the paper's). Variants of one
 // experiment (gates, latency compensation) are replays of the same recorded sensor data.
 #include <cstdint>
+#include <limits>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -34,6 +36,18 @@ ExperimentOutcome run_experiment(const ExperimentOptions& o);
 // and plots when it has GROUND_TRUTH, switching, interaction cycles, EKF against vision.
 // Throws NotALogError (not a log) or std::runtime_error.
 ExperimentOutcome report_log(const std::string& log, const std::string& out_dir);
+
+// The grasp cycles of a log, from its INTERACTION messages: the last grasp counter, the time held
+// in each mode (arm_control::Mode as int), the first STOP's d_rel (NaN: none) and the robot's path
+// from GROUND_TRUTH.
+struct InteractionCycles {
+  int64_t messages = 0;
+  int32_t grasps = 0;
+  std::map<int, double> mode_s;
+  double first_stop_d_rel = std::numeric_limits<double>::quiet_NaN();  // without a STOP
+  double robot_path_m = 0;
+};
+InteractionCycles interaction_cycles(const std::string& log);
 
 // The seed overrides for a run: empty for seed 1, otherwise every simulated sensor's seed shifted.
 std::vector<std::string> seed_overrides(uint64_t seed);

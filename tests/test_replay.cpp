@@ -1,4 +1,5 @@
 // Log replay: determinism, and regression against the committed live recording.
+#include "regression.hpp"
 #include "test_support.hpp"
 
 #include <tandem/channels.hpp>
@@ -12,7 +13,6 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
-#include <sstream>
 
 using namespace tandem;
 using namespace tandem::test;
@@ -34,7 +34,6 @@ ReplaySummary replay(const std::string& in, const std::string& out, const std::s
 }
 
 const std::string kLiveLog = TANDEM_SOURCE_DIR "/logs/dynamic_live.lcm";
-const std::string kExpected = TANDEM_SOURCE_DIR "/logs/dynamic_live.expected";
 
 }  // namespace
 
@@ -64,33 +63,14 @@ TEST_CASE("replay: recorded outputs of replayed nodes are replaced, not doubled"
 }
 
 TEST_CASE("regression: replaying logs/dynamic_live.lcm through ekf and wheel_odometry keeps its metrics") {
-  const std::string out = out_path("regression.lcm");
-  replay(kLiveLog, out);
-  const EvalReport r = evaluate_log(out);
-  std::ifstream f(kExpected);
-  REQUIRE(f.good());
-  std::string line;
-  int checked = 0;
-  while (std::getline(f, line)) {
-    if (line.empty() || line[0] == '#') continue;
-    std::istringstream ss(line);
-    std::string key;
-    double expected = 0, tolerance = 0;
-    REQUIRE(static_cast<bool>(ss >> key >> expected >> tolerance));
-    const auto dot = key.find('.');
-    const auto& m = metrics(r, key.substr(0, dot));
-    const std::string what = key.substr(dot + 1);
-    double actual = what == "rmse"      ? m.rmse
-                    : what == "p95"     ? m.p95
-                    : what == "max"     ? m.max
-                    : what == "rate_hz" ? m.rate_hz
-                    : what == "count"   ? static_cast<double>(m.count)
-                                        : std::nan("");
-    INFO(key << ": expected " << expected << " ± " << tolerance << ", got " << actual);
-    CHECK(std::fabs(actual - expected) <= tolerance);
-    ++checked;
+  // the same check as `tandem regress logs/dynamic_live.lcm` (tools/regression.hpp)
+  const LogCheck c = check_log(kLiveLog, sim_profile(), {});
+  CHECK(c.nodes == "ekf,wheel_odometry");
+  for (const MetricCheck& m : c.checks) {
+    INFO(m.metric.key << ": expected " << m.metric.expected << " ± " << m.metric.tolerance << ", got " << m.got);
+    CHECK(m.ok);
   }
-  CHECK(checked >= 6);
+  CHECK(c.checks.size() >= 6);
 }
 
 TEST_CASE("eval on a log without GROUND_TRUTH (a real run) gives counts and rates, no errors") {

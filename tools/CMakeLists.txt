@@ -1,4 +1,4 @@
-add_library(tandem_offline STATIC node_registry.cpp offline.cpp evaluation.cpp interaction_figure.cpp log_tools.cpp experiments.cpp)
+add_library(tandem_offline STATIC node_registry.cpp offline.cpp evaluation.cpp interaction_figure.cpp log_tools.cpp experiments.cpp regression.cpp)
 target_include_directories(tandem_offline PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tandem_offline PUBLIC
   tandem_sim_world_lib tandem_imu_lib tandem_ultrasonic_lib tandem_wheel_odometry_lib tandem_ekf_lib
@@ -34,3 +34,6 @@ add_executable(tandem_config config_main.cpp)
 target_link_libraries(tandem_config PRIVATE tandem_offline)
 add_executable(tandem_report report_main.cpp)
 target_link_libraries(tandem_report PRIVATE tandem_offline)
+add_executable(tandem_regress regress_main.cpp)
+target_link_libraries(tandem_regress PRIVATE tandem_offline)
+target_compile_definitions(tandem_regress PRIVATE TANDEM_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

@@ -105,5 +105,16 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists_bus_latency.cmake)
 # docs/config.md regenerated from the loader and compared (a stale or undocumented key fails)
 add_test(NAME config_reference_current COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/config_reference_check.sh ${CMAKE_BINARY_DIR})
 
+# the regression net: every log in logs/ replayed through the current services within its
+# expected metrics (deterministic: twice, identical); a deliberately worsened parameter fails it;
+# --update rewrites values only
+add_test(NAME regress_all_logs COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/regress_check.sh ${CMAKE_BINARY_DIR} all)
+add_test(NAME regress_catches_worsened_parameters
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/regress_check.sh ${CMAKE_BINARY_DIR} worsened)
+add_test(NAME regress_update_keeps_tolerances
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/regress_check.sh ${CMAKE_BINARY_DIR} update)
+set_tests_properties(regress_all_logs regress_catches_worsened_parameters regress_update_keeps_tolerances
+  PROPERTIES TIMEOUT 60)
+
 # every C++ file as .clang-format says
 add_test(NAME clang_format_clean COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/format_check.sh)

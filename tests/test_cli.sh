@@ -45,7 +45,7 @@ expect_failure() {  # a clear error, exit 1
 
 # --help everywhere, and it starts nothing (demo, up, test would run for minutes)
 for c in demo test setup build up down status record spy replay eval info export sim plot detect calibrate interaction \
-  bench-ekf bench-bus config experiment; do
+  bench-ekf bench-bus config experiment regress; do
   expect_help "$c" --help
 done
 expect_help help
@@ -58,7 +58,7 @@ grep -q '^tandem [0-9]' <<<"$out" || fail "--version: $out"
 
 # missing arguments, bad flags, bad values
 for c in record replay eval info export plot detect calibrate interaction config; do expect_usage_error "$c"; done
-for c in record replay eval info export sim plot detect calibrate interaction bench-ekf config; do expect_usage_error "$c" --frobnicate; done
+for c in record replay eval info export sim plot detect calibrate interaction bench-ekf config regress; do expect_usage_error "$c" --frobnicate; done
 expect_usage_error info "$ROOT/logs/dynamic_live.lcm" --gap abc
 expect_usage_error info "$ROOT/logs/dynamic_live.lcm" --gap 0
 expect_usage_error export "$ROOT/logs/dynamic_live.lcm" --channel EKF_STATE --format xml
@@ -119,6 +119,17 @@ run experiment convergence --out "$work/exp"
 [ "$rc" -eq 0 ] && [ -s "$work/exp/convergence/report.md" ] && [ -s "$work/exp/convergence/convergence.png" ] ||
   fail "experiment convergence: exit $rc, $err"
 expect_failure experiment convergence --out "$work/exp"
+
+# regress: no arguments checks every log in logs/ (ctest regress_*); a missing log or a bad key is
+# a usage error, --update only with the logs' own settings, a log without .expected a failure
+expect_usage_error regress /no/such/log.lcm
+expect_usage_error regress "$ROOT/logs/static.lcm" --set ekf.no_such_key=1
+expect_usage_error regress --update --set ekf.q_sigma_min=0.5
+cp "$ROOT/logs/static.lcm" "$work/lonely.lcm"
+expect_failure regress "$work/lonely.lcm"
+grep -q "lonely.expected" <<<"$err" || fail "regress of a log without .expected does not name the file: $err"
+run regress "$ROOT/logs/static.lcm"
+[ "$rc" -eq 0 ] && grep -Eq '^  EKF_STATE\.rmse .* ok$' <<<"$out" || fail "regress logs/static.lcm: exit $rc: $out $err"
 
 # outputs never overwrite inputs; empty or failed results are errors
 cp "$ROOT/logs/dynamic_live.lcm" "$work/in.lcm"

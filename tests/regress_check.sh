@@ -5,7 +5,8 @@
 #   worsened: the net catches a change: a deliberately worse EKF (process noise floor 0.01 -> 0.5
 #             m/s^2) and a worse stop distance (arm_control.d_stop_m 0.35 -> 0.30) each fail the
 #             check (exit 1), naming the metrics that moved
-#   update:   --update rewrites the values of a copy and keeps its tolerances, header and comments
+#   update:   --update rewrites the values of a copy and keeps its tolerances, header and comments;
+#             a misspelt metric fails, and --update refuses it
 set -uo pipefail
 BIN="$1/bin" ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 R="$BIN/tandem_regress"
@@ -47,6 +48,14 @@ case "$2" in
     cmp -s "$work/convergence.expected" "$ROOT/logs/convergence.expected" ||
       fail "--update did not restore the file exactly: $(diff "$work/convergence.expected" "$ROOT/logs/convergence.expected")"
     "$R" "$work/convergence.lcm" >/dev/null 2>&1 || fail "after --update the check still fails"
+    # a misspelt metric is a FAIL ("missing"), and --update refuses it rather than write a nan
+    echo "EKF_STATE.rmsee 0 1" >>"$work/convergence.expected"
+    cp "$work/convergence.expected" "$work/before"
+    "$R" "$work/convergence.lcm" >"$work/m" 2>&1; rc=$?
+    [ "$rc" -eq 1 ] && grep -Eq '^  EKF_STATE\.rmsee .* missing .* FAIL$' "$work/m" || fail "a misspelt metric: exit $rc: $(cat "$work/m")"
+    "$R" --update "$work/convergence.lcm" >"$work/m" 2>&1; rc=$?
+    [ "$rc" -eq 1 ] && grep -q 'no EKF_STATE.rmsee' "$work/m" || fail "--update of a misspelt metric: exit $rc: $(cat "$work/m")"
+    cmp -s "$work/before" "$work/convergence.expected" || fail "--update of a misspelt metric changed the file"
     ;;
   *) echo "regress_check.sh: unknown mode '$2'" >&2; exit 2 ;;
 esac

@@ -201,6 +201,8 @@ int update_expected(const LogCheck& check) {
   int changed = 0;
   for (size_t k = 0; k < x.metrics.size() && k < check.checks.size(); ++k) {
     const ExpectedMetric& e = x.metrics[k];
+    if (!check.checks[k].present)
+      throw std::runtime_error(x.path + ": the replay gives no " + e.key + ": not updated (a misspelt metric?)");
     const std::string v = format_metric(check.checks[k].got);
     if (v != format_metric(e.expected)) ++changed;
     x.lines[static_cast<size_t>(x.metric_line[k])] = e.key + " " + v + " " + e.tolerance_text;

@@ -59,7 +59,8 @@ struct LogCheck {
 LogCheck check_log(const std::string& log, const std::string& config, const std::vector<std::string>& extra_overrides);
 
 // The .expected file with every metric's value replaced by what `check` got (tolerances, header
-// and comments as they were). Returns the number of values that changed.
+// and comments as they were). Returns the number of values that changed. Throws (and writes
+// nothing) if a metric of the file is not among what the replay gave.
 int update_expected(const LogCheck& check);
 
 // The table of one log's checks: metric, expected, got, tolerance, ok/FAIL.

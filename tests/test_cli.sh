@@ -55,8 +55,10 @@ expect_help config describe --help
 expect_help config show --help
 expect_help --version
 grep -q '^tandem [0-9]' <<<"$out" || fail "--version: $out"
-if rev="$(git -C "$ROOT" rev-parse --short=7 HEAD 2>/dev/null)"; then
-  grep -q "+g$rev" <<<"$out" || fail "--version does not name the git revision $rev: $out"
+# in a checkout, the revision the binaries were built from (a commit since the last build shows
+# the older one until the next build)
+if git -C "$ROOT" rev-parse HEAD >/dev/null 2>&1; then
+  grep -Eq '^tandem [0-9.]+\+g[0-9a-f]{7}' <<<"$out" || fail "--version does not name a git revision: $out"
 fi
 
 # missing arguments, bad flags, bad values

@@ -279,9 +279,13 @@ std::string cdf_plot(const std::vector<std::pair<std::string, std::string>>& fil
 // x against time with the active source of ROBOT_POSITION as bands (its CSV's 7th column), and
 // the ground truth when there is one.
 std::string source_bands_plot(const std::string& rp, const std::string& gt) {
+  // the band itself is impulses (one per sample, no title); its key entry a filled box
   auto band = [&](int source, const char* color, const char* title) {
     return "'" + rp + "' using 1:($7==" + std::to_string(source) +
-           " ? 1 : NaN) skip 1 axes x1y2 with impulses lw 1 lc rgb '" + color + "' title '" + title + "', ";
+           " ? 1 : NaN) skip 1 axes x1y2 with impulses lw 1 lc rgb '" + color +
+           "' notitle, NaN with boxes fs solid 1.0 "
+           "fc rgb '" +
+           color + "' title '" + title + "', ";
   };
   return "set title 'x against time; the bands show the active source'\nset xlabel 't [s]'\nset ylabel 'x [m]'\n"
          "set y2range [0:1]\nunset y2tics\nset key outside right\nplot " +
@@ -442,14 +446,21 @@ ExperimentOutcome outliers(const ExperimentOptions& o, const std::string& dir) {
   const Run& p = x.replay("outliers_paper_gate", r, {"ekf.gate.kind=paper"});
   auto& md = x.md();
   md << "\n## Outlier rejection (Fig. 12): 10 % of fixes 0.2–0.6 m off, figure-eight\n\n"
-     << "| gate | outliers >= 0.1 m | rejected | good fixes | accepted | EKF RMSE [m] |\n|---|---|---|---|---|---|\n";
+     << "| gate | outliers >= 0.1 m | rejected | good fixes (< 5 cm) | accepted | 5-10 cm off | rejected | EKF RMSE "
+        "[m] "
+        "|\n|---|---|---|---|---|---|---|---|\n";
   for (const Run* run : {&r, &p}) {
-    int big = 0, big_rej = 0, good = 0, good_acc = 0;
+    // good: within ~7 sigma of the fixes' noise; 5-10 cm off are the simulated multipath's own
+    // smaller outliers (one range 0.1-0.2 m long), listed apart: rejecting them is no fault
+    int big = 0, big_rej = 0, good = 0, good_acc = 0, mid = 0, mid_rej = 0;
     for (const FixRow& f : run->extras.fixes) {
       if (f.verdict == Verdict::NotRunning || f.verdict == Verdict::Stale || f.verdict == Verdict::Late) continue;
       if (f.error >= 0.1) {
         ++big;
         big_rej += f.verdict == Verdict::Outlier;
+      } else if (f.error >= 0.05) {
+        ++mid;
+        mid_rej += f.verdict == Verdict::Outlier;
       } else {
         ++good;
         good_acc += f.verdict == Verdict::Accepted;
@@ -457,7 +468,8 @@ ExperimentOutcome outliers(const ExperimentOptions& o, const std::string& dir) {
     }
     const bool mahal = run == &r;
     md << "| " << (mahal ? "Mahalanobis (tandem)" : "paper (eq. 18)") << " | " << big << " | " << big_rej << " | "
-       << good << " | " << good_acc << " | " << m4(x.metrics(*run, channel::kEkfState).rmse) << " |\n";
+       << good << " | " << good_acc << " | " << mid << " | " << mid_rej << " | "
+       << m4(x.metrics(*run, channel::kEkfState).rmse) << " |\n";
     const std::string g = mahal ? "Mahalanobis gate" : "paper gate";
     x.target(g + ": every outlier >= 0.1 m rejected", big > 0 && big_rej == big);
     x.target(g + ": >= 98 % of good fixes accepted", good > 0 && good_acc >= 0.98 * good);

@@ -272,7 +272,8 @@ void EkfFilter::finish_calibration(bool fallback, bool still) {
       // the median of three or more still fixes is agreed; one fix (or a fallback) is not yet
       start_at(fallback ? newest.z : centre, Eigen::Vector2d::Zero(), R_, !fallback && calib_fixes_.size() >= 3,
                v_sigma);
-      last_accepted_ = LastAccepted{newest.utime, newest.z};
+      // the paper gate's reference: where the filter starts (the newest fix may be an outlier)
+      last_accepted_ = LastAccepted{newest.utime, fallback ? newest.z : centre};
     }
   }
   calib_fixes_.clear();

@@ -125,7 +125,7 @@ ekf:
     sigma0: 0.02                    # rad, at start
   r_adapt:                          # R from the innovations of accepted fixes (bounded)
     enabled: true
-    window: 40                      # fixes
+    window: 40                      # fixes: the running estimate forgets at this rate
     prior_fixes: 8                  # weight of the start-up R, in fixes
     sigma_max: 0.03                 # m
   inflation:                        # widen P when good fixes keep being rejected

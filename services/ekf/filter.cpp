@@ -135,11 +135,14 @@ void EkfFilter::adapt_noise(const Innovation& in) {
   if (HPH(0, 0) > p_.r_settled_ratio * R_(0, 0) || HPH(1, 1) > p_.r_settled_ratio * R_(1, 1)) return;
   Eigen::Vector2d e;
   for (int i = 0; i < 2; ++i) e[i] = std::min(in.y[i] * in.y[i], 9 * in.S(i, i)) - HPH(i, i);
-  innovations_.push_back(e);
-  while (static_cast<int>(innovations_.size()) > p_.r_window) innovations_.pop_front();
-  Eigen::Vector2d sum = p_.r_prior_fixes * R0_.diagonal();
-  for (const auto& ee : innovations_) sum += ee;
-  const Eigen::Vector2d r = sum / (p_.r_prior_fixes + static_cast<double>(innovations_.size()));
+  // a running mean that starts from the start-up R counted as r_prior_fixes fixes and then
+  // forgets at the rate of an r_window-fix window: the prior fades out instead of keeping a
+  // fixed share (which held R above a quiet sensor's real noise for good)
+  if (adapted_fixes_ == 0) r_running_ = R0_.diagonal();
+  ++adapted_fixes_;
+  const double w = 1.0 / std::min<double>(p_.r_prior_fixes + adapted_fixes_, std::max(1, p_.r_window));
+  r_running_ += w * (e - r_running_);
+  const Eigen::Vector2d r = r_running_;
   const double lo = p_.r_sigma_min * p_.r_sigma_min, hi = p_.r_sigma_max * p_.r_sigma_max;
   R_ = r.cwiseMax(lo).cwiseMin(hi).asDiagonal();
 }

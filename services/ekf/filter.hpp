@@ -103,10 +103,10 @@ struct EkfParams {
   bool estimate_yaw = true;
   double yaw_walk = 0.003;   // rad / sqrt(s)
   double yaw_sigma0 = 0.02;  // rad, at start
-  // R adapted from the innovations of accepted fixes: a bounded mean of y y' - H P H' over the
-  // last `r_window` fixes, with the start-up R counted as `r_prior_fixes` fixes (and r_sigma so
-  // counted against the calibration's fixes); one fix can
-  // add at most 9 S (an outlier that slipped through cannot open the gate)
+  // R adapted from the innovations of accepted fixes: a running mean of y y' - H P H' that
+  // starts from the start-up R counted as `r_prior_fixes` fixes and forgets at the rate of an
+  // `r_window`-fix window (r_sigma is so counted against the calibration's fixes too); one fix
+  // can add at most 9 S (an outlier that slipped through cannot open the gate)
   bool adapt_r = true;
   int r_window = 40;
   int r_prior_fixes = 8;
@@ -276,9 +276,10 @@ class EkfFilter {
   Utime window_end_ = 0;
   std::vector<Fix> calib_fixes_;
   Ring<Entry> history_;
-  std::deque<Fix> applied_;                  // accepted fixes inside the history window
-  std::deque<Eigen::Vector2d> innovations_;  // per axis, y^2 - (H P H') of accepted fixes (bounded)
-  std::deque<bool> gate_log_;                // recent gate decisions (true = accepted)
+  std::deque<Fix> applied_;                              // accepted fixes inside the history window
+  Eigen::Vector2d r_running_ = Eigen::Vector2d::Zero();  // per axis, mean of y^2 - (H P H') (bounded terms)
+  int64_t adapted_fixes_ = 0;
+  std::deque<bool> gate_log_;  // recent gate decisions (true = accepted)
   std::optional<LastAccepted> last_accepted_;
   std::optional<Fix> last_received_;
   std::deque<Eigen::Vector2d> recent_z_;  // coordinates of the last fixes received

@@ -98,9 +98,12 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
   y.finish();
   Config ra = c.section("r_adapt", "R from the innovations of accepted fixes (bounded).");
   p.adapt_r = ra.boolean("enabled", "adapt R from the innovations", true);
-  p.r_window = static_cast<int>(ra.integer("window", 2, 10000, {"fixes", "accepted fixes the estimate spans"}, 40));
-  p.r_prior_fixes =
-      static_cast<int>(ra.integer("prior_fixes", 0, 10000, {"fixes", "weight of the start-up R, in fixes"}, 8));
+  p.r_window = static_cast<int>(
+      ra.integer("window", 2, 10000,
+                 {"fixes", "the running estimate forgets at the rate of a window of this many accepted fixes"}, 40));
+  p.r_prior_fixes = static_cast<int>(
+      ra.integer("prior_fixes", 0, 10000,
+                 {"fixes", "weight of the start-up R (and of r_sigma against the calibration fixes), in fixes"}, 8));
   p.r_sigma_max = ra.number("sigma_max", 0.0001, 10, {"m", "largest adapted R sigma (at least r_sigma_min)"}, 0.03);
   ra.finish();
   ra.check(p.r_sigma_max >= p.r_sigma_min, "sigma_max", "must not be below r_sigma_min");

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -21,7 +22,7 @@ int main(int argc, char** argv) {
       tandem::describe_experiments() + "  all           every one, and an index page"};
   std::string name, out = "run/experiments", config = std::string(TANDEM_SOURCE_DIR) + "/deploy/profiles/sim.yaml";
   uint64_t seed = 1;
-  bool strict = false, with_images = false;
+  bool strict = false, with_images = false, live = false;
   app.add_option("name", name, "experiment name, or all")->required();
   app.add_option("--seed", seed, "1: the profile's seeds; others shift every simulated sensor's seed")
       ->check(tandem::cli::positive_number())
@@ -32,7 +33,22 @@ int main(int argc, char** argv) {
   app.add_flag("--with-images", with_images,
                "keep CAMERA_IMAGE in the logs (default: the frames reach vision but are left out of the log, "
                "~9 MB per simulated second)");
+  app.add_flag("--live", live,
+               "run the same services as processes on the live bus under supervisord, in real time, recorded by "
+               "lcm-logger (as long as the runs last, plus a few seconds each; in a private network namespace "
+               "without a multicast route); not bit-deterministic");
   tandem::cli::parse(app, argc, argv);
+  // live: the launcher's live-run starts each run (`tandem experiment` names itself; run directly,
+  // the checkout's launcher with this build's executables)
+  std::string launcher;
+  if (const char* l = std::getenv("TANDEM_LAUNCHER"); l && *l) {
+    launcher = l;
+  } else {
+    launcher = std::string(TANDEM_SOURCE_DIR) + "/tools/tandem";
+    std::error_code ec;
+    const auto bin = std::filesystem::read_symlink("/proc/self/exe", ec).parent_path();
+    if (!ec && !std::getenv("TANDEM_BUILD")) setenv("TANDEM_BUILD", bin.parent_path().c_str(), 1);
+  }
 
   std::vector<std::string> names = tandem::experiment_names();
   if (name != "all") {
@@ -49,7 +65,7 @@ int main(int argc, char** argv) {
   try {
     for (const auto& n : names) {
       const auto t0 = std::chrono::steady_clock::now();
-      const tandem::ExperimentOutcome r = tandem::run_experiment({n, config, out, seed, with_images});
+      const tandem::ExperimentOutcome r = tandem::run_experiment({n, config, out, seed, with_images, live, launcher});
       const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       std::cout << n << ": " << r.report << " (" << r.plots.size() << " plots, " << s << " s)";
       if (r.failed_targets.empty())

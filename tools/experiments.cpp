@@ -13,8 +13,11 @@
 #include <tandem/pose_t.hpp>
 #include <tandem/position_fix_t.hpp>
 
+#include <yaml-cpp/yaml.h>
+
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <deque>
@@ -124,6 +127,24 @@ Extras write_extras(const std::string& log, const std::string& dir) {
 // ---------------------------------------------------------------------------------------------
 // Runs, plots, numbers.
 
+std::string m4(double m) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.4f", m);
+  return b;
+}
+std::string f1(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.1f", v);
+  return b;
+}
+
+// s in single quotes for /bin/sh
+std::string shell_quoted(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
 struct Run {
   std::string name;  // file stem: <name>.lcm, csv/<name>/
   std::string log;
@@ -148,8 +169,31 @@ class Experiment {
     s.out = dir_ + "/" + name + ".lcm";
     // the frames still reach vision; only the log leaves them out unless asked (400 MB per run)
     if (!o_.with_images) s.exclude = {channel::kCameraImage};
-    run_simulation(s);
+    if (o_.live)
+      run_live(name, s);
+    else
+      run_simulation(s);
     return evaluate(name, s.out, window);
+  }
+  // The same run as processes on the live bus: the effective profile (overrides applied, every
+  // default filled in, checked as the services check it) beside the log, then the launcher's
+  // live-run: supervisord with only the run's nodes and lcm-logger, `seconds` of the scenario in
+  // real time from sim_world's start, down.
+  void run_live(const std::string& name, const SimOptions& s) {
+    const std::string profile = dir_ + "/" + name + ".profile.yaml";
+    std::ofstream(profile) << check_profile(s.config, s.overrides).effective() << "\n";
+    char secs[32];
+    std::snprintf(secs, sizeof secs, "%.3f", s.duration_s);
+    const std::string cmd = std::string(o_.with_images ? "TANDEM_LOG_EXCLUDE='^$' " : "") + shell_quoted(o_.launcher) +
+                            " live-run " + shell_quoted(profile) + " " + shell_quoted(s.nodes) + " " + secs + " " +
+                            shell_quoted(s.out) + " >&2";
+    const auto t0 = std::chrono::steady_clock::now();
+    const int rc = std::system(cmd.c_str());
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (rc != 0 || !fs::exists(s.out))
+      throw std::runtime_error("live run " + name + " failed (" + o_.launcher + " live-run, status " +
+                               std::to_string(rc) + "); the services' logs are in " + dir_ + "/" + name + ".logs");
+    live_wall_s_.push_back({name, wall});
   }
   // The same recorded sensors through the EKF again, with other settings.
   Run& replay(const std::string& name, const Run& from, std::vector<std::string> overrides,
@@ -207,6 +251,19 @@ class Experiment {
     std::ofstream rep(dir_ + "/report.md");
     rep << "# " << title << "\n\n" << intro << "\n\n";
     if (!o_.config.empty()) rep << "Seed " << o_.seed << "; profile `" << o_.config << "`.\n\n";
+    if (o_.live && !live_wall_s_.empty()) {
+      rep << "Run on the **live bus, supervisord**: every service a process of its own on LCM, in real time, "
+             "recorded by lcm-logger (each run's effective profile in `<run>.profile.yaml`, the services' logs "
+             "in `<run>.logs/`). Wall time per run:";
+      for (const auto& [run, s] : live_wall_s_) rep << " " << run << " " << f1(s) << " s;";
+      rep << " the scenario's time is counted from sim_world's start. Live runs are not bit-deterministic: "
+             "scheduling and the bus's delivery times differ from run to run, so the figures vary a little "
+             "(replays of a recorded log are deterministic).\n\n";
+    } else if (o_.live) {
+      rep << "`--live` does not apply: this experiment runs its controller in-process, without services.\n\n";
+    } else if (!o_.config.empty()) {
+      rep << "Run in simulated time (no wall-clock sleeps): deterministic for a seed.\n\n";
+    }
     if (!targets_.empty()) {
       rep << "## Targets\n\n| target | met |\n|---|---|\n";
       for (const auto& [what, met] : targets_) rep << "| " << what << " | " << (met ? "yes" : "**no**") << " |\n";
@@ -219,7 +276,15 @@ class Experiment {
     rep << "\nCSVs per run under `csv/<run>/` (t_s from the first GROUND_TRUTH); `metrics.json` holds every "
            "figure.\n";
     std::ofstream js(dir_ + "/metrics.json");
-    js << "{\"experiment\": \"" << o_.name << "\", \"seed\": " << o_.seed << ", \"runs\": {";
+    js << "{\"experiment\": \"" << o_.name << "\", \"seed\": " << o_.seed << ", \"mode\": \""
+       << (o_.live && !live_wall_s_.empty() ? "live" : "simulated") << "\"";
+    if (!live_wall_s_.empty()) {
+      js << ", \"live_wall_s\": {";
+      for (size_t k = 0; k < live_wall_s_.size(); ++k)
+        js << (k ? ", " : "") << '"' << live_wall_s_[k].first << "\": " << live_wall_s_[k].second;
+      js << "}";
+    }
+    js << ", \"runs\": {";
     for (size_t k = 0; k < runs_.size(); ++k)
       js << (k ? ", " : "") << '"' << runs_[k].name << "\": " << to_json(runs_[k].report);
     js << "}, \"targets\": {";
@@ -248,20 +313,10 @@ class Experiment {
   std::string dir_;
   std::deque<Run> runs_;  // references handed out stay valid as runs are added
   std::vector<std::pair<std::string, bool>> targets_;
+  std::vector<std::pair<std::string, double>> live_wall_s_;  // live runs: name, wall time
   std::ostringstream md_, json_;
   ExperimentOutcome outcome_;
 };
-
-std::string m4(double m) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.4f", m);
-  return b;
-}
-std::string f1(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%.1f", v);
-  return b;
-}
 
 // Error CDF lines of CSV files (their 6th column): gnuplot's smooth cnormal.
 std::string cdf_plot(const std::vector<std::pair<std::string, std::string>>& files_titles, bool log_x) {

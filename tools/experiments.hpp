@@ -3,6 +3,9 @@
 // service nodes, writes an lcm-logger log and a report folder (metrics.json, CSVs, gnuplot plots
 // as PNG and SVG, report.md with tandem's figures beside the paper's). Variants of one
 // experiment (gates, latency compensation) are replays of the same recorded sensor data.
+// Live (`--live`), each simulated run is instead the same services as processes on the live bus
+// under supervisord, in real time, recorded by lcm-logger (the launcher's `live-run`), and the
+// recording is evaluated as a simulated one is.
 #include <cstdint>
 #include <limits>
 #include <map>
@@ -17,6 +20,8 @@ struct ExperimentOptions {
   std::string out_dir;       // the report folder is out_dir/name; refused if it exists and is not empty
   uint64_t seed = 1;         // 1: the profile's own seeds (the figures the tests check); others shift them
   bool with_images = false;  // keep CAMERA_IMAGE in the logs (~9 MB per simulated second at 640x480)
+  bool live = false;         // the runs on the live bus under supervisord, in real time (not bit-deterministic)
+  std::string launcher;      // live: the tandem launcher whose `live-run` starts, records and stops a run
 };
 
 struct ExperimentOutcome {

@@ -110,6 +110,13 @@ add_test(NAME supervisor_restarts_crashed_service
 set_tests_properties(supervisor_restarts_crashed_service PROPERTIES RUN_SERIAL TRUE)
 tandem_test_timeout(supervisor_restarts_crashed_service 90)
 
+# tandem experiment --live: the shortest experiment with bus services (convergence, 12 s + 16 s in
+# real time) under supervisord, recorded by lcm-logger and evaluated as in simulated time
+add_test(NAME experiment_live_convergence_in_netns
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh ${CMAKE_CURRENT_SOURCE_DIR}/live_experiment_test.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(experiment_live_convergence_in_netns PROPERTIES RUN_SERIAL TRUE)
+tandem_test_timeout(experiment_live_convergence_in_netns 150)
+
 # arm kinematics (common/arm_kinematics): unit tests and the IK benchmark
 include(${CMAKE_CURRENT_SOURCE_DIR}/kinematics_tests.cmake)
 include(${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists_bus_latency.cmake)

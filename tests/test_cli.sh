@@ -117,6 +117,9 @@ expect_failure report "$work/cut.lcm" --out "$work/rep_cut"
 
 # experiments: help, usage errors, a report that is never written over
 expect_help experiment --help
+grep -q -- "--live" <<<"$out" || fail "experiment --help does not list --live: $out"
+expect_usage_error live-run
+expect_usage_error live-run sim sim_world,imu soon "$work/live.lcm"
 expect_usage_error experiment
 expect_usage_error experiment frobnicate --out "$work/exp"
 expect_usage_error experiment convergence --seed 0 --out "$work/exp"

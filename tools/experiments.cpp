@@ -931,12 +931,15 @@ InteractionCycles interaction_cycles(const std::string& log) {
   int last_mode = -1;
   bool have_gt = false;
   double gx = 0, gy = 0;
+  // time in each mode before the first GROUND_TRUTH (live, arm_control runs before sim_world
+  // starts): counted only in a log without GROUND_TRUTH
+  std::map<int, double> before_gt;
   read_log(log, [&](const LogEvent& e) {
     if (e.channel == channel::kInteraction) {
       interaction_t m{};
       if (!decode_bounded(m, e.data.data(), e.data.size())) return;
       ++c.messages;
-      if (last_mode >= 0) c.mode_s[last_mode] += to_seconds(m.utime - last_t);
+      if (last_mode >= 0) (have_gt ? c.mode_s : before_gt)[last_mode] += to_seconds(m.utime - last_t);
       if (m.mode == static_cast<int>(arm_control::Mode::Stop) && std::isnan(c.first_stop_d_rel))
         c.first_stop_d_rel = m.relative_distance;
       last_t = m.utime;
@@ -946,11 +949,17 @@ InteractionCycles interaction_cycles(const std::string& log) {
       pose_t g{};
       if (!decode_bounded(g, e.data.data(), e.data.size())) return;
       if (have_gt) c.robot_path_m += std::hypot(g.position[0] - gx, g.position[1] - gy);
+      if (!have_gt && last_mode >= 0 && g.utime > last_t) {
+        before_gt[last_mode] += to_seconds(g.utime - last_t);  // the mode's time until the scenario starts
+        last_t = g.utime;
+      }
       gx = g.position[0];
       gy = g.position[1];
       have_gt = true;
     }
   });
+  if (!have_gt)
+    for (const auto& [mode, s] : before_gt) c.mode_s[mode] += s;
   return c;
 }
 

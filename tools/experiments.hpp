@@ -44,8 +44,9 @@ ExperimentOutcome run_experiment(const ExperimentOptions& o);
 ExperimentOutcome report_log(const std::string& log, const std::string& out_dir);
 
 // The grasp cycles of a log, from its INTERACTION messages: the last grasp counter, the time held
-// in each mode (arm_control::Mode as int), the first STOP's d_rel (NaN: none) and the robot's path
-// from GROUND_TRUTH.
+// in each mode (arm_control::Mode as int; from the first GROUND_TRUTH on when there is one, so a
+// live recording's time before sim_world starts is left out), the first STOP's d_rel (NaN: none)
+// and the robot's path from GROUND_TRUTH.
 struct InteractionCycles {
   int64_t messages = 0;
   int32_t grasps = 0;

@@ -680,7 +680,8 @@ ExperimentOutcome occlusion(const ExperimentOptions& o, const std::string& dir) 
   x.plot("occlusion_x_time", source_bands_plot(rp, gt));
   x.plot("occlusion_error",
          "set title 'position error: jump-free switch against the naive switch'\nset xlabel 't [s]'\n"
-         "set ylabel 'x-y error [m]'\nset logscale y\nset format y '%g'\nset key outside right\nplot '" +
+         "set ylabel 'x-y error [m] (below 10 µm drawn at 10 µm)'\nset logscale y\nset format y '%g'\nset key outside "
+         "right\nplot '" +
              nv + "' using 1:($6 > 1e-5 ? $6 : 1e-5) skip 1 with lines lc rgb '#ff7f0e' title 'naive switch', '" + rp +
              "' using 1:($6 > 1e-5 ? $6 : 1e-5) skip 1 with lines lc rgb '#1f77b4' title 'ROBOT_POSITION'");
   return x.finish("Occlusion and switching (Sect. 4.2, 5.3)",

@@ -1,1 +1,1 @@
-tandem_service(ultrasonic SOURCES beacon_model.cpp node.cpp)
+tandem_service(ultrasonic SOURCES beacon_model.cpp node.cpp marvelmind_parser.cpp)

@@ -45,7 +45,7 @@ expect_failure() {  # a clear error, exit 1
 
 # --help everywhere, and it starts nothing (demo, up, test would run for minutes)
 for c in demo test setup build up down status record spy replay eval info export sim plot detect calibrate interaction \
-  bench-ekf bench-bus config experiment regress; do
+  bench-ekf bench-bus config experiment regress marvelmind-decode; do
   expect_help "$c" --help
 done
 expect_help help
@@ -62,8 +62,10 @@ if git -C "$ROOT" rev-parse HEAD >/dev/null 2>&1; then
 fi
 
 # missing arguments, bad flags, bad values
-for c in record replay eval info export plot detect calibrate interaction config; do expect_usage_error "$c"; done
-for c in record replay eval info export sim plot detect calibrate interaction bench-ekf config regress; do expect_usage_error "$c" --frobnicate; done
+for c in record replay eval info export plot detect calibrate interaction config marvelmind-decode; do expect_usage_error "$c"; done
+for c in record replay eval info export sim plot detect calibrate interaction bench-ekf config regress marvelmind-decode; do
+  expect_usage_error "$c" --frobnicate
+done
 expect_usage_error info "$ROOT/logs/dynamic_live.lcm" --gap abc
 expect_usage_error info "$ROOT/logs/dynamic_live.lcm" --gap 0
 expect_usage_error export "$ROOT/logs/dynamic_live.lcm" --channel EKF_STATE --format xml
@@ -199,6 +201,23 @@ run sim --config="$work/other.yaml" --out "$work/s2.lcm" --duration 0.5 --nodes 
 run sim --config "$work/other.yaml" --out "$work/s3.lcm" --duration 0.5 --nodes sim_world,imu --exclude IMU
 [ "$rc" -eq 0 ] && grep -q 'of excluded channels left out' <<<"$out" || fail "sim --exclude: exit $rc: $out $err"
 [ "$(stat -c %s "$work/s3.lcm")" -lt "$(stat -c %s "$work/s.lcm")" ] || fail "sim --exclude IMU: the log is not smaller"
+
+# marvelmind-decode: the issue's 0x0011 test vector as a file, and from stdin between noise and a
+# copy with a bad CRC (both good ones decoded, the drops counted); no position is a failure
+vector='\xff\x47\x11\x00\x16\xe8\x03\x00\x00\xd2\x04\x00\x00\xc9\xfd\xff\xff\x64\x00\x00\x00\x02\x07\x00\x00\x00\x00\x3e\xc4'
+bad_crc='\xff\x47\x11\x00\x16\xe8\x03\x00\x00\xd2\x04\x00\x00\xc9\xfd\xff\xff\x64\x00\x00\x00\x02\x07\x00\x00\x00\x00\x3e\xc5'
+fix='{"utime_device": 1000000, "x": 1.234, "y": -0.567, "z": 0.100, "address": 7, "code": 17}'
+printf "$vector" >"$work/hedgehog.bin"
+run marvelmind-decode "$work/hedgehog.bin"
+[ "$rc" -eq 0 ] && [ "$out" = "$fix" ] && grep -q '1 positions, .*dropped: garbage_bytes 0 bad_crc 0 ' <<<"$err" ||
+  fail "marvelmind-decode of the test vector: exit $rc: $out $err"
+out="$(printf "\x00\x13$vector$bad_crc$vector\xff\x47" | "$T" marvelmind-decode - 2>"$work/stderr")"; rc=$?
+err="$(cat "$work/stderr")"
+[ "$rc" -eq 0 ] && [ "$out" = "$fix"$'\n'"$fix" ] && grep -q 'garbage_bytes 33 bad_crc 1 .* truncated 1$' <<<"$err" ||
+  fail "marvelmind-decode - of a noisy stream: exit $rc: $out $err"
+expect_failure marvelmind-decode "$ROOT/README.md"
+grep -q "no position decoded" <<<"$err" || fail "marvelmind-decode of a text file: $err"
+expect_usage_error marvelmind-decode /no/such/dump.bin
 
 # the services: --help, a missing --config, a bad --lcm-url: exit 0, 2, 2 (no restart loop)
 for s in sim_world imu ultrasonic wheel_odometry ekf camera vision switcher arm arm_control; do

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # run_fuzzers.sh BUILD_DIR SECONDS — builds the libFuzzer targets with clang (address and
 # undefined sanitizers) into BUILD_DIR/fuzz and runs each for SECONDS, seeded from the committed
-# log and profile. Exit non-zero on a finding. Prints the executions per target.
+# log and profile and the Marvelmind test vector. Exit non-zero on a finding. Prints the
+# executions per target.
 set -euo pipefail
 BUILD="$(cd "$1" && pwd)" SECS="$2"
 ROOT="$(cd "$(dirname "$0")/../.." && pwd)"
@@ -10,22 +11,29 @@ CXX="$(command -v clang++-14 || command -v clang++ || true)"
 OUT="$BUILD/fuzz"
 mkdir -p "$OUT"
 flags=(-std=c++17 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -fno-strict-aliasing
-  -I"$ROOT/common/include" -I"$BUILD/lcmtypes/cpp" -I/usr/include/eigen3 $(pkg-config --cflags lcm))
+  -I"$ROOT/common/include" -I"$ROOT/services" -I"$BUILD/lcmtypes/cpp" -I/usr/include/eigen3 $(pkg-config --cflags lcm))
 build() {  # name sources... (links lcm and yaml-cpp)
   local name="$1"; shift
-  if [ ! -x "$OUT/$name" ] || [ -n "$(find "$@" "$ROOT/common/include" -newer "$OUT/$name" -print -quit)" ]; then
+  local deps=("$@" "$ROOT/common/include") s
+  for s in "$@"; do [ -f "${s%.cpp}.hpp" ] && deps+=("${s%.cpp}.hpp"); done  # a source's own header
+  if [ ! -x "$OUT/$name" ] || [ -n "$(find "${deps[@]}" -newer "$OUT/$name" -print -quit)" ]; then
     "$CXX" "${flags[@]}" "$@" -o "$OUT/$name" $(pkg-config --libs lcm) -lyaml-cpp
   fi
 }
 build fuzz_decode "$ROOT/tests/fuzz/fuzz_decode.cpp"
 build fuzz_log_reader "$ROOT/tests/fuzz/fuzz_log_reader.cpp" "$ROOT/common/src/log_io.cpp"
 build fuzz_config "$ROOT/tests/fuzz/fuzz_config.cpp" "$ROOT/common/src/config.cpp"
+build fuzz_marvelmind "$ROOT/tests/fuzz/fuzz_marvelmind.cpp" "$ROOT/services/ultrasonic/marvelmind_parser.cpp"
 
 # seeds: a few events of the live log (each message as a decode input), the log's head, the profile
 seeds="$OUT/seeds"
-rm -rf "$seeds" && mkdir -p "$seeds/decode" "$seeds/log" "$seeds/config"
+rm -rf "$seeds" && mkdir -p "$seeds/decode" "$seeds/log" "$seeds/config" "$seeds/marvelmind"
 head -c 20000 "$ROOT/logs/dynamic_live.lcm" >"$seeds/log/head.lcm"
 cp "$ROOT/deploy/profiles/sim.yaml" "$seeds/config/"
+# the issue's 0x0011 test vector (after the fuzzer's chunking byte), alone and twice with noise
+vector='\xff\x47\x11\x00\x16\xe8\x03\x00\x00\xd2\x04\x00\x00\xc9\xfd\xff\xff\x64\x00\x00\x00\x02\x07\x00\x00\x00\x00\x3e\xc4'
+printf "\x07$vector" >"$seeds/marvelmind/vector"
+printf "\x2a\x01\xff\x47$vector\x00\xff$vector\xff\x47\x11" >"$seeds/marvelmind/noisy"
 python3 - "$ROOT/logs/dynamic_live.lcm" "$seeds/decode" <<'PY'
 import struct, sys
 data = open(sys.argv[1], 'rb').read()
@@ -44,7 +52,7 @@ while pos + 28 <= len(data) and len(seen) < 40:
 PY
 
 total=0
-for t in decode log_reader config; do
+for t in decode log_reader config marvelmind; do
   dir="$seeds/${t%_reader}"
   log="$OUT/fuzz_$t.log"
   # a fixed seed: the smoke run in ctest is the same every time (FUZZ_SEED=0 explores at random)

@@ -368,7 +368,8 @@ TEST_CASE("bus finding 2: the 76-byte ARM_STATE with num_joints 2^28: vision, ca
   CHECK(bus.tally.dropped("camera") == 5);
   CHECK(bus.tally.dropped("arm_control") == 5);
   CHECK(bus.until(2, [&] { return published("camera") > frames + 20; }));  // 30 fps go on
-  CHECK(bus.tally.count[channel::kMarkerDetection] > detections + 10);
+  // vision goes on detecting (waited for: a sanitized vision takes ~0.2 s a frame)
+  CHECK(bus.until(8, [&] { return bus.tally.count[channel::kMarkerDetection] > detections + 10; }));
   CHECK(bus.tally.message("camera").find("ARM_STATE") != std::string::npos);
   CHECK(world.stop() == 0);
   CHECK(vision.stop() == 0);  // each still running: a clean stop, not a crash

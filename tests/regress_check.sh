@@ -56,6 +56,17 @@ case "$2" in
     "$R" --update "$work/convergence.lcm" >"$work/m" 2>&1; rc=$?
     [ "$rc" -eq 1 ] && grep -q 'no EKF_STATE.rmsee' "$work/m" || fail "--update of a misspelt metric: exit $rc: $(cat "$work/m")"
     cmp -s "$work/before" "$work/convergence.expected" || fail "--update of a misspelt metric changed the file"
+    # a malformed line (a NaN tolerance would fail every run unexplained) is an error naming the line
+    cp "$ROOT/logs/convergence.expected" "$work/convergence.expected"
+    awk '$1 == "EKF_STATE.rmse" { $3 = "nan" } { print }' "$ROOT/logs/convergence.expected" >"$work/convergence.expected"
+    "$R" "$work/convergence.lcm" >"$work/n" 2>&1; rc=$?
+    [ "$rc" -eq 1 ] && grep -q "not 'CHANNEL.metric expected tolerance': EKF_STATE.rmse" "$work/n" ||
+      fail "a NaN tolerance: exit $rc: $(cat "$work/n")"
+    # a bad '# set:' line names the .expected it is in
+    { echo "# set: ekf.nosuch=1"; cat "$ROOT/logs/convergence.expected"; } >"$work/convergence.expected"
+    "$R" "$work/convergence.lcm" >"$work/s" 2>&1; rc=$?
+    [ "$rc" -eq 2 ] && grep -q "convergence.expected (its '# set:' lines)" "$work/s" ||
+      fail "a bad '# set:' line: exit $rc: $(cat "$work/s")"
     ;;
   *) echo "regress_check.sh: unknown mode '$2'" >&2; exit 2 ;;
 esac

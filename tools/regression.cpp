@@ -108,7 +108,8 @@ ExpectedFile read_expected(const std::string& path) {
     ExpectedMetric m;
     std::string expected, rest;
     if (!(ss >> m.key >> expected >> m.tolerance_text) || (ss >> rest) || m.key.find('.') == std::string::npos ||
-        !parse_number(expected, &m.expected) || !parse_number(m.tolerance_text, &m.tolerance) || m.tolerance < 0)
+        !parse_number(expected, &m.expected) || !parse_number(m.tolerance_text, &m.tolerance) ||
+        !(m.tolerance >= 0))  // NaN is no tolerance
       throw std::runtime_error(where + ": not 'CHANNEL.metric expected tolerance': " + line);
     x.metric_line.push_back(static_cast<int>(x.lines.size()) - 1);
     x.metrics.push_back(m);
@@ -178,6 +179,10 @@ LogCheck check_log(const std::string& log, const std::string& config, const std:
       throw std::runtime_error(log + " is damaged (" + std::to_string(s.read.bytes_skipped) +
                                " bytes skipped): re-record it");
     got = regression_metrics(o.out);
+  } catch (const ConfigError& e) {
+    // the settings come from the .expected's "# set:" lines and --set: say where to look
+    fs::remove(o.out);
+    throw ConfigError(out.expected_path + " (its '# set:' lines) or --set: " + e.what());
   } catch (...) {
     fs::remove(o.out);
     throw;

@@ -210,8 +210,10 @@ def decode(event_or_data, cls=None):
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) != 1 or argv[0] in ("-h", "--help"):
-        print("usage: python3 -m tandem_lcmlog LOG  (events per channel, and the file's state)")
-        return 0 if argv and argv[0] in ("-h", "--help") else 2
+        asked = bool(argv) and argv[0] in ("-h", "--help")
+        print("usage: python3 -m tandem_lcmlog LOG  (events per channel, and the file's state)",
+              file=sys.stdout if asked else sys.stderr)
+        return 0 if asked else 2
     try:
         with LogReader(argv[0]) as log:
             counts = Counter(ev.channel for ev in log)

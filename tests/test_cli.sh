@@ -220,6 +220,7 @@ err="$(cat "$work/stderr")"
   fail "marvelmind-decode - of a noisy stream: exit $rc: $out $err"
 expect_failure marvelmind-decode "$ROOT/README.md"
 grep -q "no position decoded" <<<"$err" || fail "marvelmind-decode of a text file: $err"
+expect_usage_error marvelmind-decode "$work"  # a folder is no byte stream
 expect_usage_error marvelmind-decode /no/such/dump.bin
 
 # the services: --help, a missing --config, a bad --lcm-url: exit 0, 2, 2 (no restart loop)

@@ -41,7 +41,9 @@ int main(int argc, char** argv) {
       "one JSON object per position on stdout (utime_device: the device's timestamp in us; x, y, z in m),\n"
       "the decoded packets and the dropped ones by reason on stderr. Exit 1 if no position decoded."};
   std::string input;
-  app.add_option("FILE", input, "the captured bytes, or - for stdin")->required();
+  app.add_option("FILE", input, "the captured bytes, or - for stdin")
+      ->required()
+      ->check(CLI::Validator([](std::string& s) { return s == "-" ? std::string() : CLI::ExistingFile(s); }, "FILE"));
   tandem::cli::parse(app, argc, argv);
 
   const bool from_stdin = input == "-";

@@ -4,7 +4,10 @@
 
 #include <spdlog/spdlog.h>
 
+#include <poll.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <stdexcept>
 
@@ -24,6 +27,10 @@ class LiveHost::Context : public NodeContext {
     host_.add_timer(wall_utime() + period, period, std::move(fn));
   }
   void at(Utime when, std::function<void(Utime)> fn) override { host_.add_timer(when, 0, std::move(fn)); }
+  int watch_fd(int fd, std::function<void(Utime)> on_ready) override {
+    return host_.add_watch(fd, this, std::move(on_ready));
+  }
+  void unwatch_fd(int id) override { host_.remove_watch(id); }
 
  protected:
   void publish_raw(const std::string& channel, const uint8_t* data, size_t size) override {
@@ -69,6 +76,41 @@ void LiveHost::add_timer(Utime due, Utime period, std::function<void(Utime)> fn)
   std::push_heap(timers_.begin(), timers_.end(), Later{});
 }
 
+int LiveHost::add_watch(int fd, NodeContext* ctx, std::function<void(Utime)> fn) {
+  if (fd < 0) throw std::invalid_argument("watch_fd: negative file descriptor");
+  const int id = next_watch_id_++;
+  watches_.push_back(FdWatch{id, fd, ctx, std::make_shared<std::function<void(Utime)>>(std::move(fn))});
+  return id;
+}
+
+void LiveHost::remove_watch(int id) {
+  watches_.erase(std::remove_if(watches_.begin(), watches_.end(), [id](const FdWatch& w) { return w.id == id; }),
+                 watches_.end());
+}
+
+int LiveHost::wait_and_handle(int timeout_ms) {
+  if (watches_.empty()) return lcm_.handleTimeout(timeout_ms);
+  std::vector<pollfd> fds;
+  fds.reserve(watches_.size() + 1);
+  fds.push_back(pollfd{lcm_.getFileno(), POLLIN, 0});
+  for (const FdWatch& w : watches_) fds.push_back(pollfd{w.fd, POLLIN, 0});
+  const std::vector<FdWatch> polled = watches_;  // callbacks may watch or unwatch
+  if (::poll(fds.data(), fds.size(), timeout_ms) < 0) return errno == EINTR ? 0 : -1;
+  for (size_t i = 0; i < polled.size(); ++i) {
+    if (fds[i + 1].revents == 0) continue;
+    const int id = polled[i].id;
+    if (std::none_of(watches_.begin(), watches_.end(), [id](const FdWatch& w) { return w.id == id; })) continue;
+    try {
+      (*polled[i].fn)(wall_utime());
+    } catch (const std::exception& e) {
+      polled[i].ctx->status().count("fd_handler_error");
+      polled[i].ctx->status().set_state(status_t::DEGRADED, std::string("device read failed: ") + e.what());
+    }
+  }
+  if (fds[0].revents != 0) return lcm_.handleTimeout(0);
+  return 0;
+}
+
 int LiveHost::run(const std::atomic<bool>& stop) {
   for (size_t i = 0; i < nodes_.size(); ++i) {
     Context* ctx = contexts_[i].get();
@@ -101,7 +143,7 @@ int LiveHost::run(const std::atomic<bool>& stop) {
       Utime wait = timers_.front().due - wall_utime();
       timeout_ms = static_cast<int>(std::clamp<Utime>((wait + 999) / 1000, 0, 100));
     }
-    if (lcm_.handleTimeout(timeout_ms) < 0) {
+    if (wait_and_handle(timeout_ms) < 0) {
       if (stop.load()) break;  // interrupted by the stop signal
       spdlog::error("LCM handle failed");
       return 1;

@@ -36,6 +36,16 @@ class LiveHost {
   };
   void on_message(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   void add_timer(Utime due, Utime period, std::function<void(Utime)> fn);
+  struct FdWatch {
+    int id;
+    int fd;
+    NodeContext* ctx;  // whose STATUS counts the callback's failures
+    std::shared_ptr<std::function<void(Utime)>> fn;
+  };
+  int add_watch(int fd, NodeContext* ctx, std::function<void(Utime)> fn);
+  void remove_watch(int id);
+  // Waits up to timeout_ms for LCM or a watched fd; handles what is ready. <0: LCM failed.
+  int wait_and_handle(int timeout_ms);
 
   lcm::LCM lcm_;
   std::map<std::string, std::vector<std::function<void(const uint8_t*, size_t)>>> subscribers_;
@@ -43,6 +53,8 @@ class LiveHost {
   std::vector<std::unique_ptr<Node>> nodes_;
   std::vector<Timer> timers_;  // heap
   uint64_t seq_ = 0;
+  std::vector<FdWatch> watches_;
+  int next_watch_id_ = 1;
 };
 
 }  // namespace tandem

@@ -13,6 +13,7 @@
 #include <exception>
 #include <functional>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -71,6 +72,20 @@ class NodeContext {
   virtual void every(Utime period, std::function<void(Utime)> fn) = 0;
   // Calls fn(now) once at `when` (or at once if that has passed).
   virtual void at(Utime when, std::function<void(Utime)> fn) = 0;
+
+  // The I/O seam for device sources (serial, sockets, a reader thread's eventfd): calls
+  // on_ready(now) on the host's thread whenever `fd` is readable, has hung up or failed, beside
+  // the bus and the timers. The callback must read, or unwatch (a hung-up fd stays ready).
+  // Returns an id for unwatch_fd. Exceptions from on_ready are counted ("fd_handler_error") and
+  // reported, never thrown out of the host. Hosts without descriptors (replay, simulated time)
+  // throw std::logic_error: there a device source is fed its recorded bytes instead.
+  virtual int watch_fd(int fd, std::function<void(Utime)> on_ready) {
+    (void)fd;
+    (void)on_ready;
+    throw std::logic_error(status_.service() + ": this host has no file descriptors (feed recorded bytes)");
+  }
+  // Stops watching; safe from inside the fd's own callback and for an unknown id.
+  virtual void unwatch_fd(int id) { (void)id; }
 
  protected:
   explicit NodeContext(std::string service) : status_(std::move(service)) {}

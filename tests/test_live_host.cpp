@@ -1,0 +1,105 @@
+// The live host's I/O seam: file descriptors watched beside the bus and the timers (memq://: an
+// in-process LCM, no network needed).
+#include <tandem/live_host.hpp>
+#include <tandem/loop_host.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <unistd.h>
+
+#include <atomic>
+#include <stdexcept>
+#include <string>
+
+namespace {
+
+struct Pipe {
+  int fd[2] = {-1, -1};
+  Pipe() { REQUIRE(::pipe(fd) == 0); }
+  ~Pipe() {
+    if (fd[0] >= 0) ::close(fd[0]);
+    if (fd[1] >= 0) ::close(fd[1]);
+  }
+};
+
+// Writes one byte to a pipe every 10 ms from a timer and reads them through watch_fd; after
+// `unwatch_after` reads it unwatches, after `throw_at` it throws from the callback.
+class PipeReader : public tandem::Node {
+ public:
+  PipeReader(Pipe& p, std::atomic<bool>& stop, int unwatch_after, int throw_at)
+      : pipe_(p), stop_(stop), unwatch_after_(unwatch_after), throw_at_(throw_at) {}
+  void start(tandem::NodeContext& ctx) override {
+    ctx_ = &ctx;
+    id_ = ctx.watch_fd(pipe_.fd[0], [this](tandem::Utime now) {
+      char c;
+      REQUIRE(::read(pipe_.fd[0], &c, 1) == 1);
+      received += c;
+      stamps_ok = stamps_ok && now > 0;
+      if (static_cast<int>(received.size()) == throw_at_) throw std::runtime_error("device gone");
+      if (static_cast<int>(received.size()) == unwatch_after_) ctx_->unwatch_fd(id_);
+    });
+    ctx.every(10'000, [this](tandem::Utime) {
+      const char c = static_cast<char>('a' + written_ % 26);
+      REQUIRE(::write(pipe_.fd[1], &c, 1) == 1);
+      if (++written_ >= 8) stop_ = true;
+    });
+  }
+  std::string received;
+  bool stamps_ok = true;
+  tandem::NodeContext* ctx_ = nullptr;
+
+ private:
+  Pipe& pipe_;
+  std::atomic<bool>& stop_;
+  int unwatch_after_, throw_at_;
+  int id_ = -1;
+  int written_ = 0;
+};
+
+}  // namespace
+
+TEST_CASE("live host: a watched fd's bytes reach the node on the host's thread, in order", "[live_host]") {
+  Pipe p;
+  std::atomic<bool> stop{false};
+  auto node = std::make_unique<PipeReader>(p, stop, 100, -1);
+  PipeReader* reader = node.get();
+  tandem::LiveHost host("memq://");
+  host.add_node("reader", std::move(node));
+  REQUIRE(host.run(stop) == 0);
+  // the 8th byte is written as the stop is set: 7 or 8 are read
+  CHECK(reader->received.substr(0, 7) == "abcdefg");
+  CHECK(reader->stamps_ok);
+}
+
+TEST_CASE("live host: unwatch_fd from inside the callback stops delivery", "[live_host]") {
+  Pipe p;
+  std::atomic<bool> stop{false};
+  auto node = std::make_unique<PipeReader>(p, stop, 3, -1);
+  PipeReader* reader = node.get();
+  tandem::LiveHost host("memq://");
+  host.add_node("reader", std::move(node));
+  REQUIRE(host.run(stop) == 0);
+  CHECK(reader->received == "abc");
+}
+
+TEST_CASE("live host: a failing fd callback is counted and reported, the host goes on", "[live_host]") {
+  Pipe p;
+  std::atomic<bool> stop{false};
+  auto node = std::make_unique<PipeReader>(p, stop, 100, 2);
+  PipeReader* reader = node.get();
+  tandem::LiveHost host("memq://");
+  host.add_node("reader", std::move(node));
+  REQUIRE(host.run(stop) == 0);
+  CHECK(reader->received.size() >= 7);
+  const tandem::status_t s = reader->ctx_->status().to_message(0);
+  CHECK(s.state == tandem::status_t::DEGRADED);
+  CHECK(std::string(s.message).find("device gone") != std::string::npos);
+}
+
+TEST_CASE("loop host: a node that watches an fd is refused with a clear error", "[live_host]") {
+  Pipe p;
+  std::atomic<bool> stop{false};
+  tandem::LoopHost host;
+  host.add_node("reader", std::make_unique<PipeReader>(p, stop, 100, -1));
+  CHECK_THROWS_WITH(host.start(0), Catch::Contains("no file descriptors"));
+}

@@ -378,6 +378,35 @@ TEST_CASE("calibration ends when the robot starts moving, from the still samples
   CHECK(f.bias().x() == Approx(bias.x()).margin(0.01));
 }
 
+TEST_CASE("a gentle start the IMU notices late: the samples before it are the calibration, not the ramp") {
+  // still for 1.2 s, then the acceleration rises at 0.1 m/s^3 (a smooth start): the motion test
+  // fires only once it stands out of the noise, so the ramp's first samples must not become bias
+  EkfParams params;
+  params.calibration_samples = 800;
+  EkfFilter f(params);
+  Rng rng(12);
+  Utime t = kT0, next_fix = kT0 + 274000;
+  const Eigen::Vector3d bias(0.05, -0.03, 0.08);
+  const Eigen::Vector2d p0(0.8, -0.8);
+  double x = 0, v = 0;
+  for (int i = 0; i < 200 * 5 && f.phase() == Phase::Calibrating; ++i) {
+    t += kImuPeriod;
+    const double a = i >= 240 ? std::min(0.1, 0.1 * (i - 240) * 0.005) : 0.0;
+    v += a * 0.005;
+    x += v * 0.005;
+    ImuSample m = still_sample(t, rng, bias);
+    m.accel_body.x() += a;
+    f.on_imu(m);
+    if (t >= next_fix) {
+      f.on_fix(Fix{t, p0 + Eigen::Vector2d(x + rng.normal(0.003), rng.normal(0.003))});
+      next_fix += 274000;
+    }
+  }
+  REQUIRE(f.phase() != Phase::Calibrating);
+  CHECK_FALSE(f.counters().calibration_fallback);
+  CHECK(f.bias().x() == Approx(bias.x()).margin(0.005));
+}
+
 TEST_CASE("re-acquisition: a run of rejected fixes with one offset moves the filter, outliers never do") {
   {
     // 10 minutes of a still robot with 10 % outliers of 5-50 cm: never a re-acquisition

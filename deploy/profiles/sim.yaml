@@ -103,6 +103,7 @@ ekf:
     r_source: calibration           # calibration | config (eq. 8)
     min_fixes: 5
     min_samples: 40                 # the robot starting early: calibrate from this many still samples
+    motion_lookback_s: 0.5          # s, a start of motion seen in the fixes began up to this long before
   gravity: 9.80665
   q_scale: 1.0
   q_sigma_min: 0.01                 # m/s^2, floor of sigma_a (model errors are states now: bias, yaw)
@@ -146,6 +147,7 @@ ekf:
     reacquire_max_drift_mps: 0.1    # m/s, plus this much change of the offset per second
     reacquire_window_s: 2.0         # s, rejections older than this are not part of a run
     reacquire_velocity_sigma_mps: 0.02  # m/s added to the velocity's uncertainty when it moves
+    reacquire_reset_s: 0            # s, lost again this soon: velocity and bias uncertain again (0: never; see docs)
   latency_compensation: true
   history_s: 1.0
   max_imu_gap_s: 0.1

@@ -164,7 +164,7 @@ void EkfFilter::note_gate(bool accepted) {
 }
 
 void EkfFilter::calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g) {
-  if (n_ == 0 && block_n_ == 0) calib_start_ = s.utime;
+  if (calib_start_ == 0) calib_start_ = s.utime;  // the timeout counts from the first sample, not from a restart
   ++block_n_;
   block_f_ += f_minus_g;
   block_f2_ += f_minus_g.cwiseProduct(f_minus_g);
@@ -179,18 +179,11 @@ void EkfFilter::calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g) 
       const double wsd = std::max((sum_f2_ / n_ - wm.cwiseProduct(wm)).cwiseMax(0.0).cwiseSqrt().maxCoeff(), 0.005);
       accelerating = accelerating || (bm - wm).cwiseAbs().maxCoeff() > 0.03 + 4 * wsd / std::sqrt(double(kBlock));
     }
-    const bool fixes_moving =
-        calib_fixes_.size() >= 3 && robust_sigma(calib_fixes_).maxCoeff() > p_.stationary_fix_sigma_max;
-    if (accelerating && n_ >= p_.calibration_min_samples && !fixes_moving) {
-      // the robot has started to move: the stationary samples so far make the calibration
-      calib_fixes_.erase(
-          std::remove_if(calib_fixes_.begin(), calib_fixes_.end(), [&](const Fix& f) { return f.utime > window_end_; }),
-          calib_fixes_.end());
-      calibrated_at_ = window_end_;
-      finish_calibration(false);
-      return;
-    }
+    const bool fixes_moving = calibration_fixes_moving();
     if (accelerating || fixes_moving) {
+      // the IMU sees the start at once (a block); fixes see it a latency and a fix period later
+      const Utime lookback = from_seconds(accelerating && !fixes_moving ? 0.2 : p_.motion_lookback_s);
+      if (finish_before_motion(s.utime - lookback, fixes_moving)) return;
       // not a bias measurement (moving, or cruising: quiet accelerometer, moving fixes): again
       ++c_.calibration_restarts;
       n_ = block_n_ = 0;
@@ -200,6 +193,7 @@ void EkfFilter::calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g) 
       block_f_.setZero();
       block_f2_.setZero();
       block_g_.setZero();
+      calib_blocks_.clear();
       calib_fixes_.clear();
       return;
     }
@@ -207,6 +201,7 @@ void EkfFilter::calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g) 
     sum_f_ += block_f_;
     sum_f2_ += block_f2_;
     sum_g_ += block_g_;
+    calib_blocks_.push_back(CalibBlock{s.utime, block_n_, block_f_, block_f2_, block_g_});
     block_n_ = 0;
     block_f_.setZero();
     block_f2_.setZero();
@@ -219,6 +214,64 @@ void EkfFilter::calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g) 
     }
   }
   if (to_seconds(s.utime - calib_start_) > p_.calibration_timeout_s) finish_calibration(true);
+}
+
+bool EkfFilter::calibration_fixes_moving() const {
+  if (calib_fixes_.size() < 3) return false;
+  if (robust_sigma(calib_fixes_).maxCoeff() > p_.stationary_fix_sigma_max) return true;
+  if (calib_fixes_.size() < 4) return false;
+  // a spread measured about the median misses a robot that started to move late in the window:
+  // the older and the newer half of the fixes then sit apart
+  const size_t h = calib_fixes_.size() / 2;
+  const std::vector<Fix> older(calib_fixes_.begin(), calib_fixes_.begin() + static_cast<std::ptrdiff_t>(h));
+  const std::vector<Fix> newer(calib_fixes_.end() - static_cast<std::ptrdiff_t>(h), calib_fixes_.end());
+  return (robust_centre(newer) - robust_centre(older)).norm() > p_.stationary_fix_sigma_max;
+}
+
+bool EkfFilter::finish_before_motion(Utime motion_from, bool seen_in_fixes) {
+  int n = n_;
+  for (auto it = calib_blocks_.rbegin(); it != calib_blocks_.rend() && it->end > motion_from; ++it) n -= it->n;
+  if (n < p_.calibration_min_samples) return false;
+  if (seen_in_fixes) {
+    // a window that began while the robot cruised (a quiet accelerometer) has no fixes before
+    // the motion was seen, and is no calibration
+    std::vector<Fix> before;
+    for (const Fix& f : calib_fixes_)
+      if (f.utime <= motion_from) before.push_back(f);
+    if (before.size() < 2) return false;
+  }
+  while (!calib_blocks_.empty() && calib_blocks_.back().end > motion_from) {
+    const CalibBlock& b = calib_blocks_.back();
+    n_ -= b.n;
+    sum_f_ -= b.f;
+    sum_f2_ -= b.f2;
+    sum_g_ -= b.g;
+    calib_blocks_.pop_back();
+  }
+  // a smooth start stood out of the noise only late: the ramp's first blocks, still apart from
+  // the rest of the window by more than 3 of their sigmas, go too
+  while (calib_blocks_.size() > 1) {
+    const CalibBlock& b = calib_blocks_.back();
+    const int rest = n_ - b.n;
+    if (rest < p_.calibration_min_samples) break;
+    const Eigen::Vector3d mean = (sum_f_ - b.f) / rest;
+    const double sd =
+        std::max(((sum_f2_ - b.f2) / rest - mean.cwiseProduct(mean)).cwiseMax(0.0).cwiseSqrt().maxCoeff(), 0.005);
+    if ((b.f / b.n - mean).cwiseAbs().maxCoeff() <= 3 * sd / std::sqrt(static_cast<double>(b.n))) break;
+    n_ -= b.n;
+    sum_f_ -= b.f;
+    sum_f2_ -= b.f2;
+    sum_g_ -= b.g;
+    calib_blocks_.pop_back();
+  }
+  window_end_ = calib_blocks_.back().end;
+  calibrated_at_ = window_end_;
+  // the fixes of the still window only: they give R and the start
+  calib_fixes_.erase(
+      std::remove_if(calib_fixes_.begin(), calib_fixes_.end(), [&](const Fix& f) { return f.utime > window_end_; }),
+      calib_fixes_.end());
+  finish_calibration(false);
+  return true;
 }
 
 Eigen::Matrix2d EkfFilter::calibrated_r() const {
@@ -388,6 +441,17 @@ FixVerdict EkfFilter::rejected(const Fix& f) {
     P_.topLeftCorner<2, 2>() = 2 * R_;
     // some room for the velocity: a filter that needed re-acquiring may have had it wrong too
     P_.block<2, 2>(2, 2) += Eigen::Matrix2d::Identity() * p_.reacquire_velocity_sigma * p_.reacquire_velocity_sigma;
+    if (p_.reacquire_reset_s > 0 && last_reacquired_ && to_seconds(t_ - *last_reacquired_) < p_.reacquire_reset_s) {
+      // lost again soon after the last re-acquisition: the velocity or the bias is what is
+      // wrong (a start that mistook motion for bias); both get their start-up uncertainty back
+      P_.block<2, 5>(2, 2).setZero();
+      P_.block<5, 2>(2, 2).setZero();
+      P_.block<2, 2>(2, 2) = Eigen::Matrix2d::Identity() * p_.initial_velocity_sigma * p_.initial_velocity_sigma;
+      if (p_.estimate_bias)
+        P_.block<2, 2>(4, 4) = Eigen::Matrix2d::Identity() * p_.bias_sigma_fallback * p_.bias_sigma_fallback;
+      ++c_.model_resets;
+    }
+    last_reacquired_ = t_;
     history_.clear();
     applied_.clear();
     gate_log_.clear();

@@ -118,6 +118,12 @@ struct EkfParams {
   int inflate_after = 3;
   double inflate_max_sigma = 0.015;        // m: no inflation beyond this position sigma
   double reacquire_velocity_sigma = 0.02;  // m/s added to the velocity's uncertainty on re-acquiring
+  // a second re-acquisition within this time: the motion model is wrong (velocity, bias), not
+  // only the position; velocity and bias get their start-up uncertainty again
+  // (initial_velocity_sigma, bias_sigma_fallback)
+  double reacquire_reset_s = 0.0;  // 0: never (on the family it mends some starts and slows some kidnaps)
+  // s: how long before its detection a start of motion may have begun (fix latency, a gentle ramp)
+  double motion_lookback_s = 0.5;
   // a start from a single fix (a restart with a stored calibration, two start-up fixes that
   // disagreed) is not RUNNING until this many fixes in a row agree with it within confirm_m
   int confirm_fixes = 2;
@@ -149,7 +155,7 @@ enum class Phase { Calibrating, Running, DeadReckoning };
 
 struct Counters {
   int32_t accepted = 0, rejected_outlier = 0, rejected_stale = 0, rejected_late = 0, reacquisitions = 0;
-  int64_t imu_gaps = 0, calibration_restarts = 0, calibrations_restored = 0, inflations = 0;
+  int64_t imu_gaps = 0, calibration_restarts = 0, calibrations_restored = 0, inflations = 0, model_resets = 0;
   bool calibration_fallback = false;
 };
 
@@ -233,6 +239,11 @@ class EkfFilter {
   void calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g);
   // still: the window ran up to now, so the robot stands (its velocity is known to still_velocity_sigma)
   void finish_calibration(bool fallback, bool still = false);
+  // Ends the window at the start of motion: drops the blocks after `motion_from` and, if enough
+  // stationary samples are left (and, when the fixes showed the motion, still fixes before it),
+  // calibrates from them (true); else false.
+  bool finish_before_motion(Utime motion_from, bool seen_in_fixes);
+  bool calibration_fixes_moving() const;
   Eigen::Matrix2d calibrated_r() const;  // R from the calibration fixes, weighed against r_sigma
   void set_process_noise();
   void start_at(const Eigen::Vector2d& p, const Eigen::Vector2d& v, const Eigen::Matrix2d& P_pos, bool agreed,
@@ -274,7 +285,16 @@ class EkfFilter {
   Eigen::Vector3d block_f_ = Eigen::Vector3d::Zero(), block_f2_ = Eigen::Vector3d::Zero(),
                   block_g_ = Eigen::Vector3d::Zero();
   Utime window_end_ = 0;
+  // the window's accepted blocks, newest last: a start of motion is noticed late (a gentle ramp
+  // looks like bias at first, fixes arrive with latency), so the blocks just before it go too
+  struct CalibBlock {
+    Utime end = 0;
+    int n = 0;
+    Eigen::Vector3d f, f2, g;
+  };
+  std::deque<CalibBlock> calib_blocks_;
   std::vector<Fix> calib_fixes_;
+  std::optional<Utime> last_reacquired_;  // IMU time of the last re-acquisition
   Ring<Entry> history_;
   std::deque<Fix> applied_;                              // accepted fixes inside the history window
   Eigen::Vector2d r_running_ = Eigen::Vector2d::Zero();  // per axis, mean of y^2 - (H P H') (bounded terms)

@@ -61,6 +61,9 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
       {"samples", "the robot starting early: calibrate from this many still samples (at most samples)"}, 40));
   cal.check(p.calibration_min_samples <= p.calibration_samples, "min_samples",
             "must not exceed samples (" + std::to_string(p.calibration_samples) + ")");
+  p.motion_lookback_s = cal.number(
+      "motion_lookback_s", 0, 5,
+      {"s", "a start of motion seen in the fixes began up to this long before: those samples are not still"}, 0.5);
   CalibrationStore s;
   s.path = cal.string("state_file", "file keeping the calibration for a restart (\"\": nowhere)", std::string());
   s.max_age_s = cal.number("state_max_age_s", 0, 1e9, {"s", "a stored calibration older than this is not used"}, 3600);
@@ -141,6 +144,10 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
       g.number("reacquire_window_s", 0.1, 60, {"s", "rejections older than this are not part of a run"}, 2.0);
   p.reacquire_velocity_sigma = g.number("reacquire_velocity_sigma_mps", 0, 10,
                                         {"m/s", "added to the velocity's uncertainty on a reacquisition"}, 0.02);
+  p.reacquire_reset_s = g.number(
+      "reacquire_reset_s", 0, 600,
+      {"s", "a second reacquisition within this: velocity and bias get their start-up uncertainty back (0: never)"},
+      0.0);
   g.finish();
   p.latency_compensation =
       c.boolean("latency_compensation", "apply a late fix at its own time and re-predict to now", true);

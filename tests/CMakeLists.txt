@@ -125,6 +125,13 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists_bus_latency.cmake)
 # docs/config.md regenerated from the loader and compared (a stale or undocumented key fails)
 add_test(NAME config_reference_current COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/config_reference_check.sh ${CMAKE_BINARY_DIR})
 
+# the two-host cell: two network namespaces joined by a veth pair (ttl=1), the sensors on one, the
+# EKF, switch and arm on the other; the whole chain across the link, then the link cut: fail-safe
+add_test(NAME two_hosts_over_veth_failsafe_on_cut
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/two_host_test.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(two_hosts_over_veth_failsafe_on_cut PROPERTIES RUN_SERIAL TRUE)
+tandem_test_timeout(two_hosts_over_veth_failsafe_on_cut 120)
+
 # the regression net: every log in logs/ replayed through the current services within its
 # expected metrics (deterministic: twice, identical); a deliberately worsened parameter fails it;
 # --update rewrites values only

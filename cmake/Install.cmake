@@ -4,7 +4,8 @@
 #   share/tandem/profiles/, supervisord.conf    what `tandem up`/`sim`/`replay` read
 #   share/tandem/lcmtypes/*.lcm                 the message definitions
 #   share/tandem/examples/load_log.py           a log into plain Python lists
-#   lib/systemd/system/                         tandem@.service, tandem-logger.service, tandem.target
+#   lib/systemd/system/                         tandem@.service, tandem-logger.service, tandem.target,
+#                                               tandem-arm-pc.target, tandem-robot-pc.target (the two hosts)
 #   share/java/tandem_lcmtypes.jar              the types for lcm-spy (when Java built it)
 #   include/tandem/*.hpp                        lcm-gen's C++ headers
 #   lib/cmake/tandem/                           find_package(tandem CONFIG): tandem::lcmtypes
@@ -66,7 +67,7 @@ install(CODE "
   include(\"${CMAKE_SOURCE_DIR}/cmake/InstallConfigure.cmake\")")
 install(PROGRAMS ${install_gen}/tandem DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(FILES ${install_gen}/tandem@.service ${install_gen}/tandem-logger.service deploy/systemd/tandem.target
-  DESTINATION ${TANDEM_INSTALL_SYSTEMDDIR})
+  deploy/systemd/tandem-arm-pc.target deploy/systemd/tandem-robot-pc.target DESTINATION ${TANDEM_INSTALL_SYSTEMDDIR})
 
 # the types: C++ headers, the CMake package, Python, Java
 get_property(lcm_cpp_dir GLOBAL PROPERTY TANDEM_LCM_CPP_DIR)

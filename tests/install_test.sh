@@ -22,7 +22,8 @@ for f in bin/tandem libexec/tandem/tandem_ekf libexec/tandem/tandem_sim libexec/
   lib/cmake/tandem/tandemTargets.cmake lib/python3/dist-packages/tandem/imu_t.py \
   lib/python3/dist-packages/tandem_lcmlog.py share/tandem/examples/load_log.py \
   share/bash-completion/completions/tandem lib/systemd/system/tandem@.service \
-  lib/systemd/system/tandem-logger.service lib/systemd/system/tandem.target; do
+  lib/systemd/system/tandem-logger.service lib/systemd/system/tandem.target \
+  lib/systemd/system/tandem-arm-pc.target lib/systemd/system/tandem-robot-pc.target; do
   [ -e "$prefix/$f" ] || fail "not installed: $f"
 done
 extra="$(find "$prefix/libexec/tandem" -name '*test*' -o -name 'tandem_bench*' -o -name '*fuzz*' -o -name 'tandem_bus_*')"
@@ -31,6 +32,15 @@ grep -qxF "ExecStart=$prefix/libexec/tandem/tandem_%i --config $prefix/etc/tande
   "$prefix/lib/systemd/system/tandem@.service" || fail "tandem@.service: $(grep ExecStart "$prefix/lib/systemd/system/tandem@.service")"
 grep -qF -- "-s $prefix/var/log/tandem/tandem-" "$prefix/lib/systemd/system/tandem-logger.service" ||
   fail "tandem-logger.service: $(grep ExecStart "$prefix/lib/systemd/system/tandem-logger.service")"
+# the units as systemd reads them (where systemd-analyze is): each host's target and what it starts
+if command -v systemd-analyze >/dev/null; then
+  units="$prefix/lib/systemd/system"
+  for u in tandem.target tandem-arm-pc.target tandem-robot-pc.target tandem-logger.service tandem@ekf.service \
+    tandem@imu.service; do
+    (cd "$units" && SYSTEMD_UNIT_PATH="$units:" systemd-analyze verify "$u") >"$work/verify" 2>&1 || true
+    [ ! -s "$work/verify" ] || fail "systemd-analyze verify $u: $(cat "$work/verify")"
+  done
+fi
 if grep -rlI '@TANDEM_' "$prefix" >"$work/refs"; then fail "a @TANDEM_…@ left in $(tr '\n' ' ' <"$work/refs")"; fi
 if grep -rlI -e "$ROOT" -e "$BUILD" "$prefix" >"$work/refs"; then
   fail "installed text files name the checkout or the build folder: $(tr '\n' ' ' <"$work/refs")"

@@ -125,6 +125,10 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists_bus_latency.cmake)
 # docs/config.md regenerated from the loader and compared (a stale or undocumented key fails)
 add_test(NAME config_reference_current COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/config_reference_check.sh ${CMAKE_BINARY_DIR})
 
+# the hardware profile (the real cell on two hosts) loads for each host's services
+add_test(NAME config_hardware_profile_loads
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/hardware_profile_check.sh ${CMAKE_BINARY_DIR})
+
 # the two-host cell: two network namespaces joined by a veth pair (ttl=1), the sensors on one, the
 # EKF, switch and arm on the other; the whole chain across the link, then the link cut: fail-safe
 add_test(NAME two_hosts_over_veth_failsafe_on_cut

@@ -23,7 +23,7 @@ for f in bin/tandem libexec/tandem/tandem_ekf libexec/tandem/tandem_sim libexec/
   lib/python3/dist-packages/tandem_lcmlog.py share/tandem/examples/load_log.py \
   share/bash-completion/completions/tandem lib/systemd/system/tandem@.service \
   lib/systemd/system/tandem-logger.service lib/systemd/system/tandem.target \
-  lib/systemd/system/tandem-arm-pc.target lib/systemd/system/tandem-robot-pc.target; do
+  lib/systemd/system/tandem-arm-pc.target lib/systemd/system/tandem-robot-pc.target share/tandem/profiles/hardware.yaml; do
   [ -e "$prefix/$f" ] || fail "not installed: $f"
 done
 extra="$(find "$prefix/libexec/tandem" -name '*test*' -o -name 'tandem_bench*' -o -name '*fuzz*' -o -name 'tandem_bus_*')"

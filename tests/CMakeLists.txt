@@ -25,7 +25,7 @@ endfunction()
 tandem_catch_tests(tandem_unit_tests unit
   test_ekf_filter.cpp test_config.cpp test_models.cpp test_loop_host.cpp test_log_io.cpp test_vision.cpp
   test_switcher.cpp test_eval_switching.cpp test_arm_control.cpp test_bounded_decode.cpp test_log_tools.cpp
-  test_marvelmind.cpp test_live_host.cpp)
+  test_marvelmind.cpp test_live_host.cpp test_ur_rtde.cpp)
 # the acceptance figures on the simulated cell in simulated time
 tandem_catch_tests(tandem_sim_tests sim test_acceptance_sim.cpp test_vision_accuracy.cpp test_vision_cell.cpp test_calibration.cpp
   test_arm_cell.cpp
@@ -157,3 +157,4 @@ set_tests_properties(install_prefix_used_outside_checkout PROPERTIES TIMEOUT 300
 add_test(NAME package_deb_install_use_remove COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package_test.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(package_deb_install_use_remove PROPERTIES TIMEOUT 600 LABELS package RUN_SERIAL TRUE
   SKIP_RETURN_CODE 77 ENVIRONMENT CTEST_RUN=1)
+

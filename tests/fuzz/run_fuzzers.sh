@@ -24,16 +24,28 @@ build fuzz_decode "$ROOT/tests/fuzz/fuzz_decode.cpp"
 build fuzz_log_reader "$ROOT/tests/fuzz/fuzz_log_reader.cpp" "$ROOT/common/src/log_io.cpp"
 build fuzz_config "$ROOT/tests/fuzz/fuzz_config.cpp" "$ROOT/common/src/config.cpp"
 build fuzz_marvelmind "$ROOT/tests/fuzz/fuzz_marvelmind.cpp" "$ROOT/services/ultrasonic/marvelmind_parser.cpp"
+build fuzz_ur_rtde "$ROOT/tests/fuzz/fuzz_ur_rtde.cpp" "$ROOT/services/arm/ur_rtde_protocol.cpp" \
+  "$ROOT/services/arm/ur_rtde_client.cpp"
 
 # seeds: a few events of the live log (each message as a decode input), the log's head, the profile
 seeds="$OUT/seeds"
-rm -rf "$seeds" && mkdir -p "$seeds/decode" "$seeds/log" "$seeds/config" "$seeds/marvelmind"
+rm -rf "$seeds" && mkdir -p "$seeds/decode" "$seeds/log" "$seeds/config" "$seeds/marvelmind" "$seeds/ur_rtde"
 head -c 20000 "$ROOT/logs/dynamic_live.lcm" >"$seeds/log/head.lcm"
 cp "$ROOT/deploy/profiles/sim.yaml" "$seeds/config/"
 # the issue's 0x0011 test vector (after the fuzzer's chunking byte), alone and twice with noise
 vector='\xff\x47\x11\x00\x16\xe8\x03\x00\x00\xd2\x04\x00\x00\xc9\xfd\xff\xff\x64\x00\x00\x00\x02\x07\x00\x00\x00\x00\x3e\xc4'
 printf "\x07$vector" >"$seeds/marvelmind/vector"
 printf "\x2a\x01\xff\x47$vector\x00\xff$vector\xff\x47\x11" >"$seeds/marvelmind/noisy"
+# RTDE: a whole handshake's answers from the controller (phase 0), a data package stream (phase 5)
+rtde_hs='\x00\x04\x56\x01\x00\x13\x76\x00\x00\x00\x05\x00\x00\x00\x0c\x00\x00\x00\x02\x00\x00\x00\x00'
+printf "\x03$rtde_hs\x00\x04\x53\x01" >"$seeds/ur_rtde/handshake"
+python3 - "$seeds/ur_rtde/data" <<'PY'
+import struct, sys
+pkt = struct.pack('>Bd', 1, 50.0) + struct.pack('>18d', *[0.1 * i for i in range(18)]) + struct.pack('>I', 2)
+pkt = struct.pack('>HB', len(pkt) + 3, 0x55) + pkt
+msg = b'\x05hello\x04fake\x03'
+open(sys.argv[1], 'wb').write(b'\x57' + pkt + struct.pack('>HB', len(msg) + 3, 0x4d) + msg + pkt)
+PY
 python3 - "$ROOT/logs/dynamic_live.lcm" "$seeds/decode" <<'PY'
 import struct, sys
 data = open(sys.argv[1], 'rb').read()
@@ -52,7 +64,7 @@ while pos + 28 <= len(data) and len(seen) < 40:
 PY
 
 total=0
-for t in decode log_reader config marvelmind; do
+for t in decode log_reader config marvelmind ur_rtde; do
   dir="$seeds/${t%_reader}"
   log="$OUT/fuzz_$t.log"
   # a fixed seed: the smoke run in ctest is the same every time (FUZZ_SEED=0 explores at random)

@@ -1,5 +1,7 @@
 #include "node.hpp"
 
+#include "ur_rtde_node.hpp"
+
 #include <tandem/arm_command_t.hpp>
 #include <tandem/arm_state_t.hpp>
 #include <tandem/cell_geometry.hpp>
@@ -35,19 +37,33 @@ HoverParams parse_hover(const Config& c, const Config& profile) {
 class ArmNode : public Node {
  public:
   ArmNode(const Config& c, const Config& profile) {
-    source_ = c.choice("source", {"sim", "hover"},
-                       "sim: joints track ARM_COMMAND on arm_model; hover: a Cartesian stand-in above the robot");
-    period_ = from_seconds(1.0 / c.number("rate_hz", 1, 1000, {"Hz", "ARM_STATE rate"}, 125));
-    // describe() reads both sources' keys
+    source_ = c.choice("source", {"sim", "hover", "ur_rtde"},
+                       "sim: joints track ARM_COMMAND on arm_model; hover: a Cartesian stand-in above the robot; "
+                       "ur_rtde: a UR e-Series controller over RTDE, ARM_COMMAND as servoj (docs/ur_rtde.md)");
+    period_ = from_seconds(1.0 / c.number("rate_hz", 1, 1000, {"Hz", "ARM_STATE rate (sim, hover)"}, 125));
+    // describe() reads every source's keys
     if (source_ == "hover" || c.describing()) {
       hover_.emplace(parse_hover(c.section("hover", "The hover source's motion."), profile));
       if (!c.describing()) {
         c.skip("sim");
+        c.skip("ur_rtde");
         return;
       }
     }
     c.skip("hover");
     model_ = parse_arm_model(profile.section("arm_model"));
+    if (source_ == "ur_rtde" || c.describing()) {
+      const UrRtdeParams up = parse_ur_rtde(
+          c.section("ur_rtde", "The UR e-Series controller (source: ur_rtde): RTDE state, servoj commands."));
+      c.check(c.describing() || model_.kinematics->dof() == 6, "source", "ur_rtde needs a 6-joint arm_model");
+      if (!c.describing()) {
+        c.skip("sim");
+        ur_ = std::make_unique<UrRtdeArm>(up, std::move(model_));
+        return;
+      }
+    } else {
+      c.skip("ur_rtde");
+    }
     Config s = c.section("sim", "The joint simulator (source: sim).");
     JointArmParams jp;
     jp.gain =
@@ -65,6 +81,7 @@ class ArmNode : public Node {
   }
 
   void start(NodeContext& ctx) override {
+    if (ur_) return ur_->start(ctx);
     ctx.advertise(channel::kArmState);
     if (hover_) return start_hover(ctx);
     sim_.emplace(*model_.kinematics, sim_params_, q0_, ctx.now());
@@ -120,6 +137,7 @@ class ArmNode : public Node {
   std::string source_;
   Utime period_ = 8000;
   std::optional<HoverArm> hover_;
+  std::unique_ptr<UrRtdeArm> ur_;
   ArmModel model_;
   JointArmParams sim_params_;
   Eigen::VectorXd q0_;

@@ -158,3 +158,11 @@ add_test(NAME package_deb_install_use_remove COMMAND ${CMAKE_CURRENT_SOURCE_DIR}
 set_tests_properties(package_deb_install_use_remove PROPERTIES TIMEOUT 600 LABELS package RUN_SERIAL TRUE
   SKIP_RETURN_CODE 77 ENVIRONMENT CTEST_RUN=1)
 
+# the arm's source: ur_rtde against a fake UR controller on loopback (RTDE + script port), the
+# bus in a private network namespace: handshake, exact state, servoj rate, watchdog, reconnect
+tandem_test_executable(tandem_ur_rtde_bus_tests test_ur_rtde_bus.cpp fake_ur_controller.cpp)
+add_dependencies(tandem_ur_rtde_bus_tests tandem_arm)
+add_test(NAME bus_ur_rtde_against_fake_controller_in_netns
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh $<TARGET_FILE:tandem_ur_rtde_bus_tests>)
+set_tests_properties(bus_ur_rtde_against_fake_controller_in_netns PROPERTIES RUN_SERIAL TRUE)
+tandem_test_timeout(bus_ur_rtde_against_fake_controller_in_netns 120)

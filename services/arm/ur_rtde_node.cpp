@@ -122,8 +122,8 @@ void UrRtdeArm::on_rtde_readable(Utime now) {
     const int c = rtde_.check_connected(&why);
     if (c < 0) return link_failed(now, "RTDE " + why);
     if (c == 0) return;
-    client_.connected(now);
   }
+  client_.connected(now);  // a connect that completed at once is seen here or in service()
   rx_.clear();
   switch (rtde_.read_some(rx_, &why)) {
     case TcpLink::Read::Closed:
@@ -162,11 +162,8 @@ void UrRtdeArm::on_script_readable(Utime now) {
 void UrRtdeArm::service(Utime now) {
   if (client_.take_close()) close_links();
   std::string why;
-  if (rtde_.is_open() && !rtde_.connected()) {
-    const int c = rtde_.check_connected(&why);
-    if (c < 0) return link_failed(now, "RTDE " + why);
-    if (c > 0) client_.connected(now);
-  }
+  if (rtde_.is_open() && !rtde_.connected() && rtde_.check_connected(&why) < 0) return link_failed(now, "RTDE " + why);
+  if (rtde_.connected()) client_.connected(now);  // once: the client ignores it after Connecting
   if (script_.is_open() && !script_.connected() && script_.check_connected(&why) < 0)
     return link_failed(now, "script port " + why);
   if (client_.want_connect(now)) open_links(now);

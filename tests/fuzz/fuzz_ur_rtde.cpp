@@ -61,12 +61,22 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     if (auto v = parse_data(p, r)) check(v->size() == r.types.size());
   }
 
-  Client c = client_at(ctl >> 4 > 5 ? 5 : ctl >> 4);
+  // the six phases built once, copied per input
+  static const std::vector<Client> phases = [] {
+    std::vector<Client> v;
+    for (int i = 0; i <= 5; ++i) v.push_back(client_at(i));
+    return v;
+  }();
+  Client c = phases[ctl >> 4 > 5 ? 5 : ctl >> 4];
   tandem::Utime t = 1000;
-  for (size_t i = 0; i < size; i += chunk) {
+  size_t n = 0;
+  for (size_t i = 0; i < size; i += chunk, ++n) {
     c.received(data + i, std::min(chunk, size - i), t);
-    c.tick(t);
-    c.command(t, Joints{});
+    if (n % 8 == 0) {  // the node's tick and a command now and then
+      c.tick(t);
+      c.command(t, Joints{});
+      c.take_rtde_bytes();
+    }
     t += 1000;
   }
   for (const ArmSample& s : c.take_samples()) {

@@ -112,6 +112,11 @@ void FakeUrController::refuse_for(double seconds) {
   drop_ = true;
 }
 
+void FakeUrController::inject(const std::vector<uint8_t>& bytes) {
+  std::lock_guard<std::mutex> l(mu_);
+  inject_.insert(inject_.end(), bytes.begin(), bytes.end());
+}
+
 void FakeUrController::error(const std::string& e) {
   std::lock_guard<std::mutex> l(mu_);
   errors_.push_back(e);
@@ -402,6 +407,10 @@ void FakeUrController::step(double now) {
   }
   sent_.push_back(s);
   send_rtde('U', b);
+  if (!inject_.empty() && rtde_ >= 0) {
+    ::send(rtde_, inject_.data(), inject_.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+    inject_.clear();
+  }
 }
 
 std::vector<FakeUrController::Sent> FakeUrController::sent() const {

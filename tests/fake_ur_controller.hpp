@@ -50,6 +50,8 @@ class FakeUrController {
   // Drops the connections and, for `seconds`, closes every new one at once (a controller
   // rebooting): the client sees its connects accepted and closed.
   void refuse_for(double seconds);
+  // Sends these bytes on the RTDE connection as they are, between two data packages.
+  void inject(const std::vector<uint8_t>& bytes);
 
   std::vector<Sent> sent() const;
   std::vector<Servo> servos() const;
@@ -104,6 +106,7 @@ class FakeUrController {
   std::vector<Stop> stops_;
   std::vector<std::string> scripts_, errors_, requested_outputs_;
   std::vector<double> connects_, starts_;
+  std::vector<uint8_t> inject_;
   int handshakes_ = 0;
 };
 

@@ -14,7 +14,9 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <map>
+#include <set>
 
 using namespace tandem;
 using namespace tandem::test;
@@ -99,6 +101,33 @@ struct Cell {
     return sent;
   }
 };
+
+// An output data package of the service's recipe (timestamp, 3 x VECTOR6D, UINT32), `q` in every
+// vector, with its size field as given (the right one is 160).
+std::vector<uint8_t> package(uint8_t recipe, double q, uint16_t size = 160) {
+  std::vector<uint8_t> b = {uint8_t(size >> 8), uint8_t(size), 'U', recipe};
+  auto put = [&](double d) {
+    uint64_t u;
+    std::memcpy(&u, &d, 8);
+    for (int i = 7; i >= 0; --i) b.push_back(uint8_t(u >> (8 * i)));
+  };
+  put(60.0);
+  for (int i = 0; i < 18; ++i) put(q);
+  b.insert(b.end(), {0, 0, 0, 2});
+  b.resize(size, 0);
+  return b;
+}
+
+// every ARM_STATE's joints are one of the packages the controller sent
+bool all_sent(const Arm& arm, const FakeUrController& fake) {
+  std::set<std::array<double, 6>> sent;
+  for (const auto& s : fake.sent()) sent.insert(s.q);
+  return std::all_of(arm.states.begin(), arm.states.end(), [&](const arm_state_t& s) {
+    std::array<double, 6> q;
+    std::copy_n(s.joint_position.begin(), 6, q.begin());
+    return sent.count(q) == 1;
+  });
+}
 
 std::array<double, 6> joints(const arm_state_t& s) {
   std::array<double, 6> q;
@@ -267,5 +296,34 @@ TEST_CASE("bus: ur_rtde: the link lost while servoing: the program's own watchdo
       latency);
   CHECK(latency >= 0.25);
   CHECK(latency < 0.3);
+  CHECK(cell.service->stop() == 0);
+}
+
+TEST_CASE(
+    "bus: ur_rtde: bad packages from the controller are counted and dropped, never published; a bad size "
+    "reconnects") {
+  Cell cell("ur_rtde_bad_input");
+  REQUIRE(cell.wait(10, [&] { return cell.arm.states.size() >= 10 && cell.fake.handshakes() == 1; }));
+  std::vector<uint8_t> bad = package(1, 9.0, 152);                      // 8 bytes short of the recipe
+  const std::vector<uint8_t> other_recipe = package(7, 9.0);            // an id that is not the output recipe's
+  const std::vector<uint8_t> nan = package(1, std::nan(""));            // the right shape, not a number
+  const std::vector<uint8_t> unknown = {0x00, 0x05, 0x99, 0xaa, 0xbb};  // no such packet type
+  for (const auto* b : {&other_recipe, &nan, &unknown}) bad.insert(bad.end(), b->begin(), b->end());
+  cell.fake.inject(bad);
+  REQUIRE(cell.wait(4, [&] { return cell.arm.counter("bad_data_packages") == 3; }));
+  CHECK(cell.arm.counter("rtde_unknown_type") == 1);
+  CHECK(cell.fake.handshakes() == 1);  // taken in stride: the stream goes on
+  const size_t n = cell.arm.states.size();
+  cell.pump(0.3);
+  CHECK(cell.arm.states.size() > n + 20);
+  CHECK(all_sent(cell.arm, cell.fake));  // nothing of the bad packages reached ARM_STATE
+
+  // a size field below 3: RTDE cannot resynchronise, the service reconnects
+  cell.fake.inject({0x00, 0x01, 0x55});
+  REQUIRE(cell.wait(4, [&] { return cell.fake.handshakes() == 2; }));
+  REQUIRE(cell.wait(3, [&] { return cell.arm.counter("rtde_bad_size") == 1; }));
+  CHECK(cell.arm.counter("link_failures") == 1);
+  CHECK(all_sent(cell.arm, cell.fake));
+  CHECK(cell.fake.errors().empty());
   CHECK(cell.service->stop() == 0);
 }

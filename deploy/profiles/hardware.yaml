@@ -7,8 +7,7 @@
 # TODO (hardware sources, not in this release yet; each line is marked TODO below):
 #   - imu.source: marvelmind         the hedgehog's IMU over USB serial (plus its device and baud keys)
 #   - ultrasonic.source: marvelmind  the hedgehog's positions over USB serial (device, baud rate)
-#   - arm.source: ur_rtde            the UR10e over RTDE (controller address, servoj, watchdog)
-# Until they are set, those three services run their simulators: do not start them on the cell.
+# Until they are set, those two services run their simulators: do not start them on the cell.
 #
 # Values marked MEASURE or CALIBRATE are this cell's: replace them with what you measure
 # (beacon positions, T_U_B) and what `tandem calibrate` gives (the camera's intrinsics, T_E_C).
@@ -126,13 +125,23 @@ arm_model:
   max_joint_speed: [1.0471975511965976, 1.0471975511965976, 1.5707963267948966, 1.5707963267948966, 1.5707963267948966, 1.5707963267948966]
   max_joint_accel: [1.4, 1.4, 1.4, 1.4, 1.4, 1.4]   # rad/s^2 (URScript's movej default)
 
-# TODO(ur_rtde): source: ur_rtde. Until then the joint simulator (never on the cell).
+# The UR10e over RTDE (docs/ur_rtde.md): ARM_STATE from the controller, ARM_COMMAND as servoj.
 arm:
-  source: sim
-  rate_hz: 125                      # the e-series' RTDE runs at up to 500 Hz
+  source: ur_rtde
+  rate_hz: 125                      # the simulator's rate (source: sim, for a dry run off the cell)
   sim:
     command_timeout_s: 0.1          # no ARM_COMMAND for this long: brake and hold
     initial_joints: [-1.6220, 2.6285, 1.9158, 0.1681, 1.5708, -3.0904]
+  ur_rtde:
+    host: "192.168.1.10"            # SET: the controller's address (numeric; Settings > System > Network)
+    rtde_port: 30004
+    script_port: 30002              # the control program goes to the secondary interface
+    frequency_hz: 125               # ARM_STATE rate (e-Series up to 500)
+    command_timeout_s: 0.1          # no ARM_COMMAND this long: stopj, hold until commands resume
+    script_watchdog_s: 0.2          # the program stops the arm itself when targets stop (lost host or link)
+    stop_decel: 2.0                 # rad/s^2
+    max_target_error_rad: 0.5       # a target farther than this from actual_q is refused
+    ee_pose: tcp                    # ARM_STATE's end-effector from the controller's TCP pose
 
 arm_control:
   feeding: stop                     # both stop for the grasp (the paper)

@@ -9,8 +9,10 @@
 
 #include <tandem/channels.hpp>
 #include <tandem/image_t.hpp>
+#include <tandem/live_host.hpp>
 #include <tandem/loop_host.hpp>
 #include <tandem/rng.hpp>
+#include <tandem/status_t.hpp>
 
 #include <catch2/catch.hpp>
 #include <opencv2/aruco.hpp>
@@ -67,6 +69,87 @@ TEST_CASE("camera service, file source: frames of a video are published as CAMER
   host.run_until(1000000 + from_seconds(1.0));
   CHECK(frames == 12);  // every frame of the file, then grab failures are counted
   CHECK(host.status_of("camera")->counter("grab_failed") > 0);
+}
+
+namespace {
+// Beside the camera in one live host: counts CAMERA_IMAGE, notes the longest gap between its
+// 5 ms ticks (a camera read on the host's thread would show as a gap of a frame period or more)
+// and stops the host after `seconds`.
+class CameraWatcher : public Node {
+ public:
+  CameraWatcher(std::atomic<bool>& stop, double seconds) : stop_(stop), seconds_(seconds) {}
+  void start(NodeContext& ctx) override {
+    ctx.subscribe<status_t>(channel::kStatus, [this](const status_t& m) {
+      if (m.service != "camera") return;
+      last_state = m.state;
+      if (!m.message.empty()) last_status = m.message;  // the newest reason given
+    });
+    ctx.subscribe<image_t>(channel::kCameraImage, [this](const image_t& m) {
+      ++frames;
+      sizes_ok = sizes_ok && m.width == 640 && m.height == 480 && m.pixelformat == image_t::GRAY8;
+    });
+    const Utime t0 = ctx.now();
+    ctx.every(5000, [this, t0](Utime now) {
+      if (last_ > 0) max_tick_gap_s = std::max(max_tick_gap_s, to_seconds(now - last_));
+      last_ = now;
+      if (to_seconds(now - t0) > seconds_) stop_ = true;
+    });
+  }
+  int frames = 0;
+  bool sizes_ok = true;
+  int8_t last_state = -1;
+  std::string last_status;
+  double max_tick_gap_s = 0;
+
+ private:
+  std::atomic<bool>& stop_;
+  double seconds_;
+  Utime last_ = 0;
+};
+}  // namespace
+
+// Runs the camera with `overrides` beside a CameraWatcher in one live host for `seconds`.
+CameraWatcher run_device_camera(const std::vector<std::string>& overrides, double seconds) {
+  Config profile = Config::load_file(test::sim_profile(), overrides);
+  Config section = profile.section("camera");
+  std::atomic<bool> stop{false};
+  auto watcher = std::make_unique<CameraWatcher>(stop, seconds);
+  CameraWatcher* w = watcher.get();
+  LiveHost host("memq://");
+  host.add_node("camera", node_spec("camera").make(section, profile));
+  host.add_node("watcher", std::move(watcher));
+  REQUIRE(host.run(stop) == 0);
+  return *w;
+}
+
+TEST_CASE("camera service, device source: read on its own thread, the host never waits, a lost device is reopened") {
+  CalibrationTarget t;
+  t.dictionary = cv::aruco::DICT_5X5_250;
+  // a video file stands in for the device: the same reader thread, paced at capture.fps; at its
+  // end the read fails as an unplugged camera's does, and it is opened again after reopen_s
+  const std::string video = board_video(t, 12);
+  const CameraWatcher w = run_device_camera(
+      {"camera.source=device", "camera.device=" + video, "camera.capture.fps=40", "camera.capture.reopen_s=0.2"}, 1.5);
+  // 12 frames in 0.3 s, 0.2 s closed, again: about 40 frames in 1.5 s; more than one pass
+  CHECK(w.frames >= 20);
+  CHECK(w.sizes_ok);
+  CHECK(w.max_tick_gap_s < 0.02);
+  CHECK(w.last_status.find("lost ") != std::string::npos);
+}
+
+TEST_CASE("camera service, device source: a device that is not there is an ERROR naming it, not a hang") {
+  const std::string missing = test::out_path("no_camera");
+  const CameraWatcher w = run_device_camera({"camera.source=device", "camera.device=" + missing}, 1.2);
+  CHECK(w.frames == 0);
+  CHECK(w.max_tick_gap_s < 0.02);
+  CHECK(w.last_state == status_t::ERROR);
+  CHECK(w.last_status == "cannot open " + missing);
+  // simulated time has no descriptors: the same profile there says why
+  Config profile = Config::load_file(test::sim_profile(), {"camera.source=device", "camera.device=" + missing});
+  Config section = profile.section("camera");
+  LoopHost loop;
+  loop.add_node("camera", node_spec("camera").make(section, profile));
+  CHECK_THROWS_WITH(loop.start(0), Catch::Contains("no file descriptors"));
 }
 
 TEST_CASE("tandem calibrate --camera: intrinsics from a video of board views") {

@@ -88,9 +88,16 @@ ekf:
   yaw_offset: 0.0
 
 camera:
-  source: device                    # V4L2 through OpenCV (cv::VideoCapture on the path)
+  source: device                    # V4L2 through OpenCV, read on its own thread
   device: "/dev/video0"             # better a stable path: /dev/v4l/by-id/usb-...-video-index0
-  rate_hz: 30
+  rate_hz: 30                       # (the device source publishes every frame the camera delivers)
+  capture:                          # the camera's mode: calibrate in the same one
+    width: 640
+    height: 480
+    fourcc: MJPG                    # USB 2 carries 640x480 at 30 Hz only compressed on many cameras
+    fps: 30
+    exposure: -1                    # -1: automatic; a short manual exposure (v4l2-ctl --list-ctrls) blurs less
+    reopen_s: 1.0                   # an unplugged camera is looked for again this often
   encoding: mjpeg                   # on the LAN every frame reaches every host: ~10x fewer bytes than gray8
   jpeg_quality: 90
 

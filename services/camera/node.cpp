@@ -1,5 +1,7 @@
 #include "node.hpp"
 
+#include "frame_grabber.hpp"
+
 #include "image_codec.hpp"
 #include "marker_renderer.hpp"
 
@@ -30,8 +32,25 @@ struct Window {
 class CameraNode : public Node {
  public:
   CameraNode(const Config& c, const Config& profile) : cell_(parse_cell(profile.section("cell"))) {
-    source_ = c.choice("source", {"sim", "device", "file"}, "sim: rendered; device: a V4L2 camera; file: a video");
+    source_ = c.choice("source", {"sim", "device", "file"},
+                       "sim: rendered; device: a V4L2 camera read on its own thread; file: a video, frame by frame at "
+                       "rate_hz (also in simulated time)");
     device_ = c.string("device", "V4L2 device path or video file (source: device, file)", std::string("/dev/video0"));
+    if (source_ == "device" || c.describing()) {
+      Config d = c.section("capture", "The real camera's mode (source: device); unset values leave the driver's.");
+      grab_.device = device_;
+      grab_.width = static_cast<int>(d.integer("width", 0, 16384, {"px", "frame width (0: the driver's)"}, 0));
+      grab_.height = static_cast<int>(d.integer("height", 0, 16384, {"px", "frame height (0: the driver's)"}, 0));
+      grab_.fourcc =
+          d.string("fourcc", "USB pixel format, 4 characters such as MJPG or YUYV (\"\": the driver's)", std::string());
+      d.check(grab_.fourcc.empty() || grab_.fourcc.size() == 4, "fourcc", "must be 4 characters or empty");
+      grab_.fps = d.number("fps", 0, 1000, {"Hz", "the camera's frame rate (0: the driver's)"}, 0);
+      grab_.exposure = d.number("exposure", -1, 1e6,
+                                {"1", "manual exposure in the driver's units (V4L2: often 100 µs); -1: automatic"}, -1);
+      grab_.reopen_s =
+          d.number("reopen_s", 0.05, 60, {"s", "a lost or missing camera is opened again this often"}, 1.0);
+      d.finish();
+    }
     period_ = from_seconds(1.0 / c.number("rate_hz", 0.1, 1000, {"Hz", "frame rate"}, 30));
     format_ = c.choice("encoding", {"gray8", "mjpeg"}, "CAMERA_IMAGE pixel format", std::string("gray8")) == "mjpeg"
                   ? int{image_t::MJPEG}
@@ -70,8 +89,15 @@ class CameraNode : public Node {
 
   void start(NodeContext& ctx) override {
     ctx.advertise(channel::kCameraImage);
-    if (source_ != "sim") {
-      capture_.open(device_);  // V4L2 device path or video file
+    if (source_ == "device") {
+      // the reader thread blocks on the camera, never the host: frames come in through the fd seam
+      grabber_.emplace(grab_);
+      ctx.watch_fd(grabber_->fd(), [this, &ctx](Utime) { take_frame(ctx); });
+      ctx.every(kMicrosPerSecond / 2, [this, &ctx](Utime) { report_grabber(ctx); });
+      return;
+    }
+    if (source_ == "file") {
+      capture_.open(device_);  // a video file: read frame by frame (a read returns at once)
       if (!capture_.isOpened()) ctx.status().set_state(status_t::ERROR, "cannot open " + device_);
       ctx.every(period_, [this, &ctx](Utime t) { grab(ctx, t); });
       return;
@@ -147,6 +173,23 @@ class CameraNode : public Node {
     ctx.status().set("occluded_frames", occluded_ += (f.occluder != Occluder::None));
   }
 
+  void take_frame(NodeContext& ctx) {
+    if (auto f = grabber_->take())
+      ctx.publish(channel::kCameraImage, encode_image(f->gray, f->utime, format_, jpeg_quality_));
+    report_grabber(ctx);
+  }
+
+  void report_grabber(NodeContext& ctx) {
+    const FrameGrabber::Health h = grabber_->health();
+    ctx.status().set("device_opened", h.opened);
+    ctx.status().set("device_lost", h.lost);
+    ctx.status().set("frames_overwritten", h.overwritten);  // the host was late for a frame
+    if (h.open)
+      ctx.status().set_state(status_t::OK, "");
+    else
+      ctx.status().set_state(h.opened == 0 ? status_t::ERROR : status_t::DEGRADED, h.error);
+  }
+
   void grab(NodeContext& ctx, Utime t) {
     cv::Mat frame, gray;
     if (!capture_.isOpened() || !capture_.read(frame) || frame.empty()) return ctx.status().count("grab_failed");
@@ -164,7 +207,9 @@ class CameraNode : public Node {
   std::vector<Occlusion> occlusions_;
   std::vector<Window> freezes_;
   std::optional<MarkerRenderer> renderer_;
-  cv::VideoCapture capture_;
+  cv::VideoCapture capture_;  // source: file
+  GrabberSettings grab_;      // source: device
+  std::optional<FrameGrabber> grabber_;
   PoseStreamCheck gt_check_{channel::kGroundTruth};
   std::optional<pose_t> gt_;
   PoseHistory arm_{2.0};

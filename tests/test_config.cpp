@@ -114,6 +114,31 @@ TEST_CASE("config: cross-key and geometry checks name the key and the reason") {
                     Contains("ultrasonic.latency_max_s"));
 }
 
+TEST_CASE("config: the Marvelmind source's keys: device, baud, the IMU's scale, and no keys of the other source") {
+  auto make = [](const std::string& ultrasonic) {
+    Config profile = Config::load_string("ultrasonic:\n" + ultrasonic, "hw.yaml");
+    Config section = profile.section("ultrasonic");
+    node_spec("ultrasonic").make(section, profile);
+    section.finish();
+  };
+  const std::string ok = "  source: marvelmind\n  marvelmind:\n    device: /dev/ttyACM0\n";
+  CHECK_NOTHROW(make(ok));
+  CHECK_NOTHROW(make(ok + "    baud: 500000\n    publish_imu: true\n"
+                          "    imu: {accel_per_count: 0.0006, gyro_per_count: 0.00015, tick_s: 0.001}\n"));
+  CHECK_THROWS_WITH(make("  source: marvelmind\n"), Contains("'ultrasonic.marvelmind.device'") && Contains("missing"));
+  CHECK_THROWS_WITH(make(ok + "    baud: 12345\n"),
+                    Contains("hw.yaml") && Contains("ultrasonic.marvelmind.baud") && Contains("termios"));
+  CHECK_THROWS_WITH(make(ok + "    publish_imu: true\n"),
+                    Contains("ultrasonic.marvelmind.imu.accel_per_count") && Contains("missing"));
+  CHECK_THROWS_WITH(make(ok + "    imu: {tick_s: 0.001}\n"),
+                    Contains("ultrasonic.marvelmind.imu") && Contains("unknown"));
+  CHECK_THROWS_WITH(make(ok + "  rate_hz: 8\n"), Contains("ultrasonic.rate_hz") && Contains("is for source: sim"));
+  CHECK_THROWS_WITH(make("  source: serial\n"), Contains("ultrasonic.source") && Contains("marvelmind"));
+  CHECK_THROWS_WITH(make("  source: sim\n  beacons: [0, 0, 0.35, 1.6, 0, 0.35, 1.6, -1.6, 0.35, 0, -1.6, 0.35]\n"
+                         "  mobile_offset: [0, 0, 0.2]\n  marvelmind: {device: /dev/ttyACM0}\n"),
+                    Contains("ultrasonic.marvelmind") && Contains("is for source: marvelmind"));
+}
+
 TEST_CASE("config: an omitted key with a default takes it, one without a default is refused by name") {
   Config c = Config::load_string("ekf: {present: 2}", "p.yaml");
   Config s = c.section("ekf");

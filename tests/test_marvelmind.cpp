@@ -1,6 +1,7 @@
 // The Marvelmind hedgehog parser and device clock (services/ultrasonic/marvelmind_parser.hpp):
 // the test vector, every decoded code, generated streams split, corrupted, truncated and
 // mixed with noise, and the clock mapping under delivery jitter, drift and device restarts.
+#include "marvelmind_generator.hpp"
 #include "ultrasonic/marvelmind_parser.hpp"
 
 #include <tandem/rng.hpp>
@@ -15,7 +16,7 @@
 #include <vector>
 
 using namespace tandem::ultrasonic::marvelmind;
-using Bytes = std::vector<uint8_t>;
+using namespace tandem::test::marvelmind_gen;
 
 namespace {
 
@@ -23,54 +24,6 @@ namespace {
 const Bytes kTestVector = {0xff, 0x47, 0x11, 0x00, 0x16, 0xe8, 0x03, 0x00, 0x00, 0xd2, 0x04, 0x00, 0x00, 0xc9, 0xfd,
                            0xff, 0xff, 0x64, 0x00, 0x00, 0x00, 0x02, 0x07, 0x00, 0x00, 0x00, 0x00, 0x3e, 0xc4};
 
-// The generator's own CRC, written the other way round from the parser's: MSB first with the
-// normal polynomial 0x8005 on bit-reversed bytes, the result bit-reversed.
-uint16_t reflect(uint16_t v, int bits) {
-  uint16_t r = 0;
-  for (int i = 0; i < bits; ++i) r = static_cast<uint16_t>(r | (((v >> i) & 1) << (bits - 1 - i)));
-  return r;
-}
-uint16_t generator_crc(const Bytes& bytes) {
-  uint16_t crc = 0xFFFF;
-  for (uint8_t b : bytes) {
-    crc ^= static_cast<uint16_t>(reflect(b, 8) << 8);
-    for (int bit = 0; bit < 8; ++bit) crc = (crc & 0x8000) ? static_cast<uint16_t>((crc << 1) ^ 0x8005) : crc << 1;
-  }
-  return reflect(crc, 16);
-}
-
-void put(Bytes& b, uint64_t v, int bytes) {
-  for (int i = 0; i < bytes; ++i) b.push_back(static_cast<uint8_t>(v >> (8 * i)));
-}
-Bytes frame(uint16_t code, const Bytes& payload) {
-  Bytes f = {0xFF, 0x47};
-  put(f, code, 2);
-  put(f, payload.size(), 1);
-  f.insert(f.end(), payload.begin(), payload.end());
-  put(f, generator_crc(f), 2);
-  return f;
-}
-
-// what a generated position should decode to, in the device's units
-struct PositionSpec {
-  uint16_t code;
-  int64_t ts;
-  int32_t x, y, z;  // cm for 0x0001, else mm
-  uint8_t flags, address;
-  uint16_t angle;
-};
-Bytes position_frame(const PositionSpec& s, int payload_size_81 = 26) {
-  Bytes p;
-  const int coordinate_bytes = s.code == kCodePositionCm ? 2 : 4;
-  put(p, static_cast<uint64_t>(s.ts), s.code == kCodePositionMm64 ? 8 : 4);
-  for (int32_t v : {s.x, s.y, s.z}) put(p, static_cast<uint32_t>(v), coordinate_bytes);
-  put(p, s.flags, 1);
-  put(p, s.address, 1);
-  put(p, s.angle, 2);
-  const size_t size = s.code == kCodePositionCm ? 0x10 : s.code == kCodePositionMm ? 0x16 : payload_size_81;
-  p.resize(size, 0);  // reserved
-  return frame(s.code, p);
-}
 void check_position(const Packet& packet, const PositionSpec& s) {
   REQUIRE(std::holds_alternative<Position>(packet));
   const auto& fix = std::get<Position>(packet);
@@ -100,12 +53,6 @@ std::vector<Packet> feed_chunks(Parser& parser, const Bytes& bytes, const std::v
   return out;
 }
 std::vector<Packet> feed_all(Parser& parser, const Bytes& bytes) { return feed_chunks(parser, bytes, {bytes.size()}); }
-
-Bytes concat(std::initializer_list<Bytes> parts) {
-  Bytes all;
-  for (const auto& p : parts) all.insert(all.end(), p.begin(), p.end());
-  return all;
-}
 
 const PositionSpec kVectorSpec{kCodePositionMm, 1000, 1234, -567, 100, 0x02, 7, 0};
 

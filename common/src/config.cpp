@@ -382,8 +382,9 @@ std::string profile_section_meaning(const std::string& section) {
       {"sim_world", "The simulated robot: its path, speed and wheels (GROUND_TRUTH, WHEEL_TICKS)."},
       {"imu", "The IMU source (IMU, 200 Hz): the simulated sensor's biases and noise."},
       {"ultrasonic",
-       "The ultrasonic beacon source (ULTRASONIC, ~3.65 Hz): beacon geometry and the simulated "
-       "sensor's noise, outliers, repeats and latency."},
+       "The ultrasonic beacon source (ULTRASONIC): source sim, beacon geometry and the simulated "
+       "sensor's noise, outliers, repeats and latency (~3.65 Hz); source marvelmind, a hedgehog on a "
+       "serial port (marvelmind), at its packet rate. A source's keys are refused under the other."},
       {"wheel_odometry", "Dead reckoning from WHEEL_TICKS with the nominal wheel geometry (WHEEL_ODOMETRY)."},
       {"ekf",
        "The backup stage (Sect. 4.1): IMU prediction, ultrasonic correction, calibration of bias, Q "

@@ -11,7 +11,9 @@ namespace {
 std::array<double, 3> arr3(const std::vector<double>& v) { return {v[0], v[1], v[2]}; }
 
 ImuModelParams parse(const Config& c) {
-  c.choice("source", {"sim"}, "where samples come from (sim: modelled from GROUND_TRUTH)");
+  c.choice("source", {"sim"},
+           "where samples come from (sim: modelled from GROUND_TRUTH; on hardware the hedgehog's IMU is published by "
+           "ultrasonic with ultrasonic.marvelmind.publish_imu, as one tty has one reader, and imu is not run)");
   ImuModelParams p;
   p.rate_hz = c.number("rate_hz", 1, 2000, {"Hz", "sample rate"}, 200);
   p.accel_bias = arr3(

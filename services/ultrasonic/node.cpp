@@ -1,6 +1,7 @@
 #include "node.hpp"
 
 #include "beacon_model.hpp"
+#include "marvelmind_node.hpp"
 
 #include <tandem/channels.hpp>
 #include <tandem/input_checks.hpp>
@@ -49,8 +50,8 @@ std::string degenerate_geometry(const std::array<Eigen::Vector3d, 4>& beacons, d
 
 namespace {
 
-BeaconModelParams parse(const Config& c) {
-  c.choice("source", {"sim"}, "where fixes come from (sim: beacons modelled from GROUND_TRUTH)");
+// the simulated sensor's keys (source: sim)
+BeaconModelParams parse_sim(const Config& c) {
   BeaconModelParams p;
   auto b = c.numbers("beacons", 12, -100, 100, {"m", "the four stationary beacons, x y z each, in U"});
   for (int i = 0; i < 4; ++i)
@@ -88,7 +89,7 @@ BeaconModelParams parse(const Config& c) {
 
 class UltrasonicNode : public Node {
  public:
-  explicit UltrasonicNode(const Config& c) : model_(parse(c)) {}
+  explicit UltrasonicNode(const Config& c) : model_(parse_sim(c)) {}
   void start(NodeContext& ctx) override {
     ctx.advertise(channel::kUltrasonic);
     ctx.subscribe<pose_t>(channel::kGroundTruth, [this, &ctx](const pose_t& gt) {
@@ -109,10 +110,43 @@ class UltrasonicNode : public Node {
   PoseStreamCheck check_{channel::kGroundTruth};
 };
 
+// the top-level keys parse_sim reads, from its own schema
+std::vector<std::string> sim_keys() {
+  const Config root = Config::describe();
+  parse_sim(root.section("ultrasonic"));
+  std::vector<std::string> keys;
+  for (const KeyInfo& k : root.schema()) {
+    const std::string prefix = "ultrasonic.";
+    if (k.path.rfind(prefix, 0) != 0) continue;
+    const std::string key = k.path.substr(prefix.size(), k.path.find_first_of(".[", prefix.size()) - prefix.size());
+    if (keys.empty() || keys.back() != key) keys.push_back(key);
+  }
+  return keys;
+}
+
 }  // namespace
 
 NodeSpec ultrasonic_spec() {
-  return {"ultrasonic", [](const Config& c, const Config&) { return std::make_unique<UltrasonicNode>(c); }};
+  return {"ultrasonic", [](const Config& c, const Config&) -> std::unique_ptr<Node> {
+            const std::string source =
+                c.choice("source", {"sim", "marvelmind"},
+                         "where fixes come from (sim: beacons modelled from GROUND_TRUTH; marvelmind: a hedgehog on a "
+                         "serial port, ultrasonic.marvelmind)",
+                         std::nullopt);
+            if (c.describing()) {  // both sources' keys in the reference
+              auto sim = std::make_unique<UltrasonicNode>(c);
+              make_marvelmind_node(c);
+              return sim;
+            }
+            if (source == "sim") {
+              if (c.has("marvelmind")) c.fail("marvelmind", "is for source: marvelmind (this profile says sim)");
+              return std::make_unique<UltrasonicNode>(c);
+            }
+            for (const std::string& key : sim_keys())
+              if (c.has(key))
+                c.fail(key, "is for source: sim (the simulated beacons); marvelmind reads ultrasonic.marvelmind");
+            return make_marvelmind_node(c);
+          }};
 }
 
 }  // namespace tandem::ultrasonic

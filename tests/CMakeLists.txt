@@ -52,6 +52,14 @@ add_test(NAME bus_services_on_lcm_in_netns
 set_tests_properties(bus_services_on_lcm_in_netns PROPERTIES RUN_SERIAL TRUE)
 tandem_test_timeout(bus_services_on_lcm_in_netns 120)
 
+# the Marvelmind serial source through a pseudo-terminal: the real service and the EKF on the bus
+tandem_test_executable(tandem_bus_marvelmind_tests test_bus_marvelmind.cpp)
+add_dependencies(tandem_bus_marvelmind_tests tandem_ultrasonic tandem_ekf)
+add_test(NAME bus_marvelmind_pty_in_netns
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/netns.sh $<TARGET_FILE:tandem_bus_marvelmind_tests>)
+set_tests_properties(bus_marvelmind_pty_in_netns PROPERTIES RUN_SERIAL TRUE)
+tandem_test_timeout(bus_marvelmind_pty_in_netns 60)
+
 # the hardening findings, each message that once froze, crashed or stalled a service, on the bus
 tandem_test_executable(tandem_bus_hardening_tests test_bus_hardening.cpp)
 add_dependencies(tandem_bus_hardening_tests tandem_ekf tandem_imu tandem_ultrasonic tandem_sim_world

@@ -2,8 +2,10 @@
 // first byte picks the read sizes; the rest is the stream. Every byte must be accounted for, a
 // stream read in chunks must decode exactly as read at once, decoded values must be in the
 // protocol's ranges, and the clock must map every timestamp without overflow or a time after
-// delivery.
+// delivery. The source core (marvelmind_source.hpp) on the same chunks: every fix and IMU sample
+// finite, in range, measured no later than delivered, every packet published or counted.
 #include "ultrasonic/marvelmind_parser.hpp"
+#include "ultrasonic/marvelmind_source.hpp"
 
 #include <cmath>
 #include <cstddef>
@@ -58,14 +60,45 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
 
   Parser split;
   std::vector<Packet> in_chunks;
+  SourceParams params;
+  params.publish_imu = true;
+  params.imu_scale = {9.80665 / 16384, 0.001, 0};
+  params.address = chunking & 0x80 ? 0 : 7;
+  params.map_yaw = (chunking & 0x40) ? 0.5 : 0;
+  Source source(params);
+  SourceOutput out;
+  tandem::Utime host_time = 1765792800000000;
   uint32_t state = chunking * 2654435761u + 1;
   for (size_t pos = 0; pos < size;) {
     state = state * 1664525u + 1013904223u;
     const size_t n = std::min<size_t>(size - pos, 1 + (state >> 24) % (chunking % 64 + 1));
     split.feed(data + pos, n, in_chunks);
     check_accounting(split);
+    host_time += (state >> 8) % 20000;
+    source.feed(data + pos, n, host_time, out);
     pos += n;
   }
+  source.end_stream(host_time, out);
+  for (const auto& f : out.fixes) {
+    check(f.utime <= f.receive_utime && f.receive_utime <= host_time);
+    check(std::isfinite(f.position[0]) && std::isfinite(f.position[1]) && std::isfinite(f.position[2]));
+    check(std::hypot(f.position[0], f.position[1], f.position[2]) <= params.max_range_m);
+    check(params.address == 0 || f.address == params.address);
+    check((f.flags & kFlagCoordinatesUnavailable) == 0);
+  }
+  for (const auto& m : out.imus) {
+    check(m.utime <= host_time);
+    for (double v : m.linear_accel) check(std::abs(v) <= 32768 * params.imu_scale.accel_per_count);
+    const double* q = m.orientation;
+    check(std::abs(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3] - 1) < 1e-9);
+  }
+  int64_t source_dropped = 0;
+  for (const auto& [reason, count] : source.dropped()) source_dropped += reason == "truncated" ? 0 : count;
+  const auto& pc = source.parser_counters();
+  // every decoded packet was used or dropped by reason (the parser's drops happen before decoding)
+  check(source.accepted() + source_dropped - pc.bad_crc - pc.bad_length - pc.unknown_code -
+            pc.coordinates_unavailable ==
+        pc.positions + pc.raw_imu + pc.fused_imu);
   check(summary(at_once) == summary(in_chunks));
   check(whole.pending_bytes() == split.pending_bytes());
 

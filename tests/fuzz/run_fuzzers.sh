@@ -1,10 +1,15 @@
 #!/usr/bin/env bash
-# run_fuzzers.sh BUILD_DIR SECONDS — builds the libFuzzer targets with clang (address and
+# run_fuzzers.sh BUILD_DIR SECONDS [TARGET...] — builds the libFuzzer targets with clang (address and
 # undefined sanitizers) into BUILD_DIR/fuzz and runs each for SECONDS, seeded from the committed
-# log and profile and the Marvelmind test vector. Exit non-zero on a finding. Prints the
-# executions per target.
+# log and profile and Marvelmind frames of every decoded code (the issue's test vector among them).
+# TARGETs (decode, log_reader, config, marvelmind, ur_rtde) run only those, e.g. a long run of one:
+#   tests/fuzz/run_fuzzers.sh build 400 marvelmind
+# Exit non-zero on a finding. Prints the executions per target.
 set -euo pipefail
 BUILD="$(cd "$1" && pwd)" SECS="$2"
+shift 2
+targets=("$@")
+[ ${#targets[@]} -gt 0 ] || targets=(decode log_reader config marvelmind ur_rtde)
 ROOT="$(cd "$(dirname "$0")/../.." && pwd)"
 CXX="$(command -v clang++-14 || command -v clang++ || true)"
 [ -n "$CXX" ] || { echo "run_fuzzers: clang++ not found (Debian: clang-14)"; exit 1; }
@@ -23,7 +28,8 @@ build() {  # name sources... (links lcm and yaml-cpp)
 build fuzz_decode "$ROOT/tests/fuzz/fuzz_decode.cpp"
 build fuzz_log_reader "$ROOT/tests/fuzz/fuzz_log_reader.cpp" "$ROOT/common/src/log_io.cpp"
 build fuzz_config "$ROOT/tests/fuzz/fuzz_config.cpp" "$ROOT/common/src/config.cpp"
-build fuzz_marvelmind "$ROOT/tests/fuzz/fuzz_marvelmind.cpp" "$ROOT/services/ultrasonic/marvelmind_parser.cpp"
+build fuzz_marvelmind "$ROOT/tests/fuzz/fuzz_marvelmind.cpp" "$ROOT/services/ultrasonic/marvelmind_parser.cpp" \
+  "$ROOT/services/ultrasonic/marvelmind_source.cpp"
 build fuzz_ur_rtde "$ROOT/tests/fuzz/fuzz_ur_rtde.cpp" "$ROOT/services/arm/ur_rtde_protocol.cpp" \
   "$ROOT/services/arm/ur_rtde_client.cpp"
 
@@ -46,6 +52,31 @@ pkt = struct.pack('>HB', len(pkt) + 3, 0x55) + pkt
 msg = b'\x05hello\x04fake\x03'
 open(sys.argv[1], 'wb').write(b'\x57' + pkt + struct.pack('>HB', len(msg) + 3, 0x4d) + msg + pkt)
 PY
+# a frame of each other decoded code (positions in cm and with a 64-bit stamp, raw and fused IMU), so
+# the fuzzer starts inside every decoder instead of having to find a CRC for it
+python3 - "$seeds/marvelmind" <<'PY'
+import struct, sys
+def crc(b):
+    c = 0xFFFF
+    for x in b:
+        c ^= x
+        for _ in range(8):
+            c = (c >> 1) ^ 0xA001 if c & 1 else c >> 1
+    return c
+def frame(code, payload):
+    f = bytes([0xFF, 0x47]) + struct.pack('<HB', code, len(payload)) + payload
+    return f + struct.pack('<H', crc(f))
+frames = {
+    'cm': frame(0x0001, struct.pack('<IhhhBBH2x', 640, -150, 275, 31, 0, 12, 900)),
+    'mm64': frame(0x0081, struct.pack('<qiiiBBH2x', 1765792800123, 4000, -2500, 180, 2, 3, 123)),
+    'raw_imu': frame(0x0003, struct.pack('<9h6xI4x', 100, -200, 16384, 1, -2, 3, -300, 400, -500, 123456)),
+    'fused_imu': frame(0x0005, struct.pack('<3i10h2xI4x', 1500, -250, 90, 7071, 0, 0, -7071, 120, -340, 5, 981, -20,
+                                           9810, 654321)),
+}
+for name, f in frames.items():
+    open(f'{sys.argv[1]}/{name}', 'wb').write(b'\x05' + f)
+open(f'{sys.argv[1]}/all_codes', 'wb').write(b'\x11' + b''.join(frames.values()))
+PY
 python3 - "$ROOT/logs/dynamic_live.lcm" "$seeds/decode" <<'PY'
 import struct, sys
 data = open(sys.argv[1], 'rb').read()
@@ -64,7 +95,7 @@ while pos + 28 <= len(data) and len(seen) < 40:
 PY
 
 total=0
-for t in decode log_reader config marvelmind ur_rtde; do
+for t in "${targets[@]}"; do
   dir="$seeds/${t%_reader}"
   log="$OUT/fuzz_$t.log"
   # a fixed seed: the smoke run in ctest is the same every time (FUZZ_SEED=0 explores at random)

@@ -17,6 +17,7 @@ add_library(tandem_common
   src/status.cpp
   src/loop_host.cpp
   src/live_host.cpp
+  src/host_base.cpp
   src/service_main.cpp
   src/log_io.cpp
   src/cli.cpp

@@ -103,3 +103,51 @@ TEST_CASE("loop host: a node that watches an fd is refused with a clear error", 
   host.add_node("reader", std::make_unique<PipeReader>(p, stop, 100, -1));
   CHECK_THROWS_WITH(host.start(0), Catch::Contains("no file descriptors"));
 }
+
+namespace {
+// A timer that throws on its 3rd call and a one-shot that throws; stops the live host after 8 ticks.
+class FailingTimers : public tandem::Node {
+ public:
+  explicit FailingTimers(std::atomic<bool>* stop) : stop_(stop) {}
+  void start(tandem::NodeContext& ctx) override {
+    ctx_ = &ctx;
+    ctx.every(10'000, [this](tandem::Utime) {
+      if (++ticks == 3) throw std::runtime_error("tick three");
+      if (ticks >= 8 && stop_) *stop_ = true;
+    });
+    ctx.at(ctx.now() + 25'000, [](tandem::Utime) { throw std::runtime_error("one-shot"); });
+  }
+  int ticks = 0;
+  tandem::NodeContext* ctx_ = nullptr;
+
+ private:
+  std::atomic<bool>* stop_;
+};
+void check_failed_timers(const FailingTimers& n) {
+  CHECK(n.ticks >= 8);  // the timer went on after it threw
+  CHECK(n.ctx_->status().counter("timer_error") == 2);
+  const tandem::status_t s = n.ctx_->status().to_message(0);
+  CHECK(s.state == tandem::status_t::DEGRADED);
+  CHECK(std::string(s.message).find("timer failed: ") == 0);
+}
+}  // namespace
+
+TEST_CASE("live and loop host: a timer that throws is counted and reported the same way, its ticks go on",
+          "[live_host]") {
+  std::atomic<bool> stop{false};
+  auto live_node = std::make_unique<FailingTimers>(&stop);
+  const FailingTimers* live = live_node.get();
+  tandem::LiveHost live_host("memq://");
+  live_host.add_node("timers", std::move(live_node));
+  REQUIRE(live_host.run(stop) == 0);
+  check_failed_timers(*live);
+
+  auto loop_node = std::make_unique<FailingTimers>(nullptr);
+  const FailingTimers* loop = loop_node.get();
+  tandem::LoopHost loop_host;
+  loop_host.add_node("timers", std::move(loop_node));
+  loop_host.start(1'000'000);
+  loop_host.run_until(1'100'000);
+  check_failed_timers(*loop);
+  CHECK(loop->ticks == 10);
+}

@@ -11,6 +11,7 @@
 #include "vision/node.hpp"
 #include "wheel_odometry/node.hpp"
 
+#include <tandem/host_base.hpp>
 #include <tandem/service_main.hpp>
 
 #include <sstream>
@@ -37,14 +38,9 @@ const NodeSpec& node_spec(const std::string& name) {
 }
 
 Config check_profile(const std::string& path, const std::vector<std::string>& overrides, const std::string& nodes) {
-  Config profile = Config::load_file(path, overrides);
-  profile.refuse_unknown(profile_sections());
+  Config profile = load_profile(path, overrides);
   bus_url(profile);
-  for (const auto& spec : node_specs(nodes)) {
-    Config section = profile.section(spec.name);
-    spec.make(section, profile);
-    section.finish();
-  }
+  for (const auto& spec : node_specs(nodes)) make_node(spec, profile);
   // sections of services not checked here are not typos; `cell` and `arm_model` are checked by
   // the nodes that read them
   for (const auto& spec : all_node_specs()) profile.skip(spec.name);

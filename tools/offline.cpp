@@ -20,14 +20,10 @@ namespace {
 
 std::vector<std::string> add_nodes(LoopHost& host, const std::string& config, const std::vector<std::string>& overrides,
                                    const std::string& nodes) {
-  Config profile = Config::load_file(config, overrides);
-  profile.refuse_unknown(profile_sections());
+  const Config profile = load_profile(config, overrides);
   std::vector<std::string> names;
   for (const NodeSpec& spec : node_specs(nodes)) {
-    Config section = profile.section(spec.name);
-    auto node = spec.make(section, profile);
-    section.finish();
-    host.add_node(spec.name, std::move(node));
+    host.add_node(spec.name, make_node(spec, profile));
     names.push_back(spec.name);
   }
   return names;

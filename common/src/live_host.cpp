@@ -24,9 +24,9 @@ class LiveHost::Context : public NodeContext {
   Utime now() const override { return wall_utime(); }
   void every(Utime period, std::function<void(Utime)> fn) override {
     if (period <= 0) throw std::invalid_argument("timer period must be positive");
-    host_.add_timer(wall_utime() + period, period, std::move(fn));
+    host_.add_timer(this, wall_utime() + period, period, std::move(fn));
   }
-  void at(Utime when, std::function<void(Utime)> fn) override { host_.add_timer(when, 0, std::move(fn)); }
+  void at(Utime when, std::function<void(Utime)> fn) override { host_.add_timer(this, when, 0, std::move(fn)); }
   int watch_fd(int fd, std::function<void(Utime)> on_ready) override {
     return host_.add_watch(fd, this, std::move(on_ready));
   }
@@ -61,8 +61,7 @@ LiveHost::LiveHost(const std::string& lcm_url) : lcm_(lcm_url) {
 LiveHost::~LiveHost() = default;
 
 void LiveHost::add_node(const std::string& name, std::unique_ptr<Node> node) {
-  contexts_.push_back(std::make_unique<Context>(*this, name));
-  nodes_.push_back(std::move(node));
+  add(std::make_unique<Context>(*this, name), std::move(node));
 }
 
 void LiveHost::on_message(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
@@ -71,8 +70,8 @@ void LiveHost::on_message(const lcm::ReceiveBuffer* rbuf, const std::string& cha
   for (auto& fn : it->second) fn(static_cast<const uint8_t*>(rbuf->data), rbuf->data_size);
 }
 
-void LiveHost::add_timer(Utime due, Utime period, std::function<void(Utime)> fn) {
-  timers_.push_back(Timer{due, seq_++, period, std::make_shared<std::function<void(Utime)>>(std::move(fn))});
+void LiveHost::add_timer(NodeContext* ctx, Utime due, Utime period, std::function<void(Utime)> fn) {
+  timers_.push_back(Timer{due, seq_++, period, ctx, std::make_shared<std::function<void(Utime)>>(std::move(fn))});
   std::push_heap(timers_.begin(), timers_.end(), Later{});
 }
 
@@ -100,34 +99,22 @@ int LiveHost::wait_and_handle(int timeout_ms) {
     if (fds[i + 1].revents == 0) continue;
     const int id = polled[i].id;
     if (std::none_of(watches_.begin(), watches_.end(), [id](const FdWatch& w) { return w.id == id; })) continue;
-    try {
-      (*polled[i].fn)(wall_utime());
-    } catch (const std::exception& e) {
-      polled[i].ctx->status().count("fd_handler_error");
-      polled[i].ctx->status().set_state(status_t::DEGRADED, std::string("device read failed: ") + e.what());
-    }
+    polled[i].ctx->guarded("fd_handler_error", "device read", [&] { (*polled[i].fn)(wall_utime()); });
   }
   if (fds[0].revents != 0) return lcm_.handleTimeout(0);
   return 0;
 }
 
 int LiveHost::run(const std::atomic<bool>& stop) {
-  for (size_t i = 0; i < nodes_.size(); ++i) {
-    Context* ctx = contexts_[i].get();
-    nodes_[i]->start(*ctx);
-    ctx->every(kMicrosPerSecond, [ctx](Utime t) { ctx->publish(channel::kStatus, ctx->status().report(t)); });
-  }
+  start_nodes();
   while (!stop.load()) {
     Utime now = wall_utime();
     while (!timers_.empty() && timers_.front().due <= now) {
       std::pop_heap(timers_.begin(), timers_.end(), Later{});
       Timer t = timers_.back();
       timers_.pop_back();
-      try {
-        (*t.fn)(now);
-      } catch (const std::exception& e) {
-        spdlog::error("timer failed: {}", e.what());
-      }
+      if (!t.ctx->guarded("timer_error", "timer", [&] { (*t.fn)(now); }))
+        spdlog::error("{}: {}", t.ctx->status().service(), t.ctx->status().to_message(now).message);
       if (t.period > 0) {
         // Keep the cadence; if we fell far behind, skip ahead rather than burst.
         Utime next = t.due + t.period;

@@ -1,9 +1,5 @@
 #include "tandem/loop_host.hpp"
 
-#include <tandem/channels.hpp>
-
-#include <spdlog/spdlog.h>
-
 #include <algorithm>
 #include <stdexcept>
 #include <string>
@@ -18,7 +14,7 @@ class LoopHost::Context : public NodeContext {
     if (period <= 0) throw std::invalid_argument("timer period must be positive");
     auto tick = std::make_shared<std::function<void(Utime)>>();
     *tick = [this, period, fn, tick_weak = std::weak_ptr<std::function<void(Utime)>>(tick)](Utime due) {
-      fn(host_.now_);
+      guarded("timer_error", "timer", [&] { fn(host_.now_); });
       auto self = tick_weak.lock();
       if (self) host_.schedule(due + period, [self, due, period] { (*self)(due + period); });
     };
@@ -27,7 +23,8 @@ class LoopHost::Context : public NodeContext {
     host_.schedule(first, [tick, first] { (*tick)(first); });
   }
   void at(Utime when, std::function<void(Utime)> fn) override {
-    host_.schedule(std::max(when, host_.now_), [this, fn] { fn(host_.now_); });
+    host_.schedule(std::max(when, host_.now_),
+                   [this, fn] { guarded("timer_error", "timer", [&] { fn(host_.now_); }); });
   }
 
  protected:
@@ -55,23 +52,13 @@ LoopHost::~LoopHost() = default;
 
 void LoopHost::add_node(const std::string& name, std::unique_ptr<Node> node) {
   if (started_) throw std::logic_error("add_node after start");
-  contexts_.push_back(std::make_unique<Context>(*this, name));
-  nodes_.push_back(std::move(node));
+  add(std::make_unique<Context>(*this, name), std::move(node));
 }
 
 void LoopHost::start(Utime t0) {
   now_ = t0;
   started_ = true;
-  for (size_t i = 0; i < nodes_.size(); ++i) {
-    Context* ctx = contexts_[i].get();
-    nodes_[i]->start(*ctx);
-    ctx->every(kMicrosPerSecond, [this, ctx](Utime t) {
-      status_t m = ctx->status().report(t);
-      std::vector<uint8_t> bytes(static_cast<size_t>(m.getEncodedSize()));
-      m.encode(bytes.data(), 0, static_cast<int>(bytes.size()));
-      publish_from(channel::kStatus, bytes.data(), bytes.size());
-    });
-  }
+  start_nodes();
 }
 
 void LoopHost::schedule(Utime time, std::function<void()> fn) {
@@ -166,21 +153,21 @@ void LoopHost::drain() { run_until(now_); }
 
 std::set<std::string> LoopHost::advertised() const {
   std::set<std::string> out;
-  for (const auto& c : contexts_)
+  for (const auto& c : contexts())
     for (const auto& ch : c->advertised()) out.insert(ch);
   return out;
 }
 
 std::vector<std::pair<std::string, std::vector<std::string>>> LoopHost::starved() const {
   std::vector<std::pair<std::string, std::vector<std::string>>> out;
-  for (const auto& c : contexts_)
+  for (const auto& c : contexts())
     if (!c->subscribed().empty() && c->status().in() == 0 && c->status().dropped_bad_input() == 0)
       out.emplace_back(c->status().service(), c->subscribed());
   return out;
 }
 
 const StatusCounters* LoopHost::status_of(const std::string& name) const {
-  for (const auto& c : contexts_)
+  for (const auto& c : contexts())
     if (c->status().service() == name) return &c->status();
   return nullptr;
 }

@@ -51,12 +51,9 @@ int service_main(int argc, char** argv, const NodeSpec& spec) {
   std::unique_ptr<Node> node;
   std::string url;
   try {
-    Config profile = Config::load_file(config_path, overrides);
-    profile.refuse_unknown(profile_sections());
+    Config profile = load_profile(config_path, overrides);
     url = bus_url(profile);
-    Config section = profile.section(spec.name);
-    node = spec.make(section, profile);
-    section.finish();
+    node = make_node(spec, profile);
   } catch (const ConfigError& e) {
     std::cerr << spec.name << ": config error: " << e.what() << "\n";
     return 2;

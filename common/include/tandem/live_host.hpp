@@ -1,6 +1,7 @@
 #pragma once
 // Live host: nodes on a real LCM bus with the wall clock. Single-threaded: LCM callbacks and
 // timers run on the thread that calls run().
+#include <tandem/host_base.hpp>
 #include <tandem/node.hpp>
 
 #include <lcm/lcm-cpp.hpp>
@@ -13,7 +14,7 @@
 
 namespace tandem {
 
-class LiveHost {
+class LiveHost : public HostBase {
  public:
   // Throws std::runtime_error if the LCM URL cannot be opened.
   explicit LiveHost(const std::string& lcm_url);
@@ -28,14 +29,15 @@ class LiveHost {
   struct Timer {
     Utime due;
     uint64_t seq;
-    Utime period;  // 0: one-shot
+    Utime period;      // 0: one-shot
+    NodeContext* ctx;  // whose STATUS counts the callback's failures
     std::shared_ptr<std::function<void(Utime)>> fn;
   };
   struct Later {
     bool operator()(const Timer& a, const Timer& b) const { return a.due != b.due ? a.due > b.due : a.seq > b.seq; }
   };
   void on_message(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
-  void add_timer(Utime due, Utime period, std::function<void(Utime)> fn);
+  void add_timer(NodeContext* ctx, Utime due, Utime period, std::function<void(Utime)> fn);
   struct FdWatch {
     int id;
     int fd;
@@ -49,8 +51,6 @@ class LiveHost {
 
   lcm::LCM lcm_;
   std::map<std::string, std::vector<std::function<void(const uint8_t*, size_t)>>> subscribers_;
-  std::vector<std::unique_ptr<Context>> contexts_;
-  std::vector<std::unique_ptr<Node>> nodes_;
   std::vector<Timer> timers_;  // heap
   uint64_t seq_ = 0;
   std::vector<FdWatch> watches_;

@@ -2,6 +2,7 @@
 // In-process host with a virtual clock: simulation (timer-driven sources, as fast as the CPU
 // allows) and replay (events pushed from a log). Every delivery is ordered by (time, sequence),
 // so a run is deterministic.
+#include <tandem/host_base.hpp>
 #include <tandem/node.hpp>
 
 #include <deque>
@@ -15,15 +16,13 @@
 
 namespace tandem {
 
-class LoopHost {
+class LoopHost : public HostBase {
  public:
   // Called for every message delivered on the in-process bus, in delivery order.
   using Tap = std::function<void(const std::string& channel, const std::vector<uint8_t>& bytes, Utime time)>;
 
   LoopHost();
   ~LoopHost();
-  LoopHost(const LoopHost&) = delete;
-  LoopHost& operator=(const LoopHost&) = delete;
 
   void add_node(const std::string& name, std::unique_ptr<Node> node);
   void set_tap(Tap tap) { tap_ = std::move(tap); }
@@ -94,8 +93,6 @@ class LoopHost {
   std::vector<std::vector<Subscriber>> subscribers_;  // by channel id
   std::deque<std::vector<uint8_t>> payloads_;         // a deque: a buffer stays put while others are added
   std::vector<uint32_t> free_payloads_;
-  std::vector<std::unique_ptr<Context>> contexts_;
-  std::vector<std::unique_ptr<Node>> nodes_;
   Tap tap_;
 };
 

@@ -15,6 +15,7 @@
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace tandem {
@@ -51,21 +52,31 @@ class NodeContext {
   template <class T>
   void subscribe(const std::string& channel, std::function<void(const T&)> handler) {
     subscribed_.push_back(channel);
-    subscribe_raw(channel, [this, channel, handler](const uint8_t* data, size_t size) {
+    subscribe_raw(channel, [this, channel, handler, what = channel + " handler"](const uint8_t* data, size_t size) {
       T msg;
       if (!decode_bounded(msg, data, size)) {
         status_.drop_bad_input(channel + ": undecodable");
         return;
       }
       status_.count_in();
-      try {
-        handler(msg);
-      } catch (const std::exception& e) {
-        // never thrown through LCM's C callbacks; counted and reported instead
-        status_.count("handler_error");
-        status_.set_state(status_t::DEGRADED, channel + " handler failed: " + e.what());
-      }
+      // never thrown through LCM's C callbacks; counted and reported instead
+      guarded("handler_error", what, [&] { handler(msg); });
     });
+  }
+
+  // Runs fn(); an exception from it is counted under `counter` and reported on STATUS (DEGRADED,
+  // "<what> failed: <reason>"), never thrown on: the one rule for the hosts' calls into a node
+  // (message handlers, timers, fd callbacks). Returns false if fn threw.
+  template <class F>
+  bool guarded(std::string_view counter, std::string_view what, F&& fn) {
+    try {
+      fn();
+      return true;
+    } catch (const std::exception& e) {
+      status_.count(counter);
+      status_.set_state(status_t::DEGRADED, std::string(what) + " failed: " + e.what());
+      return false;
+    }
   }
 
   // Calls fn(now) every `period` from now on (first call at now()+period).
@@ -77,7 +88,7 @@ class NodeContext {
   // on_ready(now) on the host's thread whenever `fd` is readable, has hung up or failed, beside
   // the bus and the timers. The callback must read, or unwatch (a hung-up fd stays ready).
   // Returns an id for unwatch_fd. Exceptions from on_ready are counted ("fd_handler_error") and
-  // reported, never thrown out of the host. Hosts without descriptors (replay, simulated time)
+  // reported (guarded), never thrown out of the host. Hosts without descriptors (replay, simulated time)
   // throw std::logic_error: there a device source is fed its recorded bytes instead.
   virtual int watch_fd(int fd, std::function<void(Utime)> on_ready) {
     (void)fd;

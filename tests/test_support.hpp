@@ -3,6 +3,8 @@
 #include "evaluation.hpp"
 #include "offline.hpp"
 
+#include <tandem/cell_defaults.hpp>
+
 #include <cstdint>
 #include <filesystem>
 #include <string>
@@ -21,7 +23,7 @@ inline std::string out_path(const std::string& name) {
 }
 
 inline std::string simulate(const std::string& name, const std::vector<std::string>& overrides, double seconds = 52,
-                            const std::string& nodes = "sim_world,imu,ultrasonic,wheel_odometry,ekf") {
+                            const std::string& nodes = kBackupNodes) {
   SimOptions o;
   o.config = sim_profile();
   o.overrides = overrides;

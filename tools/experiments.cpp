@@ -6,6 +6,7 @@
 #include "offline.hpp"
 
 #include <tandem/bounded_decode.hpp>
+#include <tandem/cell_defaults.hpp>
 #include <tandem/channels.hpp>
 #include <tandem/ekf_state_t.hpp>
 #include <tandem/interaction_t.hpp>
@@ -32,8 +33,6 @@ namespace tandem {
 namespace {
 
 namespace fs = std::filesystem;
-
-const char* kBackupNodes = "sim_world,imu,ultrasonic,wheel_odometry,ekf";
 
 // ---------------------------------------------------------------------------------------------
 // What a report needs beyond evaluate_log: the EKF's 1-sigma from its covariance and the EKF's

@@ -1,5 +1,6 @@
 // tandem_status: listens to STATUS on the bus for a moment and prints one line per service.
 #include <tandem/bounded_decode.hpp>
+#include <tandem/cell_defaults.hpp>
 #include <tandem/channels.hpp>
 #include <tandem/status_t.hpp>
 #include <tandem/time.hpp>
@@ -34,7 +35,7 @@ const char* state_name(int8_t s) {
 
 int main(int argc, char** argv) {
   CLI::App app{"Print the latest STATUS of every tandem service on the bus"};
-  std::string url = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304";
+  std::string url = tandem::kDefaultBusUrl;
   double seconds = 2.5;
   bool counters = false;
   app.add_option("--lcm-url", url, "LCM URL")->capture_default_str();

@@ -2,6 +2,7 @@
 // Shared parts of tandem_bus_latency: options, child processes, the camera load, the receiver
 // thread and percentiles. bus_latency_main.cpp measures one hop (EKF_STATE -> ROBOT_POSITION),
 // chain_latency.cpp the chain IMU -> ... -> ARM_COMMAND (--chain).
+#include <tandem/cell_defaults.hpp>
 #include <tandem/channels.hpp>
 #include <tandem/image_t.hpp>
 #include <tandem/time.hpp>
@@ -36,7 +37,7 @@ inline volatile sig_atomic_t g_stop = 0;
 inline void on_signal(int) { g_stop = 1; }
 
 struct Options {
-  std::string url = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304";
+  std::string url = kDefaultBusUrl;
   std::string switcher, config, relay;
   std::string ekf, arm_control;  // --chain
   std::string log_dir = "/tmp";

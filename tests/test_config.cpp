@@ -12,6 +12,7 @@
 #include <functional>
 #include <map>
 #include <set>
+#include <sstream>
 
 using namespace tandem;
 using namespace tandem::test;
@@ -279,4 +280,28 @@ TEST_CASE("config describe: a key without a meaning or a unit is a problem, a de
   CHECK(s.number("required", 1, 5, {"m", "x"}) == 1);
   CHECK_NOTHROW(s.check(false, "required", "a cross-key check"));
   CHECK(s.sections("events", "a list").size() == 1);
+}
+
+TEST_CASE("config: the copies of the defaults outside C++ agree with cell_defaults.hpp") {
+  auto split = [](const std::string& list) {
+    std::set<std::string> out;
+    std::stringstream in(list);
+    for (std::string item; std::getline(in, item, ',');) out.insert(item);
+    return out;
+  };
+  // the sim profile's bus is the default one
+  CHECK(Config::load_file(sim_profile()).section("bus").string("lcm_url", "bus") == kDefaultBusUrl);
+  // supervisord's group: the cell's services and the recorder
+  std::ifstream conf(source_dir() + "/deploy/supervisord.conf");
+  std::string programs;
+  for (std::string line; std::getline(conf, line);)
+    if (line.rfind("programs=", 0) == 0) programs = line.substr(9);
+  std::set<std::string> cell = split(kCellNodes);
+  cell.insert("logger");
+  CHECK(split(programs) == cell);
+  // every service the registry knows is in the cell, in the cell's order
+  std::string registered;
+  for (const auto& spec : all_node_specs()) registered += (registered.empty() ? "" : ",") + spec.name;
+  CHECK(registered == kCellNodes);
+  for (const std::string& n : split(kBackupNodes)) CHECK(split(kCellNodes).count(n) == 1);
 }

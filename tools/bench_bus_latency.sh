@@ -28,7 +28,6 @@ fi
 pin=()
 if [ "$(nproc)" -ge 2 ]; then default_pin=0:1; else default_pin=; fi
 if [ -n "${TANDEM_BENCH_PIN-$default_pin}" ]; then pin=(--pin "${TANDEM_BENCH_PIN-$default_pin}"); fi
-# same URL as deploy/profiles/sim.yaml: the 4 MB receive buffer holds several camera frames
-url='udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304'
-# tests/netns.sh: unshare -n, lo up with multicast, 224.0.0.0/4 routed to lo
-exec "$root/tests/netns.sh" "$harness" --lcm-url "$url" "${pin[@]}" "$@"
+# the harness's bus is the default (cell_defaults.hpp, the sim profile's: a 4 MB receive buffer
+# holds several camera frames); tests/netns.sh: unshare -n, lo up with multicast, 224.0.0.0/4 to lo
+exec "$root/tests/netns.sh" "$harness" "${pin[@]}" "$@"

@@ -1,6 +1,7 @@
 // tandem_config: the configuration reference and the effective configuration of a profile.
 //   describe [SECTION]          every key: type, unit, default, range, meaning (docs/config.md)
 //   show PROFILE [--set k=v]    the profile as the services read it, every default filled in
+//   defaults [NAME]             cell_nodes, backup_nodes, bus_url (cell_defaults.hpp), for the scripts
 #include "node_registry.hpp"
 
 #include <tandem/cli.hpp>
@@ -22,7 +23,25 @@ int main(int argc, char** argv) {
   CLI::App* show = app.add_subcommand("show", "a profile's effective configuration (defaults filled in)");
   show->add_option("PROFILE", profile, "profile YAML")->required();
   show->add_option("--set", sets, "override a key: section.key=value (repeatable)");
+  std::string name;
+  CLI::App* defaults = app.add_subcommand("defaults", "the service lists and the default bus URL (for scripts)");
+  defaults->add_option("NAME", name, "only this one: cell_nodes, backup_nodes or bus_url");
   tandem::cli::parse(app, argc, argv);
+
+  if (defaults->parsed()) {
+    const std::pair<const char*, const char*> values[] = {{"cell_nodes", tandem::kCellNodes},
+                                                          {"backup_nodes", tandem::kBackupNodes},
+                                                          {"bus_url", tandem::kDefaultBusUrl}};
+    for (const auto& [key, value] : values) {
+      if (name.empty()) std::cout << key << " " << value << "\n";
+      if (name == key) std::cout << value << "\n";
+    }
+    if (name.empty() ||
+        std::any_of(std::begin(values), std::end(values), [&](const auto& v) { return name == v.first; }))
+      return 0;
+    std::cerr << "tandem_config defaults: unknown name '" << name << "' (cell_nodes, backup_nodes, bus_url)\n";
+    return tandem::cli::kUsageExit;
+  }
 
   if (describe->parsed()) {
     const auto& known = tandem::profile_sections();

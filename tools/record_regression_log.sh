@@ -8,7 +8,7 @@ ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 OUT="$(readlink -f "$1")" SECS="${2:-45}"
 BIN="${TANDEM_BUILD:-$ROOT/build}/bin" PROFILE="$ROOT/deploy/profiles/sim.yaml"
 if [ "${TANDEM_IN_NETNS:-0}" != 1 ]; then exec "$ROOT/tests/netns.sh" env TANDEM_IN_NETNS=1 "$0" "$@"; fi
-URL="udpm://239.255.76.67:7667?ttl=0"
+URL="$("$BIN/tandem_config" defaults bus_url)"
 pids=()
 lcm-logger -q -f --lcm-url="$URL" -c 'IMU|ULTRASONIC|GROUND_TRUTH|WHEEL_TICKS' "$OUT" & pids+=($!)
 "$BIN/tandem_imu" --config "$PROFILE" & pids+=($!)

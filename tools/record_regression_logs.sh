@@ -15,7 +15,7 @@ names=("$@")
 ALL=(ARM_COMMAND ARM_STATE CAMERA_IMAGE EKF_STATE GROUND_TRUTH IMU INTERACTION MARKER_DETECTION MOBILE_COMMAND
   ROBOT_POSITION STATUS ULTRASONIC WHEEL_ODOMETRY WHEEL_TICKS)
 BACKUP=sim_world,imu,ultrasonic
-CELL=sim_world,imu,ultrasonic,wheel_odometry,ekf,camera,vision,switcher,arm,arm_control
+CELL="$("$BIN/tandem_config" defaults cell_nodes)"
 
 # record NAME NODES SECONDS "KEEP CHANNELS" [--set k=v ...]
 record() {

@@ -15,7 +15,7 @@ nodes_of() {  # the tandem@NODE.service instances a target wants, comma-separate
 arm="$(nodes_of tandem-arm-pc.target)"
 robot="$(nodes_of tandem-robot-pc.target)"
 [ "$arm" = ekf,switcher,camera,vision,arm,arm_control ] || fail "tandem-arm-pc.target starts '$arm'"
-[ "$robot" = imu,ultrasonic ] || fail "tandem-robot-pc.target starts '$robot'"
+[ "$robot" = ultrasonic ] || fail "tandem-robot-pc.target starts '$robot'"
 for nodes in "$arm" "$robot" wheel_odometry; do
   "$BUILD/bin/tandem_check_config" --config "$profile" --nodes "$nodes" || fail "hardware.yaml does not load for $nodes"
   echo "ok   hardware.yaml loads for $nodes"

@@ -36,7 +36,7 @@ grep -qF -- "-s $prefix/var/log/tandem/tandem-" "$prefix/lib/systemd/system/tand
 if command -v systemd-analyze >/dev/null; then
   units="$prefix/lib/systemd/system"
   for u in tandem.target tandem-arm-pc.target tandem-robot-pc.target tandem-logger.service tandem@ekf.service \
-    tandem@imu.service; do
+    tandem@ultrasonic.service; do
     (cd "$units" && SYSTEMD_UNIT_PATH="$units:" systemd-analyze verify "$u") >"$work/verify" 2>&1 || true
     [ ! -s "$work/verify" ] || fail "systemd-analyze verify $u: $(cat "$work/verify")"
   done

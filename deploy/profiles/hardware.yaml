@@ -1,13 +1,8 @@
 # tandem profile "hardware": the real cell of the paper (Sect. 5.1) on two hosts. The robot PC
-# (on the TurtleBot3 Burger) runs imu and ultrasonic on its Marvelmind hedgehog; the arm PC runs
+# (on the TurtleBot3 Burger) runs ultrasonic on its Marvelmind hedgehog (positions and IMU); the arm PC runs
 # ekf, switcher, camera (the eye-in-hand USB camera), vision, arm (the UR10e) and arm_control.
 # Both PCs use the same copy of this file as /etc/tandem/profile.yaml (README, "Running on the real
 # cell"). Every section spells out what the real cell needs; docs/config.md lists every key.
-#
-# TODO (hardware sources, not in this release yet; each line is marked TODO below):
-#   - imu.source: marvelmind         the hedgehog's IMU over USB serial (plus its device and baud keys)
-#   - ultrasonic.source: marvelmind  the hedgehog's positions over USB serial (device, baud rate)
-# Until they are set, those two services run their simulators: do not start them on the cell.
 #
 # Values marked MEASURE or CALIBRATE are this cell's: replace them with what you measure
 # (beacon positions, T_U_B) and what `tandem calibrate` gives (the camera's intrinsics, T_E_C).
@@ -41,22 +36,34 @@ cell:
     side_m: 0.10
     plate_side_m: 0.14
 
-# TODO(marvelmind): source: marvelmind. The hedgehog is the mobile beacon with its own IMU.
+# Not run on the cell: one serial port has one reader, so the hedgehog's IMU packets are published
+# on IMU by the ultrasonic service (ultrasonic.marvelmind.publish_imu). For a dry run off the cell.
 imu:
   source: sim
   rate_hz: 200
   yaw_offset: 0.0                   # rad: the IMU's yaw reference against U
   gravity: 9.80665
 
-# TODO(marvelmind): source: marvelmind. The beacon map set up in the Marvelmind Dashboard in U.
+# The hedgehog (the mobile beacon on the robot) over USB serial: its positions on ULTRASONIC at
+# its packet rate, its IMU on IMU. The beacon map, set up in the Marvelmind Dashboard, is U
+# (README, beacon map): map_origin and map_yaw stay 0 when it is entered in U's coordinates.
 ultrasonic:
-  source: sim
-  # MEASURE: the four stationary beacons at the corners of the 1.6 m x 1.6 m table, x y z (m, U),
-  # in the order 1: origin, 2: along +x, 3: the far corner, 4: along -y (README, beacon map)
-  beacons: [0.0, 0.0, 0.35,  1.6, 0.0, 0.35,  1.6, -1.6, 0.35,  0.0, -1.6, 0.35]
-  mobile_offset: [0.0, 0.0, 0.19]   # MEASURE: the hedgehog on the robot (M)
-  rate_hz: 3.65                     # the paper's measured update rate
-  address: 9                        # the hedgehog's address in the Dashboard
+  source: marvelmind
+  marvelmind:
+    device: "/dev/ttyACM0"          # better a stable path: /dev/serial/by-id/usb-Marvelmind_...
+    baud: 115200                    # the Dashboard's setting for the hedgehog's USB stream
+    reopen_s: 0.5                   # an unplugged hedgehog is looked for again this often
+    address: 9                      # the hedgehog's address in the Dashboard (0: any)
+    map_origin: [0.0, 0.0, 0.0]     # m, the beacon map's origin in U
+    map_yaw: 0.0                    # rad
+    max_range_m: 5.0                # farther from U's origin than the cell: absurd, dropped
+    latency_s: 0.0                  # MEASURE: a known fixed delay of the positions (manual 9.4)
+    publish_imu: true               # the hedgehog's IMU on IMU; the imu service is not run
+    imu:
+      accel_per_count: 0.00980665   # CHECK: m/s^2 per count (1 mg at +-2 g), the hedgehog's IMU datasheet
+      gyro_per_count: 0.00015271631 # CHECK: rad/s per count (8.75 mdps at +-250 dps)
+      tick_s: 0.001                 # CHECK: the IMU packets' timestamp in ms
+      orientation_max_age_s: 0.1
 
 # TurtleBot3 Burger's nominal geometry, for when its base publishes WHEEL_TICKS
 wheel_odometry:

@@ -87,6 +87,14 @@ class FastNormal {
 
   uint64_t next() { return step(s_[0], s_[1], s_[2], s_[3]); }
 
+  // For a generator of several streams at once (the renderer's SIMD rows): the state a seed
+  // gives, the layers' tables, and the ziggurat's rare path for a draw (hz, iz) outside its
+  // layer's rectangle, continued with this generator's bits.
+  const std::array<uint64_t, 4>& state() const { return s_; }
+  static const uint32_t* layer_bounds() { return tables().kn.data(); }
+  static const float* layer_widths() { return tables().wn.data(); }
+  float rejected(int32_t hz, unsigned iz) { return tail(hz, iz); }
+
  private:
   // xoshiro256+: the output, and the state one step on
   static uint64_t step(uint64_t& s0, uint64_t& s1, uint64_t& s2, uint64_t& s3) {

@@ -9,6 +9,10 @@
 #ifdef __SSE2__
 #include <emmintrin.h>
 #endif
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define TANDEM_AVX2_DISPATCH 1
+#endif
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -86,6 +90,113 @@ void texel_coordinates(const float* g, const float* x, const float* y, int n, in
   }
 }
 
+#ifdef TANDEM_AVX2_DISPATCH
+// The background's row, eight pixels at a time, where the CPU has AVX2 (chosen at run time; the
+// build targets plain x86-64): texel_coordinates() and texel_from() in one pass, the texture's
+// four look-ups of a pixel as two 32-bit gathers (a texel and its right neighbour each), the same
+// operations in the same order. Returns how many pixels it did (a multiple of 8).
+__attribute__((target("avx2"))) int background_row_avx2(const float* g, const float* x, const float* y,
+                                                        const uint16_t* tex, const float* gain, int n, float* out,
+                                                        float* lit) {
+  const __m256 g00 = _mm256_set1_ps(g[0]), g01 = _mm256_set1_ps(g[1]), g02 = _mm256_set1_ps(g[2]),
+               g10 = _mm256_set1_ps(g[3]), g11 = _mm256_set1_ps(g[4]), g12 = _mm256_set1_ps(g[5]),
+               g20 = _mm256_set1_ps(g[6]), g21 = _mm256_set1_ps(g[7]), g22 = _mm256_set1_ps(g[8]);
+  const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.f), floor_grey = _mm256_set1_ps(60.f);
+  const __m256 last = _mm256_set1_ps(static_cast<float>(kTableTexPx - 1)), scale = _mm256_set1_ps(1.f / 256);
+  const __m256i row = _mm256_set1_epi32(kTableTexPx), low = _mm256_set1_epi32(0xffff);
+  const int* base = reinterpret_cast<const int*>(tex);
+  int u = 0;
+  for (; u + 8 <= n; u += 8) {
+    const __m256 xs = _mm256_loadu_ps(x + u), ys = _mm256_loadu_ps(y + u);
+    const __m256 qz = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(g20, xs), _mm256_mul_ps(g21, ys)), g22);
+    const __m256 inv = _mm256_div_ps(one, qz);
+    const __m256 pu =
+        _mm256_mul_ps(_mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(g00, xs), _mm256_mul_ps(g01, ys)), g02), inv);
+    const __m256 pv =
+        _mm256_mul_ps(_mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(g10, xs), _mm256_mul_ps(g11, ys)), g12), inv);
+    // on the table: the ray ahead, both coordinates in [0, last)
+    const __m256 inside = _mm256_and_ps(
+        _mm256_and_ps(_mm256_cmp_ps(qz, zero, _CMP_GT_OQ),
+                      _mm256_and_ps(_mm256_cmp_ps(pu, zero, _CMP_GE_OQ), _mm256_cmp_ps(pv, zero, _CMP_GE_OQ))),
+        _mm256_and_ps(_mm256_cmp_ps(pu, last, _CMP_LT_OQ), _mm256_cmp_ps(pv, last, _CMP_LT_OQ)));
+    const __m256i in = _mm256_castps_si256(inside);
+    const __m256i iu = _mm256_and_si256(_mm256_cvttps_epi32(pu), in),
+                  iv = _mm256_and_si256(_mm256_cvttps_epi32(pv), in);
+    const __m256 fu = _mm256_sub_ps(pu, _mm256_cvtepi32_ps(iu)), fv = _mm256_sub_ps(pv, _mm256_cvtepi32_ps(iv));
+    const __m256i idx = _mm256_add_epi32(_mm256_mullo_epi32(iv, row), iu);
+    // texels idx and idx + 1, and the row below (2-byte texels: scale 2)
+    const __m256i p = _mm256_mask_i32gather_epi32(_mm256_setzero_si256(), base, idx, in, 2);
+    const __m256i q = _mm256_mask_i32gather_epi32(_mm256_setzero_si256(), base, _mm256_add_epi32(idx, row), in, 2);
+    const __m256 p0 = _mm256_cvtepi32_ps(_mm256_and_si256(p, low)), p1 = _mm256_cvtepi32_ps(_mm256_srli_epi32(p, 16));
+    const __m256 q0 = _mm256_cvtepi32_ps(_mm256_and_si256(q, low)), q1 = _mm256_cvtepi32_ps(_mm256_srli_epi32(q, 16));
+    const __m256 gu = _mm256_sub_ps(one, fu), gv = _mm256_sub_ps(one, fv);
+    const __m256 top = _mm256_add_ps(_mm256_mul_ps(gu, p0), _mm256_mul_ps(fu, p1));
+    const __m256 bottom = _mm256_add_ps(_mm256_mul_ps(gu, q0), _mm256_mul_ps(fu, q1));
+    const __m256 value = _mm256_mul_ps(_mm256_add_ps(_mm256_mul_ps(gv, top), _mm256_mul_ps(fv, bottom)), scale);
+    const __m256 albedo = _mm256_blendv_ps(floor_grey, value, inside);  // the floor beyond the table
+    _mm256_storeu_ps(out + u, albedo);
+    _mm256_storeu_ps(lit + u, _mm256_mul_ps(albedo, _mm256_loadu_ps(gain + u)));
+  }
+  return u;
+}
+#endif
+
+#ifdef TANDEM_AVX2_DISPATCH
+// n standard normal deviates (n a multiple of 8) from eight xoshiro256+ streams seeded from
+// `seed` (FastNormal's seeding), four 64-bit lanes to a register, and FastNormal's ziggurat: the
+// layer test of eight draws at once; the rare draws outside their layer's rectangle are finished
+// one by one by FastNormal's own path with the bits of a ninth stream. The distribution of
+// FastNormal::fill, another sequence.
+// xoshiro256+ in four 64-bit lanes: the outputs, and the states one step on
+__attribute__((target("avx2"))) inline __m256i xoshiro_step(__m256i& s0, __m256i& s1, __m256i& s2, __m256i& s3) {
+  const __m256i x = _mm256_add_epi64(s0, s3), t = _mm256_slli_epi64(s1, 17);
+  s2 = _mm256_xor_si256(s2, s0);
+  s3 = _mm256_xor_si256(s3, s1);
+  s1 = _mm256_xor_si256(s1, s2);
+  s0 = _mm256_xor_si256(s0, s3);
+  s2 = _mm256_xor_si256(s2, t);
+  s3 = _mm256_or_si256(_mm256_slli_epi64(s3, 45), _mm256_srli_epi64(s3, 19));
+  return x;
+}
+
+__attribute__((target("avx2"))) void normals_avx2(uint64_t seed, float* out, int n) {
+  alignas(32) uint64_t st[4][8];
+  for (int lane = 0; lane < 8; ++lane) {
+    const FastNormal seeded(seed * 9 + static_cast<uint64_t>(lane));
+    for (int k = 0; k < 4; ++k) st[k][lane] = seeded.state()[k];
+  }
+  FastNormal rare(seed * 9 + 8);
+  const auto* lanes = reinterpret_cast<const __m256i*>(&st[0][0]);  // st[k] is lanes[2k], lanes[2k + 1]
+  __m256i a0 = _mm256_load_si256(lanes + 0), a1 = _mm256_load_si256(lanes + 2), a2 = _mm256_load_si256(lanes + 4),
+          a3 = _mm256_load_si256(lanes + 6);
+  __m256i b0 = _mm256_load_si256(lanes + 1), b1 = _mm256_load_si256(lanes + 3), b2 = _mm256_load_si256(lanes + 5),
+          b3 = _mm256_load_si256(lanes + 7);
+  const int* kn = reinterpret_cast<const int*>(FastNormal::layer_bounds());
+  const float* wn = FastNormal::layer_widths();
+  const __m256i layer = _mm256_set1_epi32(127), sign = _mm256_set1_epi32(INT32_MIN);
+  for (int i = 0; i + 8 <= n; i += 8) {
+    const __m256 xa = _mm256_castsi256_ps(xoshiro_step(a0, a1, a2, a3)),
+                 xb = _mm256_castsi256_ps(xoshiro_step(b0, b1, b2, b3));
+    // the eight draws' high halves (hz) and the low halves' 7 bits (iz), as FastNormal splits them
+    const __m256i hz = _mm256_castps_si256(_mm256_shuffle_ps(xa, xb, _MM_SHUFFLE(3, 1, 3, 1)));
+    const __m256i iz = _mm256_and_si256(_mm256_castps_si256(_mm256_shuffle_ps(xa, xb, _MM_SHUFFLE(2, 0, 2, 0))), layer);
+    // |hz| < kn[iz] as unsigned numbers (|INT32_MIN| is 2^31)
+    const __m256i bound = _mm256_i32gather_epi32(kn, iz, 4);
+    const __m256i inside =
+        _mm256_cmpgt_epi32(_mm256_xor_si256(bound, sign), _mm256_xor_si256(_mm256_abs_epi32(hz), sign));
+    _mm256_storeu_ps(out + i, _mm256_mul_ps(_mm256_cvtepi32_ps(hz), _mm256_i32gather_ps(wn, iz, 4)));
+    const int outside = ~_mm256_movemask_ps(_mm256_castsi256_ps(inside)) & 0xff;
+    if (outside) {
+      alignas(32) int32_t h[8], z[8];
+      _mm256_store_si256(reinterpret_cast<__m256i*>(h), hz);
+      _mm256_store_si256(reinterpret_cast<__m256i*>(z), iz);
+      for (int lane = 0; lane < 8; ++lane)
+        if (outside >> lane & 1) out[i + lane] = rare.rejected(h[lane], static_cast<unsigned>(z[lane]));
+    }
+  }
+}
+#endif
+
 // z[u] = lit[u] + sigma(lit[u]) * z[u] with sigma^2 = read2 + shot2 * max(lit, 0): four at a
 // time where SSE is (the same operations, the same results: sqrt rounds correctly)
 void add_noise(const float* lit, float* z, int n, float read2, float shot2) {
@@ -118,29 +229,31 @@ void* alloc_huge(size_t bytes) {
 }
 }  // namespace detail
 
-cv::Mat undistorted_grid(const CameraIntrinsics& c, int s) {
-  const int W = c.width * s, H = c.height * s;
-  cv::Mat out(H, W, CV_64FC2);
+void undistort_rows(const CameraIntrinsics& c, int s, int v0, int v1, cv::Mat& out) {
+  const int W = c.width * s;
   auto pixel = [s](int i) { return (i + 0.5) / s - 0.5; };
   std::vector<double> k(c.distortion);
   k.resize(std::max<size_t>(k.size(), 5), 0.0);
   const bool plumb_bob = std::all_of(k.begin() + 5, k.end(), [](double x) { return x == 0; });
-  if (!plumb_bob) {  // the rational model: OpenCV's iteration
+  if (!plumb_bob) {  // the rational model: OpenCV's iteration, each point on its own
     std::vector<cv::Point2d> pix, und;
-    pix.reserve(static_cast<size_t>(W) * H);
-    for (int v = 0; v < H; ++v)
+    pix.reserve(static_cast<size_t>(W) * static_cast<size_t>(v1 - v0));
+    for (int v = v0; v < v1; ++v)
       for (int u = 0; u < W; ++u) pix.emplace_back(pixel(u), pixel(v));
     cv::undistortPoints(pix, und, cv::Mat(c.K), c.distortion, cv::noArray(), cv::noArray(),
                         cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 20, 1e-10));
-    std::memcpy(out.data, und.data(), und.size() * sizeof(cv::Point2d));
-    return out;
+    for (int v = v0; v < v1; ++v)
+      std::memcpy(static_cast<void*>(out.ptr(v)), und.data() + static_cast<size_t>(v - v0) * W,
+                  W * sizeof(cv::Point2d));
+    return;
   }
   // Plumb-bob: Newton's method on the distortion (analytic Jacobian), each pixel started from its
   // left neighbour's solution moved by the neighbours' last step, so that two iterations
-  // usually suffice; stopped after a step below 1e-10 (what is left is of its square).
+  // usually suffice; stopped after a step below 1e-10 (what is left is of its square). Rows do
+  // not depend on each other: a row is the same computed alone or with the grid.
   const double k1 = k[0], k2 = k[1], p1 = k[2], p2 = k[3], k3 = k[4];
   const double fx = c.K(0, 0), fy = c.K(1, 1), cx = c.K(0, 2), cy = c.K(1, 2), skew = c.K(0, 1);
-  cv::parallel_for_(cv::Range(0, H), [&](const cv::Range& rows) {
+  cv::parallel_for_(cv::Range(v0, v1), [&](const cv::Range& rows) {
     for (int v = rows.start; v < rows.end; ++v) {
       auto* row = out.ptr<cv::Vec2d>(v);
       const double yd = (pixel(v) - cy) / fy;
@@ -173,15 +286,23 @@ cv::Mat undistorted_grid(const CameraIntrinsics& c, int s) {
       }
     }
   });
+}
+
+cv::Mat undistorted_grid(const CameraIntrinsics& c, int s) {
+  cv::Mat out(c.height * s, c.width * s, CV_64FC2);
+  undistort_rows(c, s, 0, out.rows, out);
   return out;
 }
 
 MarkerRenderer::MarkerRenderer(const SceneParams& p)
     : p_(p), rng_(p.seed), noise_rng_(p.seed * 2654435761ULL + 1), noise_seed_(p.seed * 0x9e3779b97f4a7c15ULL + 3) {
   const int W = p.camera.width, H = p.camera.height, s = std::max(1, p.supersample);
-  // one ray per sub-pixel and one per pixel centre, through the inverse of the distortion model
-  rays_ = undistorted_grid(p.camera, s);
+  // one ray per pixel centre, through the inverse of the distortion model; the rays of the
+  // sub-pixels only for the rows a plate is traced in, when it first is (most frames trace the
+  // plate in a fraction of the rows: 20 MB of rays are not computed or touched at set-up)
   rays1_ = undistorted_grid(p.camera, 1);
+  rays_.create(H * s, W * s, CV_64FC2);
+  rays_done_.assign(static_cast<size_t>(H), 0);
   std::vector<cv::Mat> xy;
   cv::split(rays1_, xy);
   xy[0].convertTo(ray_x_, CV_32F);
@@ -191,37 +312,42 @@ MarkerRenderer::MarkerRenderer(const SceneParams& p)
   cv::aruco::drawMarker(dict, p.marker_id, dict->markerSize + 2, marker_img_, 1);
 
   // table: smooth blotches and grain, seeded
-  cv::Mat noise(kTableTexPx / 20, kTableTexPx / 20, CV_32F), table_tex;
+  cv::Mat noise(kTableTexPx / 20, kTableTexPx / 20, CV_32F), blotches;
   for (int i = 0; i < noise.rows; ++i)
     for (int j = 0; j < noise.cols; ++j) noise.at<float>(i, j) = static_cast<float>(rng_.uniform(-1, 1));
-  cv::resize(noise, table_tex, cv::Size(kTableTexPx, kTableTexPx), 0, 0, cv::INTER_CUBIC);
+  cv::resize(noise, blotches, cv::Size(kTableTexPx, kTableTexPx), 0, 0, cv::INTER_CUBIC);
+  // the grain: white noise, a generator per row (rows in parallel, the same texture whatever the
+  // threads), blurred
   cv::Mat grain(kTableTexPx, kTableTexPx, CV_32F);
-  for (int i = 0; i < grain.rows; ++i)
-    for (int j = 0; j < grain.cols; ++j) grain.at<float>(i, j) = static_cast<float>(rng_.normal(1.0));
+  const uint64_t grain_seed = p.seed * 0xd1b54a32d192ed03ULL + 7;
+  cv::parallel_for_(cv::Range(0, kTableTexPx), [&](const cv::Range& rows) {
+    for (int i = rows.start; i < rows.end; ++i)
+      FastNormal(grain_seed + static_cast<uint64_t>(i)).fill(grain.ptr<float>(i), kTableTexPx);
+  });
   cv::GaussianBlur(grain, grain, cv::Size(0, 0), 1.5);
-  table_tex = 120.f + 25.f * table_tex + 6.f * grain;
-  // wood-like stripes
-  // sin(j * 0.05 + phase(i)) by the angle sum: two tables instead of a sine per texel
-  std::vector<double> sin_j(static_cast<size_t>(table_tex.cols)), cos_j(sin_j.size());
-  for (int j = 0; j < table_tex.cols; ++j) {
-    sin_j[static_cast<size_t>(j)] = std::sin(j * 0.05);
-    cos_j[static_cast<size_t>(j)] = std::cos(j * 0.05);
+  // wood-like stripes: sin(j * 0.05 + phase(i)) by the angle sum, two tables instead of a sine
+  // per texel; then in 1/256 grey levels, 2 bytes a texel: the part of the table a frame sees
+  // stays in the CPU's cache between frames
+  std::vector<float> sin_j(static_cast<size_t>(kTableTexPx)), cos_j(sin_j.size());
+  for (int j = 0; j < kTableTexPx; ++j) {
+    sin_j[static_cast<size_t>(j)] = static_cast<float>(8 * std::sin(j * 0.05));
+    cos_j[static_cast<size_t>(j)] = static_cast<float>(8 * std::cos(j * 0.05));
   }
-  for (int i = 0; i < table_tex.rows; ++i) {
-    float* row = table_tex.ptr<float>(i);
-    const double phase = 3 * std::sin(i * 0.004), sp = std::sin(phase), cp = std::cos(phase);
-    for (int j = 0; j < table_tex.cols; ++j)
-      row[j] += 8.f * static_cast<float>(sin_j[static_cast<size_t>(j)] * cp + cos_j[static_cast<size_t>(j)] * sp);
-  }
-  // in 1/256 grey levels, 2 bytes a texel: the part of the table a frame sees then stays in the
-  // CPU's cache between frames
   table_ = HugeBuffer<uint16_t>(static_cast<size_t>(kTableTexPx) * kTableTexPx);
-  auto fixed = [](float albedo) { return static_cast<uint16_t>(std::clamp(albedo * 256.f + 0.5f, 0.f, 65535.f)); };
-  for (int i = 0; i < kTableTexPx; ++i) {
-    const float* row = table_tex.ptr<float>(i);
-    uint16_t* out = &table_[static_cast<size_t>(i) * kTableTexPx];
-    for (int j = 0; j < kTableTexPx; ++j) out[j] = fixed(row[j]);
-  }
+  cv::parallel_for_(cv::Range(0, kTableTexPx), [&](const cv::Range& rows) {
+    for (int i = rows.start; i < rows.end; ++i) {
+      const float* b = blotches.ptr<float>(i);
+      const float* g = grain.ptr<float>(i);
+      const double phase = 3 * std::sin(i * 0.004);
+      const float sp = static_cast<float>(std::sin(phase)), cp = static_cast<float>(std::cos(phase));
+      uint16_t* out = &table_[static_cast<size_t>(i) * kTableTexPx];
+      for (int j = 0; j < kTableTexPx; ++j) {
+        const float albedo = 120.f + 25.f * b[j] + 6.f * g[j] +
+                             (sin_j[static_cast<size_t>(j)] * cp + cos_j[static_cast<size_t>(j)] * sp);
+        out[j] = static_cast<uint16_t>(std::clamp(albedo * 256.f + 0.5f, 0.f, 65535.f));
+      }
+    }
+  });
 
   gain_ = cv::Mat(H, W, CV_32F);
   const double r_max = std::hypot(W / 2.0, H / 2.0);
@@ -381,6 +507,7 @@ std::vector<std::optional<Eigen::Isometry3d>> MarkerRenderer::exposure_poses(con
 cv::Mat MarkerRenderer::render_full_frame(const FrameRequest& f) {
   const int W = p_.camera.width, H = p_.camera.height;
   cv::Mat acc = cv::Mat::zeros(H, W, CV_32F);
+  ensure_subpixel_rays(0, H);
   const auto poses = exposure_poses(f);
   for (const auto& T : poses) accumulate(f.T_C_U, T, f.occluder, T ? plate_box(*T) : cv::Rect(), acc);
   acc /= static_cast<float>(poses.size());
@@ -406,6 +533,9 @@ void MarkerRenderer::update_background(const Eigen::Isometry3d& T_C_U) {
   const int W = p_.camera.width;
   background_.create(p_.camera.height, W, CV_32F);
   background_lit_.create(p_.camera.height, W, CV_32F);
+#ifdef TANDEM_AVX2_DISPATCH
+  static const bool have_avx2 = __builtin_cpu_supports("avx2");
+#endif
   cv::parallel_for_(cv::Range(0, background_.rows), [&](const cv::Range& rows) {
     // locals and restrict: the build has no strict aliasing, and the compiler would reload them
     const float g00 = G(0, 0), g01 = G(0, 1), g02 = G(0, 2), g10 = G(1, 0), g11 = G(1, 1), g12 = G(1, 2), g20 = G(2, 0),
@@ -418,16 +548,23 @@ void MarkerRenderer::update_background(const Eigen::Isometry3d& T_C_U) {
     float* __restrict fu = frac_u.data();
     float* __restrict fv = frac_v.data();
     for (int v = rows.start; v < rows.end; ++v) {
-      texel_coordinates(g, ray_x_.ptr<float>(v), ray_y_.ptr<float>(v), W, idx, fu, fv);
-      float* __restrict out = background_.ptr<float>(v);
-      float* __restrict lit = background_lit_.ptr<float>(v);
-      const float* __restrict gain = gain_.ptr<float>(v);
+      int done = 0;  // pixels of the row done eight at a time
+#ifdef TANDEM_AVX2_DISPATCH
+      if (have_avx2)
+        done = background_row_avx2(g, ray_x_.ptr<float>(v), ray_y_.ptr<float>(v), tex, gain_.ptr<float>(v), W,
+                                   background_.ptr<float>(v), background_lit_.ptr<float>(v));
+#endif
+      const int n = W - done;
+      texel_coordinates(g, ray_x_.ptr<float>(v) + done, ray_y_.ptr<float>(v) + done, n, idx, fu, fv);
+      float* __restrict out = background_.ptr<float>(v) + done;
+      float* __restrict lit = background_lit_.ptr<float>(v) + done;
+      const float* __restrict gain = gain_.ptr<float>(v) + done;
       // The look-ups walk the texture along a line at any angle: down a column each is a new
       // cache line that the hardware prefetchers do not foresee, so they are prefetched here a
       // few dozen pixels ahead (the coordinates are known), both rows of the bilinear look-up.
       constexpr int kAhead = 24;
-      for (int u = 0; u < W; ++u) {
-        if (u + kAhead < W && idx[u + kAhead] >= 0) {
+      for (int u = 0; u < n; ++u) {
+        if (u + kAhead < n && idx[u + kAhead] >= 0) {
           __builtin_prefetch(tex + idx[u + kAhead]);
           __builtin_prefetch(tex + idx[u + kAhead] + kTableTexPx);
         }
@@ -436,6 +573,22 @@ void MarkerRenderer::update_background(const Eigen::Isometry3d& T_C_U) {
       }
     }
   });
+}
+
+void MarkerRenderer::ensure_subpixel_rays(int v0, int v1) {
+  const int s = std::max(1, p_.supersample);
+  v0 = std::max(v0, 0);
+  v1 = std::min(v1, p_.camera.height);
+  for (int v = v0; v < v1;) {  // each run of rows not yet computed, at once
+    if (rays_done_[static_cast<size_t>(v)]) {
+      ++v;
+      continue;
+    }
+    int end = v;
+    while (end < v1 && !rays_done_[static_cast<size_t>(end)]) rays_done_[static_cast<size_t>(end++)] = 1;
+    undistort_rows(p_.camera, s, v * s, end * s, rays_);
+    v = end;
+  }
 }
 
 cv::Mat MarkerRenderer::plate_mask(const Eigen::Isometry3d& T_C_A, const cv::Rect& region) const {
@@ -549,6 +702,7 @@ cv::Mat MarkerRenderer::render(const FrameRequest& f) {
   for (const auto& T : poses)
     if (visible(T)) region |= plate_box(*T);
   stats_.last_region = region;
+  ensure_subpixel_rays(region.y, region.y + region.height);
   cv::Mat acc = cv::Mat::zeros(region.size(), CV_32F);
   for (const auto& T : poses) {
     if (region.empty()) break;
@@ -568,6 +722,9 @@ cv::Mat MarkerRenderer::render(const FrameRequest& f) {
   // rows in parallel, each with its own generator seeded by frame and row: the same image
   // whatever the threads
   const uint64_t frame_seed = noise_seed_ + (static_cast<uint64_t>(stats_.frames) << 20);
+#ifdef TANDEM_AVX2_DISPATCH
+  static const bool have_avx2 = __builtin_cpu_supports("avx2");
+#endif
   cv::parallel_for_(cv::Range(0, H), [&](const cv::Range& rows) {
     std::vector<float> lit_rows(2 * static_cast<size_t>(W)), z(2 * static_cast<size_t>(W));
     // a row's illumination: the background's, or in the plate's region what was traced
@@ -583,11 +740,19 @@ cv::Mat MarkerRenderer::render(const FrameRequest& f) {
     // two rows at a time: their generators' draws interleaved (the same deviates as one by one)
     for (int v = rows.start; v < rows.end; v += 2) {
       const int n_rows = std::min(2, rows.end - v);
-      FastNormal first(frame_seed + static_cast<uint64_t>(v)), second(frame_seed + static_cast<uint64_t>(v) + 1);
-      if (n_rows == 2)
-        FastNormal::fill_two(first, z.data(), second, z.data() + W, W);
-      else
-        first.fill(z.data(), W);
+#ifdef TANDEM_AVX2_DISPATCH
+      if (have_avx2 && W % 8 == 0) {
+        for (int k = 0; k < n_rows; ++k)
+          normals_avx2(frame_seed + static_cast<uint64_t>(v + k), z.data() + static_cast<size_t>(k) * W, W);
+      } else
+#endif
+      {
+        FastNormal first(frame_seed + static_cast<uint64_t>(v)), second(frame_seed + static_cast<uint64_t>(v) + 1);
+        if (n_rows == 2)
+          FastNormal::fill_two(first, z.data(), second, z.data() + W, W);
+        else
+          first.fill(z.data(), W);
+      }
       for (int k = 0; k < n_rows; ++k) {
         float* zk = z.data() + static_cast<size_t>(k) * W;
         add_noise(lit_at(v + k, lit_rows.data() + static_cast<size_t>(k) * W), zk, W, read2, shot2);

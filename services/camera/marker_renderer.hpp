@@ -7,9 +7,11 @@
 //
 // What a frame costs: the table seen through the camera is traced once per camera pose (a fixed
 // camera: once), and each frame re-traces only the region the plate can cover over the exposure,
-// then adds noise from a fast generator. render_full_frame() is the same model traced over every
-// pixel of every sub-exposure with cv::RNG's noise: the reference the tests hold render() to and
-// the benchmark's baseline.
+// then adds noise from a fast generator. Where the CPU has AVX2 (checked at run time) the table's
+// trace and the noise's normal deviates run eight pixels at a time. The set-up computes the rays
+// of pixel centres; those of sub-pixels are computed for a row when a plate is first traced in it. render_full_frame()
+// is the same model traced over every pixel of every sub-exposure with cv::RNG's noise: the reference the tests hold
+// render() to and the benchmark's baseline.
 #include "fast_normal.hpp"
 
 #include <tandem/camera_model.hpp>
@@ -74,6 +76,8 @@ class HugeBuffer {
 // The undistorted normalised coordinates of a grid of s x s points per pixel (pixel centres for
 // s = 1; sub-pixel centres at (i + 0.5) / s - 0.5): CV_64FC2, (height * s) x (width * s).
 cv::Mat undistorted_grid(const CameraIntrinsics& c, int s);
+// The same for the grid rows [v0, v1) only, into out (the whole grid's size and type).
+void undistort_rows(const CameraIntrinsics& c, int s, int v0, int v1, cv::Mat& out);
 
 enum class Occluder { None, Full, Corner };
 
@@ -127,15 +131,18 @@ class MarkerRenderer {
   double subsample_reach(const Eigen::Isometry3d& T_C_A) const;
   // 1 where a sub-exposure's plate may cover a pixel of `region` (CV_8U, region-sized)
   cv::Mat plate_mask(const Eigen::Isometry3d& T_C_A, const cv::Rect& region) const;
+  // the sub-pixel rays of the pixel rows [v0, v1), computed on first use
+  void ensure_subpixel_rays(int v0, int v1);
   SceneParams p_;
   Rng rng_;
   cv::RNG noise_rng_;
-  cv::Mat rays_;                // CV_64FC2, supersampled grid of undistorted normalised coordinates
-  cv::Mat rays1_;               // CV_64FC2, one ray per pixel centre
-  cv::Mat ray_x_, ray_y_;       // CV_32F, the same as two planes (the background's loop)
-  cv::Mat marker_img_;          // CV_8U marker with its black border, one pixel per cell sub-square
-  HugeBuffer<uint16_t> table_;  // the table's albedo (1/256 grey), 1 texel = 1 mm, row-major
-  cv::Mat gain_;                // CV_32F illumination per output pixel
+  cv::Mat rays_;                    // CV_64FC2, supersampled grid of undistorted normalised coordinates
+  std::vector<uint8_t> rays_done_;  // per pixel row: its sub-pixel rows of rays_ are computed
+  cv::Mat rays1_;                   // CV_64FC2, one ray per pixel centre
+  cv::Mat ray_x_, ray_y_;           // CV_32F, the same as two planes (the background's loop)
+  cv::Mat marker_img_;              // CV_8U marker with its black border, one pixel per cell sub-square
+  HugeBuffer<uint16_t> table_;      // the table's albedo (1/256 grey), 1 texel = 1 mm, row-major
+  cv::Mat gain_;                    // CV_32F illumination per output pixel
   uint64_t noise_seed_;
   RenderStats stats_;
   std::optional<Eigen::Matrix4d> background_pose_;  // T_C_U the background was traced for

@@ -20,7 +20,11 @@ FrameGrabber::FrameGrabber(GrabberSettings settings) : s_(std::move(settings)) {
 }
 
 FrameGrabber::~FrameGrabber() {
-  stop_ = true;
+  {
+    // under the lock: a wake-up between the thread's check of stop_ and its wait is not lost
+    std::lock_guard<std::mutex> lock(mu_);
+    stop_ = true;
+  }
   wake_.notify_all();
   // a read in progress returns within a frame period, or the driver's timeout for a hung camera
   if (thread_.joinable()) thread_.join();
@@ -68,10 +72,21 @@ bool FrameGrabber::open_device(cv::VideoCapture& cap) {
   if (s_.width > 0) cap.set(cv::CAP_PROP_FRAME_WIDTH, s_.width);
   if (s_.height > 0) cap.set(cv::CAP_PROP_FRAME_HEIGHT, s_.height);
   if (s_.fps > 0) cap.set(cv::CAP_PROP_FPS, s_.fps);
+  // UVC cameras keep their controls across opens: automatic is set, not left as found
   if (s_.exposure >= 0) {
     cap.set(cv::CAP_PROP_AUTO_EXPOSURE, 1);  // V4L2: 1 = manual
     cap.set(cv::CAP_PROP_EXPOSURE, s_.exposure);
+  } else if (v4l2) {
+    cap.set(cv::CAP_PROP_AUTO_EXPOSURE, 3);  // V4L2: 3 = aperture priority (automatic)
   }
+  // a mode the camera refused shows here, not later as every frame dropped by vision
+  const int w = static_cast<int>(cap.get(cv::CAP_PROP_FRAME_WIDTH)),
+            h = static_cast<int>(cap.get(cv::CAP_PROP_FRAME_HEIGHT));
+  std::lock_guard<std::mutex> lock(mu_);
+  health_.mode_error.clear();
+  if ((s_.width > 0 && w != s_.width) || (s_.height > 0 && h != s_.height))
+    health_.mode_error = "camera took " + std::to_string(w) + "x" + std::to_string(h) + ", not the configured " +
+                         std::to_string(s_.width) + "x" + std::to_string(s_.height);
   return true;
 }
 
@@ -112,6 +127,7 @@ void FrameGrabber::run() {
       if (mailbox_) ++health_.overwritten;  // the host did not take the previous one in time
       mailbox_ = Frame{gray.clone(), t};
       ++health_.frames;
+      health_.last_frame = t;
     }
     signal();
     // a video file reads as fast as it decodes: pace it at its own rate, as a camera would be

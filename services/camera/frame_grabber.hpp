@@ -37,7 +37,9 @@ class FrameGrabber {
   };
   struct Health {
     bool open = false;
-    std::string error;  // why the device is not delivering ("" while it is)
+    std::string error;       // why the device is not delivering ("" while it is)
+    std::string mode_error;  // the mode the camera took instead of the configured one ("": as configured)
+    Utime last_frame = 0;    // wall clock of the newest frame (0: none since start)
     int64_t opened = 0, lost = 0, frames = 0, overwritten = 0;
   };
 

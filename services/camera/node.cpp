@@ -51,7 +51,8 @@ class CameraNode : public Node {
           d.number("reopen_s", 0.05, 60, {"s", "a lost or missing camera is opened again this often"}, 1.0);
       d.finish();
     }
-    period_ = from_seconds(1.0 / c.number("rate_hz", 0.1, 1000, {"Hz", "frame rate"}, 30));
+    period_ = from_seconds(
+        1.0 / c.number("rate_hz", 0.1, 1000, {"Hz", "frame rate (sim, file; a device's is capture.fps)"}, 30));
     format_ = c.choice("encoding", {"gray8", "mjpeg"}, "CAMERA_IMAGE pixel format", std::string("gray8")) == "mjpeg"
                   ? int{image_t::MJPEG}
                   : int{image_t::GRAY8};
@@ -184,10 +185,27 @@ class CameraNode : public Node {
     ctx.status().set("device_opened", h.opened);
     ctx.status().set("device_lost", h.lost);
     ctx.status().set("frames_overwritten", h.overwritten);  // the host was late for a frame
-    if (h.open)
+    const double silent_s = h.last_frame > 0 ? to_seconds(ctx.now() - h.last_frame) : 0;
+    std::string fault;
+    int8_t state = status_t::DEGRADED;
+    if (!h.open && h.opened == 0) {
+      state = h.error.empty() ? status_t::DEGRADED : status_t::ERROR;
+      fault = h.error.empty() ? "opening " + device_ : h.error;
+    } else if (!h.open) {
+      fault = h.error;
+    } else if (!h.mode_error.empty()) {
+      fault = h.mode_error;
+    } else if (silent_s > std::max(1.0, 10 * to_seconds(period_)) || (h.last_frame == 0 && h.opened > 0)) {
+      fault = h.last_frame == 0 ? "open, no frame yet" : "no frame for " + std::to_string(silent_s) + " s";
+    }
+    if (!fault.empty()) {
+      ctx.status().set_state(state, fault);
+      grabber_fault_ = true;
+    } else if (grabber_fault_) {
+      // only the grabber's own fault is cleared: a handler failure reported by the host stays
       ctx.status().set_state(status_t::OK, "");
-    else
-      ctx.status().set_state(h.opened == 0 ? status_t::ERROR : status_t::DEGRADED, h.error);
+      grabber_fault_ = false;
+    }
   }
 
   void grab(NodeContext& ctx, Utime t) {
@@ -210,6 +228,7 @@ class CameraNode : public Node {
   cv::VideoCapture capture_;  // source: file
   GrabberSettings grab_;      // source: device
   std::optional<FrameGrabber> grabber_;
+  bool grabber_fault_ = false;  // the state on STATUS is the grabber's fault
   PoseStreamCheck gt_check_{channel::kGroundTruth};
   std::optional<pose_t> gt_;
   PoseHistory arm_{2.0};

@@ -447,8 +447,11 @@ FixVerdict EkfFilter::rejected(const Fix& f) {
       P_.block<2, 5>(2, 2).setZero();
       P_.block<5, 2>(2, 2).setZero();
       P_.block<2, 2>(2, 2) = Eigen::Matrix2d::Identity() * p_.initial_velocity_sigma * p_.initial_velocity_sigma;
-      if (p_.estimate_bias)
+      if (p_.estimate_bias) {
         P_.block<2, 2>(4, 4) = Eigen::Matrix2d::Identity() * p_.bias_sigma_fallback * p_.bias_sigma_fallback;
+        P_.block<2, 1>(4, 6).setZero();  // a new bias block with the old link to the yaw error is no covariance
+        P_.block<1, 2>(6, 4).setZero();
+      }
       ++c_.model_resets;
     }
     last_reacquired_ = t_;

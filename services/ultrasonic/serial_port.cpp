@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <poll.h>
+#include <sys/ioctl.h>
 #include <termios.h>
 #include <unistd.h>
 
@@ -36,6 +37,8 @@ SerialPort::SerialPort(const std::string& path, int baud) : path_(path) {
   if (fd_ < 0) fail("cannot open", errno);
   termios t{};
   if (::tcgetattr(fd_, &t) != 0) fail("not a terminal (tcgetattr)", errno);
+  // one reader: a second process (another service, a modem prober) would take part of the bytes
+  if (::ioctl(fd_, TIOCEXCL) != 0) fail("cannot take exclusive use (TIOCEXCL)", errno);
   ::cfmakeraw(&t);  // no echo, no line editing, no CR/NL mapping, 8 bits
   t.c_cflag &= ~static_cast<tcflag_t>(PARENB | CSTOPB | CSIZE | CRTSCTS);
   t.c_cflag |= CS8 | CREAD | CLOCAL;  // 8N1, ignore modem lines
@@ -73,7 +76,9 @@ size_t SerialPort::read_some(uint8_t* buf, size_t size) {
 bool SerialPort::hung_up() const {
   pollfd p{fd_, POLLIN, 0};
   if (::poll(&p, 1, 0) < 0) return false;
-  return (p.revents & (POLLHUP | POLLERR | POLLNVAL)) != 0 && (p.revents & POLLIN) == 0;
+  // asked after a read that gave nothing: a hang-up then is one even if POLLIN comes with it (a
+  // ready fd that never yields bytes would call its callback on every turn of the host)
+  return (p.revents & (POLLHUP | POLLERR | POLLNVAL)) != 0;
 }
 
 }  // namespace tandem::ultrasonic

@@ -25,7 +25,7 @@ endfunction()
 tandem_catch_tests(tandem_unit_tests unit
   test_ekf_filter.cpp test_config.cpp test_models.cpp test_loop_host.cpp test_log_io.cpp test_vision.cpp
   test_switcher.cpp test_eval_switching.cpp test_arm_control.cpp test_bounded_decode.cpp test_log_tools.cpp
-  test_marvelmind.cpp test_marvelmind_source.cpp test_live_host.cpp test_ur_rtde.cpp)
+  test_marvelmind.cpp test_marvelmind_source.cpp test_marvelmind_recording.cpp test_live_host.cpp test_ur_rtde.cpp)
 # the acceptance figures on the simulated cell in simulated time
 tandem_catch_tests(tandem_sim_tests sim test_acceptance_sim.cpp test_vision_accuracy.cpp test_vision_cell.cpp test_calibration.cpp
   test_arm_cell.cpp

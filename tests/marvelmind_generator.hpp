@@ -157,6 +157,15 @@ class StreamBuilder {
     append(checked(position_frame(s)));
     ++dropped["coordinates_unavailable"];
   }
+  // one piece of damage of a packet like `s` by `kind`: 0 corrupted, 1 cut, 2 bad_length,
+  // 3 unknown_code, 4 unavailable; any other kind: none
+  void damage(int kind, const PositionSpec& s) {
+    if (kind == 0) corrupted(position_frame(s));
+    if (kind == 1) cut(position_frame(s));
+    if (kind == 2) bad_length();
+    if (kind == 3) unknown_code();
+    if (kind == 4) unavailable(s);
+  }
 
  private:
   static const Bytes& checked(const Bytes& f) {

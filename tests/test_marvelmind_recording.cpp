@@ -192,7 +192,7 @@ TEST_CASE("marvelmind recording: a capture in simulated time gives its positions
   CHECK(again.log == r.log);
 }
 
-TEST_CASE("marvelmind recording: the bytes due follow the pace; the end of the file ends it") {
+TEST_CASE("marvelmind recording: the bytes due follow the pace, the end of the file ends it") {
   const std::filesystem::path dir = std::filesystem::path(TANDEM_TEST_OUT) / "marvelmind_recording";
   std::filesystem::create_directories(dir);
   const std::string path = (dir / "pace.bin").string();

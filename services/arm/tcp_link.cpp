@@ -83,11 +83,14 @@ TcpLink::Read TcpLink::read_some(std::vector<uint8_t>& out, std::string* why) {
   if (fd_ < 0 || connecting_) return Read::Nothing;
   uint8_t buf[8192];
   bool any = false;
-  for (;;) {
+  // at most 64 KiB per wake-up: a peer that floods must not hold the host's thread (the rest is
+  // read on the next turn, the fd stays readable)
+  for (size_t taken = 0; taken < 65536;) {
     const ssize_t n = ::recv(fd_, buf, sizeof buf, 0);
     if (n > 0) {
       out.insert(out.end(), buf, buf + n);
       any = true;
+      taken += static_cast<size_t>(n);
       continue;
     }
     if (n == 0) return any ? Read::Data : Read::Closed;  // the close is seen on the next call
@@ -96,6 +99,7 @@ TcpLink::Read TcpLink::read_some(std::vector<uint8_t>& out, std::string* why) {
     *why = err("recv", errno);
     return Read::Error;
   }
+  return Read::Data;
 }
 
 bool TcpLink::write(const uint8_t* data, size_t size, std::string* why) {

@@ -4,6 +4,7 @@
 #include <opencv2/videoio.hpp>
 
 #include <sys/eventfd.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -64,6 +65,10 @@ void FrameGrabber::set_error(const std::string& why, bool lost) {
 bool FrameGrabber::open_device(cv::VideoCapture& cap) {
   // a device path goes to V4L2 directly (OpenCV would try GStreamer first); a file to any backend
   const bool v4l2 = s_.device.rfind("/dev/", 0) == 0;
+  // a path that is not there is not handed to OpenCV: for a file it would probe every backend on
+  // every retry (GStreamer among them, which leaks a little each time)
+  struct stat st {};
+  if (::stat(s_.device.c_str(), &st) != 0) return false;
   if (!(v4l2 ? cap.open(s_.device, cv::CAP_V4L2) : cap.open(s_.device))) return false;
   if (!s_.fourcc.empty()) {
     const std::string f = s_.fourcc + "    ";

@@ -1,5 +1,6 @@
 // The live host's I/O seam: file descriptors watched beside the bus and the timers (memq://: an
 // in-process LCM, no network needed).
+#include <tandem/channels.hpp>
 #include <tandem/live_host.hpp>
 #include <tandem/loop_host.hpp>
 
@@ -10,6 +11,7 @@
 #include <atomic>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace {
 
@@ -58,38 +60,37 @@ class PipeReader : public tandem::Node {
 
 }  // namespace
 
-TEST_CASE("live host: a watched fd's bytes reach the node on the host's thread, in order", "[live_host]") {
+// Runs a PipeReader (unwatch after / throw at) alone in a live host until it stops it; the
+// reader stays with the returned host.
+struct ReaderRun {
   Pipe p;
   std::atomic<bool> stop{false};
-  auto node = std::make_unique<PipeReader>(p, stop, 100, -1);
-  PipeReader* reader = node.get();
-  tandem::LiveHost host("memq://");
-  host.add_node("reader", std::move(node));
-  REQUIRE(host.run(stop) == 0);
+  tandem::LiveHost host{"memq://"};
+  PipeReader* reader = nullptr;
+  ReaderRun(int unwatch_after, int throw_at) {
+    auto node = std::make_unique<PipeReader>(p, stop, unwatch_after, throw_at);
+    reader = node.get();
+    host.add_node("reader", std::move(node));
+    REQUIRE(host.run(stop) == 0);
+  }
+};
+
+TEST_CASE("live host: a watched fd's bytes reach the node on the host's thread, in order", "[live_host]") {
+  ReaderRun run(100, -1);
+  PipeReader* reader = run.reader;
   // the 8th byte is written as the stop is set: 7 or 8 are read
   CHECK(reader->received.substr(0, 7) == "abcdefg");
   CHECK(reader->stamps_ok);
 }
 
 TEST_CASE("live host: unwatch_fd from inside the callback stops delivery", "[live_host]") {
-  Pipe p;
-  std::atomic<bool> stop{false};
-  auto node = std::make_unique<PipeReader>(p, stop, 3, -1);
-  PipeReader* reader = node.get();
-  tandem::LiveHost host("memq://");
-  host.add_node("reader", std::move(node));
-  REQUIRE(host.run(stop) == 0);
-  CHECK(reader->received == "abc");
+  ReaderRun run(3, -1);
+  CHECK(run.reader->received == "abc");
 }
 
 TEST_CASE("live host: a failing fd callback is counted and reported, the host goes on", "[live_host]") {
-  Pipe p;
-  std::atomic<bool> stop{false};
-  auto node = std::make_unique<PipeReader>(p, stop, 100, 2);
-  PipeReader* reader = node.get();
-  tandem::LiveHost host("memq://");
-  host.add_node("reader", std::move(node));
-  REQUIRE(host.run(stop) == 0);
+  ReaderRun run(100, 2);
+  PipeReader* reader = run.reader;
   CHECK(reader->received.size() >= 7);
   const tandem::status_t s = reader->ctx_->status().to_message(0);
   CHECK(s.state == tandem::status_t::DEGRADED);
@@ -150,4 +151,42 @@ TEST_CASE("live and loop host: a timer that throws is counted and reported the s
   loop_host.run_until(1'100'000);
   check_failed_timers(*loop);
   CHECK(loop->ticks == 10);
+}
+
+namespace {
+// Sets itself OK on every report (as device nodes do) and throws from the handler of its input.
+class SaysOkOnReport : public tandem::Node {
+ public:
+  void start(tandem::NodeContext& ctx) override {
+    ctx.status().on_report([](tandem::StatusCounters& st) { st.set_state(tandem::status_t::OK, "fine"); });
+    ctx.subscribe<tandem::status_t>("POKE", [](const tandem::status_t&) { throw std::runtime_error("bad poke"); });
+  }
+};
+}  // namespace
+
+TEST_CASE("a handler failure shows on the next heartbeat even from a node that sets itself OK on every report",
+          "[live_host]") {
+  tandem::LoopHost host;
+  host.add_node("ok_sayer", std::make_unique<SaysOkOnReport>());
+  std::vector<tandem::status_t> beats;
+  host.set_tap([&](const std::string& ch, const std::vector<uint8_t>& b, tandem::Utime) {
+    if (ch != tandem::channel::kStatus) return;
+    tandem::status_t m;
+    REQUIRE(m.decode(b.data(), 0, static_cast<int>(b.size())) > 0);
+    beats.push_back(m);
+  });
+  host.start(1'000'000);
+  host.run_until(2'100'000);  // one heartbeat: OK
+  tandem::status_t poke{};    // lcm types leave their numbers uninitialised otherwise
+  poke.service = "test";
+  std::vector<uint8_t> bytes(static_cast<size_t>(poke.getEncodedSize()));
+  poke.encode(bytes.data(), 0, static_cast<int>(bytes.size()));
+  host.push("POKE", bytes, 2'500'000);
+  host.run_until(4'100'000);  // the heartbeat after the failure, then one more
+  REQUIRE(beats.size() == 3);
+  CHECK(beats[0].state == tandem::status_t::OK);
+  CHECK(beats[1].state == tandem::status_t::DEGRADED);
+  CHECK(std::string(beats[1].message).find("bad poke") != std::string::npos);
+  CHECK(beats[2].state == tandem::status_t::OK);  // then the node's own state again
+  CHECK(host.status_of("ok_sayer")->counter("handler_error") == 1);
 }

@@ -15,6 +15,11 @@ void StatusCounters::set_state(int8_t state, const std::string& message) {
   message_ = message;
 }
 
+void StatusCounters::fail(const std::string& message) {
+  set_state(status_t::DEGRADED, message);
+  failure_ = message;
+}
+
 int64_t StatusCounters::counter(const std::string& name) const {
   auto it = counters_.find(name);
   return it == counters_.end() ? 0 : it->second;
@@ -40,6 +45,10 @@ status_t StatusCounters::to_message(int64_t utime) const {
 
 status_t StatusCounters::report(int64_t utime) {
   if (on_report_) on_report_(*this);
+  if (!failure_.empty()) {
+    if (state_ == status_t::OK) set_state(status_t::DEGRADED, failure_);
+    failure_.clear();
+  }
   if (!watching_) {
     watching_ = true;
     out_moved_ = input_ok_ = utime;

@@ -198,14 +198,8 @@ class CameraNode : public Node {
     } else if (silent_s > std::max(1.0, 10 * to_seconds(period_)) || (h.last_frame == 0 && h.opened > 0)) {
       fault = h.last_frame == 0 ? "open, no frame yet" : "no frame for " + std::to_string(silent_s) + " s";
     }
-    if (!fault.empty()) {
-      ctx.status().set_state(state, fault);
-      grabber_fault_ = true;
-    } else if (grabber_fault_) {
-      // only the grabber's own fault is cleared: a handler failure reported by the host stays
-      ctx.status().set_state(status_t::OK, "");
-      grabber_fault_ = false;
-    }
+    // a handler failure the host reported still shows at the next heartbeat (StatusCounters::fail)
+    ctx.status().set_state(fault.empty() ? status_t::OK : state, fault);
   }
 
   void grab(NodeContext& ctx, Utime t) {
@@ -228,7 +222,6 @@ class CameraNode : public Node {
   cv::VideoCapture capture_;  // source: file
   GrabberSettings grab_;      // source: device
   std::optional<FrameGrabber> grabber_;
-  bool grabber_fault_ = false;  // the state on STATUS is the grabber's fault
   PoseStreamCheck gt_check_{channel::kGroundTruth};
   std::optional<pose_t> gt_;
   PoseHistory arm_{2.0};

@@ -74,7 +74,7 @@ class NodeContext {
       return true;
     } catch (const std::exception& e) {
       status_.count(counter);
-      status_.set_state(status_t::DEGRADED, std::string(what) + " failed: " + e.what());
+      status_.fail(std::string(what) + " failed: " + e.what());
       return false;
     }
   }

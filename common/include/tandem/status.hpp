@@ -27,6 +27,10 @@ class StatusCounters {
   void on_report(std::function<void(StatusCounters&)> fn) { on_report_ = std::move(fn); }
   // Health as the node sees it; the message says why.
   void set_state(int8_t state, const std::string& message);
+  // A call into the node failed (NodeContext::guarded): DEGRADED with `message` now, and the next
+  // heartbeat says so even if the node has set itself OK again in between (nodes that set their
+  // state on every report would otherwise hide it); then it is the node's state again.
+  void fail(const std::string& message);
 
   int64_t in() const { return in_; }
   int64_t out() const { return out_; }
@@ -54,6 +58,7 @@ class StatusCounters {
   }
   std::map<std::string, int64_t, std::less<>> counters_;
   std::function<void(StatusCounters&)> on_report_;
+  std::string failure_;  // the latest failure since the last heartbeat ("": none)
   // watchdog: the counters at the last heartbeat, and when outputs / accepted inputs last moved
   bool watching_ = false;
   int64_t seen_out_ = 0, seen_in_ = 0, seen_dropped_ = 0, out_moved_ = 0, input_ok_ = 0;

@@ -133,7 +133,8 @@ TEST_CASE("camera service, device source: read on its own thread, the host never
   // 12 frames in 0.3 s, 0.2 s closed, again: about 40 frames in 1.5 s; more than one pass
   CHECK(w.frames >= 20);
   CHECK(w.sizes_ok);
-  CHECK(w.max_tick_gap_s < 0.02);
+  CHECK(w.max_tick_gap_s <
+        0.1);  // the grabber's 0.2 s reopen waits, on the host, would show; a loaded machine's scheduling not
   CHECK(w.last_status.find("lost ") != std::string::npos);
 }
 
@@ -141,7 +142,8 @@ TEST_CASE("camera service, device source: a device that is not there is an ERROR
   const std::string missing = test::out_path("no_camera");
   const CameraWatcher w = run_device_camera({"camera.source=device", "camera.device=" + missing}, 1.2);
   CHECK(w.frames == 0);
-  CHECK(w.max_tick_gap_s < 0.02);
+  CHECK(w.max_tick_gap_s <
+        0.1);  // the grabber's 0.2 s reopen waits, on the host, would show; a loaded machine's scheduling not
   CHECK(w.last_state == status_t::ERROR);
   CHECK(w.last_status == "cannot open " + missing);
   // simulated time has no descriptors: the same profile there says why

@@ -94,8 +94,33 @@ TEST_CASE("scenario family: 200 drawn scenarios, EKF beside raw ultrasonic and t
   CHECK(s.acceptance_median >= 0.98);
   CHECK(s.acceptance_worst_decile >= 0.95);
   CHECK(s.kidnap_error_worst < 0.03);
-  CHECK(s.nees_in_bounds >= 0.5);
-  CHECK(s.nis_in_bounds >= 0.6);
+  CHECK(s.nis_in_bounds >= 0.9);
+  // NEES is held back by the errors no filter can see in position fixes (per-beacon bias, a
+  // drifting speed of sound, a coloured bias): see the white-only case below
+  CHECK(s.nees_in_bounds >= 0.75);
+}
+
+TEST_CASE("scenario family without the errors no filter can see: the filter's covariance describes its error") {
+  // the same 200 scenarios without per-beacon bias, scale drift and coloured bias: white range
+  // noise, outliers, repeats, latency, blackouts, kidnaps stay
+  std::vector<ScenarioResult> results;
+  for (uint64_t seed = 1; seed <= 200; ++seed) {
+    ScenarioSpec spec = draw_spec(seed);
+    spec.range_bias.setZero();
+    spec.scale_sigma = spec.bias_sigma = 0;
+    results.push_back(run_scenario(generate(spec), profile_params()));
+  }
+  const FamilySummary s = summarise(results);
+  std::printf("EKF over the white-only scenario family (seeds 1-200):\n%s", s.table().c_str());
+  // samples far enough apart for the chi^2 bounds of their mean
+  CHECK(std::abs(s.nees_autocorrelation) < 0.1);
+  CHECK(s.nees_in_bounds >= 0.9);
+  CHECK(s.nis_in_bounds >= 0.9);
+  CHECK(s.big_outliers_rejected == s.big_outliers);
+  // every scenario has output: a start whose only still fixes were outliers, with the robot
+  // driving off before the filter knew where it was (seeds 150, 195), re-acquires the moving
+  // robot, velocity and all
+  CHECK(s.coverage_min >= 0.8);
 }
 
 TEST_CASE("scenario family: the paper gate and no latency compensation on the same 60 scenarios") {

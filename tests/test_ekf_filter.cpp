@@ -496,3 +496,81 @@ TEST_CASE("propagate_covariance: the structured F P F' equals the dense product 
   INFO("largest difference, relative to the largest element: " << worst);
   CHECK(worst < 1e-12);
 }
+
+TEST_CASE("the reacquirer: an offset growing at a steady rate is a velocity error, outliers never form one") {
+  GateParams g;
+  Rng rng(21);
+  // innovations growing at 0.3 m/s (a filter that believes a moving robot still), every 0.29 s
+  const Eigen::Vector2d rate(0.24, -0.18), start(0.05, 0.02);
+  Reacquirer drift(g);
+  bool moved = false;
+  int fixes = 0;
+  for (; fixes < 6 && !moved; ++fixes) {
+    const double t = 0.29 * fixes;
+    moved =
+        drift.add_rejected(from_seconds(t), start + rate * t + Eigen::Vector2d(rng.normal(0.004), rng.normal(0.004)));
+  }
+  REQUIRE(moved);
+  CHECK(fixes == g.reacquire_after + 1);  // a line takes one fix more than a constant offset
+  CHECK((drift.rate() - rate).norm() < 0.03);
+  CHECK((drift.offset() - (start + rate * 0.29 * (fixes - 1))).norm() < 0.01);
+  CHECK(drift.rate_sigma(0.004) > 0);
+  // a constant offset keeps a zero rate (the kidnap: velocity untouched)
+  Reacquirer kidnap(g);
+  for (int i = 0; i < 3; ++i) kidnap.add_rejected(from_seconds(0.29 * i), Eigen::Vector2d(0.3, -0.1));
+  CHECK(kidnap.rate().isZero());
+  CHECK(kidnap.rate_sigma(0.004) == 0);
+  // decimetre outliers (5-50 cm, any direction), six in a row (where good fixes between them
+  // would clear the run): the line hypothesis adds next to no false move to the offset rule's
+  auto false_moves = [&](double max_rate) {
+    GateParams gp;
+    gp.reacquire_max_rate_mps = max_rate;
+    Rng r(21);
+    int moves = 0;
+    for (int run = 0; run < 20000; ++run) {
+      Reacquirer re(gp);
+      for (int i = 0; i < 6; ++i) {
+        const double a = r.uniform(-M_PI, M_PI), d = r.uniform(0.05, 0.5);
+        moves += re.add_rejected(from_seconds(0.29 * i), d * Eigen::Vector2d(std::cos(a), std::sin(a)));
+      }
+    }
+    return moves;
+  };
+  const int offsets_only = false_moves(0.0), with_lines = false_moves(g.reacquire_max_rate_mps);
+  INFO("runs of six outliers that moved the filter, of 20000: " << offsets_only << " with offsets only, " << with_lines
+                                                                << " with lines too");
+  CHECK(with_lines - offsets_only <= 20);
+}
+
+TEST_CASE("a calibration that took the start of motion for bias is learned again, not kept") {
+  // the stored calibration says the accelerometer's x bias is 0.1 m/s^2 off: a robot driving a
+  // straight line at constant speed looks to the filter as if it accelerated, its fixes are
+  // soon all rejected. The run of rejections grows steadily (a velocity error): the filter
+  // takes the rate as velocity and learns the bias again.
+  EkfParams params;
+  StaticRun first(params, {0.8, -0.8}, 0.006);
+  first.run_for(3.0);
+  Calibration wrong = *first.f.calibration();
+  wrong.accel_bias.x() -= 0.1;
+  EkfFilter f(params);
+  f.preset_calibration(wrong);
+  Rng rng(5);
+  Utime t = first.t;
+  Eigen::Vector2d p(0.5, -0.8);
+  double late_worst = 0, mid_worst = 0, bias_error_10s = 0;
+  for (int i = 0; i < 200 * 40; ++i) {
+    t += kImuPeriod;
+    p.x() += 0.05 * 0.005;
+    f.on_imu(still_sample(t, rng));
+    if (i % 55 == 0) f.on_fix(Fix{t, p + Eigen::Vector2d(rng.normal(0.006), rng.normal(0.006))});
+    if (i > 200 * 20) late_worst = std::max(late_worst, (f.state().head<2>() - p).norm());
+    if (i == 200 * 10) bias_error_10s = f.bias().x() - 0.05;
+    if (i > 200 * 5 && i <= 200 * 20) mid_worst = std::max(mid_worst, (f.state().head<2>() - p).norm());
+  }
+  std::printf("bias error at 10 s %.4f, worst error 5-20 s %.1f mm\n", bias_error_10s, 1e3 * mid_worst);
+  std::printf(
+      "a wrong stored bias (0.1 m/s^2): %d reacquisitions, bias error now %.4f m/s^2, worst error 20-40 s %.1f mm\n",
+      f.counters().reacquisitions, f.bias().x() - 0.05, 1e3 * late_worst);
+  CHECK(std::abs(f.bias().x() - 0.05) < 0.01);
+  CHECK(late_worst < 0.02);
+}

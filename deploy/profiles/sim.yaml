@@ -129,6 +129,8 @@ ekf:
     window: 40                      # fixes: the running estimate forgets at this rate
     prior_fixes: 8                  # weight of the start-up R, in fixes
     sigma_max: 0.03                 # m
+    term_bound: 16                  # S: one fix's term is at most this (an outlier that slipped through)
+    rejected_nis_max: 27.6          # rejected fixes up to this NIS count too: the good fixes' tail
   inflation:                        # widen P when good fixes keep being rejected
     window: 6                       # gated fixes
     after_rejections: 3
@@ -145,6 +147,7 @@ ekf:
     reacquire_after: 3              # rejected fixes in a row that agree on one offset: move to them
     consistency_m: 0.03             # m, how far their innovations may differ
     reacquire_max_drift_mps: 0.1    # m/s, plus this much change of the offset per second
+    reacquire_max_rate_mps: 0.5     # m/s, or an offset growing steadily this fast: a wrong velocity, mended too
     reacquire_window_s: 2.0         # s, rejections older than this are not part of a run
     reacquire_velocity_sigma_mps: 0.02  # m/s added to the velocity's uncertainty when it moves
     reacquire_reset_s: 0            # s, lost again this soon: velocity and bias uncertain again (0: never; see docs)

@@ -128,13 +128,13 @@ bool EkfFilter::gate(const VecN& x, const MatN& P, const Fix& f) {
 void EkfFilter::adapt_noise(const Innovation& in) {
   if (!p_.adapt_r) return;
   // E[y y'] = H P H' + R for a consistent filter: R from the innovations, diagonal, each term
-  // bounded by 9 S so that one bad fix moves it little
+  // bounded by r_term_bound S so that one bad fix moves it little
   // Only while the filter is settled (its own variance below 4 R): after a blackout or a
   // reset the innovations say little about R.
   const Eigen::Matrix2d HPH = in.S - R_;
   if (HPH(0, 0) > p_.r_settled_ratio * R_(0, 0) || HPH(1, 1) > p_.r_settled_ratio * R_(1, 1)) return;
   Eigen::Vector2d e;
-  for (int i = 0; i < 2; ++i) e[i] = std::min(in.y[i] * in.y[i], 9 * in.S(i, i)) - HPH(i, i);
+  for (int i = 0; i < 2; ++i) e[i] = std::min(in.y[i] * in.y[i], p_.r_term_bound * in.S(i, i)) - HPH(i, i);
   // a running mean that starts from the start-up R counted as r_prior_fixes fixes and then
   // forgets at the rate of an r_window-fix window: the prior fades out instead of keeping a
   // fixed share (which held R above a quiet sensor's real noise for good)
@@ -429,18 +429,37 @@ void EkfFilter::accept(const Fix& f) {
 }
 
 FixVerdict EkfFilter::rejected(const Fix& f) {
+  // a good fix in the noise's tail that the gate turned away still tells of R: left out, R comes
+  // out low (and NIS high); decimetre outliers lie far beyond this bound
+  if (innovation_ && innovation_->nis <= p_.r_rejected_nis_max) adapt_noise(*innovation_);
   if (innovation_ && reacq_.add_rejected(f.utime, innovation_->y)) {
     // a run of fixes that agree on one offset from the estimate: the estimate is wrong (kidnap,
     // drift during a long blackout). Move the position by the run's offset. Velocity, bias and
     // yaw error keep their values: a kidnap moves the robot, not its IMU, and the next fixes
     // mend a velocity that drifted (an offset change estimated from three noisy fixes, one of
     // them perhaps an outlier that happened to agree, would be worse).
-    x_.head<2>() += reacq_.offset();
+    // An offset that grew at a steady rate is a velocity error as well (a start that took a
+    // moving robot for a still one): the velocity takes the rate, with the rate's uncertainty.
+    const Eigen::Vector2d rate = reacq_.rate();
+    x_.head<2>() += reacq_.offset() + rate * to_seconds(t_ - reacq_.newest());
+    x_.segment<2>(2) += rate;
     P_.topRows<2>().setZero();
     P_.leftCols<2>().setZero();
     P_.topLeftCorner<2, 2>() = 2 * R_;
     // some room for the velocity: a filter that needed re-acquiring may have had it wrong too
-    P_.block<2, 2>(2, 2) += Eigen::Matrix2d::Identity() * p_.reacquire_velocity_sigma * p_.reacquire_velocity_sigma;
+    const double rate_sigma = reacq_.rate_sigma(std::sqrt(R_.diagonal().maxCoeff()));
+    P_.block<2, 2>(2, 2) += Eigen::Matrix2d::Identity() *
+                            (p_.reacquire_velocity_sigma * p_.reacquire_velocity_sigma + rate_sigma * rate_sigma);
+    if (!rate.isZero()) {
+      P_.block<2, 5>(2, 2).rightCols<3>().setZero();  // a new velocity keeps no link to bias and yaw error
+      P_.block<5, 2>(2, 2).bottomRows<3>().setZero();
+      if (p_.estimate_bias) {
+        // a velocity gone wrong steadily is what a wrong bias does: it is learned again
+        P_.block<2, 7>(4, 0).setZero();
+        P_.block<7, 2>(0, 4).setZero();
+        P_.block<2, 2>(4, 4) = Eigen::Matrix2d::Identity() * p_.bias_sigma_fallback * p_.bias_sigma_fallback;
+      }
+    }
     if (p_.reacquire_reset_s > 0 && last_reacquired_ && to_seconds(t_ - *last_reacquired_) < p_.reacquire_reset_s) {
       // lost again soon after the last re-acquisition: the velocity or the bias is what is
       // wrong (a start that mistook motion for bias); both get their start-up uncertainty back

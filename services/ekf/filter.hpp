@@ -106,12 +106,15 @@ struct EkfParams {
   // R adapted from the innovations of accepted fixes: a running mean of y y' - H P H' that
   // starts from the start-up R counted as `r_prior_fixes` fixes and forgets at the rate of an
   // `r_window`-fix window (r_sigma is so counted against the calibration's fixes too); one fix
-  // can add at most 9 S (an outlier that slipped through cannot open the gate)
+  // can add at most r_term_bound S (an outlier that slipped through cannot open the gate), and
+  // the tail of good fixes the gate rejected counts as well (else R is biased low)
   bool adapt_r = true;
   int r_window = 40;
   int r_prior_fixes = 8;
-  double r_sigma_max = 0.03;   // m
-  double r_settled_ratio = 4;  // adapt only while H P H' <= this * R (after a blackout it says little)
+  double r_sigma_max = 0.03;         // m
+  double r_settled_ratio = 4;        // adapt only while H P H' <= this * R (after a blackout it says little)
+  double r_term_bound = 16;          // one fix's term is at most this * S (per axis)
+  double r_rejected_nis_max = 27.6;  // rejected fixes up to this NIS count too (0: accepted fixes only)
   // covariance inflation: when `inflate_after` of the last `inflate_window` gated fixes were
   // rejected, the position covariance grows so that a drifted filter takes good fixes again
   int inflate_window = 6;

@@ -108,6 +108,10 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
       ra.integer("prior_fixes", 0, 10000,
                  {"fixes", "weight of the start-up R (and of r_sigma against the calibration fixes), in fixes"}, 8));
   p.r_sigma_max = ra.number("sigma_max", 0.0001, 10, {"m", "largest adapted R sigma (at least r_sigma_min)"}, 0.03);
+  p.r_term_bound = ra.number("term_bound", 1, 1000, {"S", "one fix's term is at most this many S (per axis)"}, 16);
+  p.r_rejected_nis_max = ra.number(
+      "rejected_nis_max", 0, 1000,
+      {"1", "fixes the gate rejected count too up to this NIS: the tail of good fixes (0: accepted only)"}, 27.6);
   ra.finish();
   ra.check(p.r_sigma_max >= p.r_sigma_min, "sigma_max", "must not be below r_sigma_min");
   Config inf = c.section("inflation", "Widen P when good fixes keep being rejected.");
@@ -140,6 +144,9 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
       g.number("consistency_m", 0.001, 10, {"m", "how far the innovations of such a run may differ"}, 0.03);
   p.gate.reacquire_max_drift_mps =
       g.number("reacquire_max_drift_mps", 0, 10, {"m/s", "plus this much change of the offset per second"}, 0.1);
+  p.gate.reacquire_max_rate_mps = g.number(
+      "reacquire_max_rate_mps", 0, 10,
+      {"m/s", "or an offset growing steadily up to this fast: a wrong velocity, corrected too (0: offsets only)"}, 0.5);
   p.gate.reacquire_window_s =
       g.number("reacquire_window_s", 0.1, 60, {"s", "rejections older than this are not part of a run"}, 2.0);
   p.reacquire_velocity_sigma = g.number("reacquire_velocity_sigma_mps", 0, 10,

@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 
 #include <algorithm>
+#include <cmath>
 
 namespace tandem::ekf {
 
@@ -24,20 +25,63 @@ bool Reacquirer::add_rejected(Utime t, const Eigen::Vector2d& y) {
   while (static_cast<int>(run_.size()) > 2 * p_.reacquire_after ||
          to_seconds(t - run_.front().t) > p_.reacquire_window_s)
     run_.pop_front();
-  consistent_.clear();  // those that agree with the newest
-  for (const Rejected& r : run_) {
-    const double dt = std::max(0.0, to_seconds(t - r.t));
-    if ((y - r.y).norm() <= p_.consistency_m + p_.reacquire_max_drift_mps * dt) consistent_.push_back(r);
+  // hypotheses for the line through the newest: a constant offset (with some drift allowed),
+  // or the line through the newest and each older rejection; the one most agree with wins, a
+  // constant offset on a tie
+  auto members = [&](const Eigen::Vector2d& rate, bool constant) {
+    std::vector<Rejected> m;
+    for (const Rejected& r : run_) {
+      const double dt = to_seconds(t - r.t);  // >= 0
+      const double tol = p_.consistency_m + (constant ? p_.reacquire_max_drift_mps * dt : 0.0);
+      if ((y - rate * dt - r.y).norm() <= tol) m.push_back(r);
+    }
+    return m;
+  };
+  consistent_ = members(Eigen::Vector2d::Zero(), true);
+  rate_.setZero();
+  spread_s2_ = 0;
+  if (p_.reacquire_max_rate_mps > 0) {
+    for (size_t i = 0; i + 1 < run_.size(); ++i) {
+      const double dt = to_seconds(t - run_[i].t);
+      if (dt <= 0) continue;
+      const Eigen::Vector2d rate = (y - run_[i].y) / dt;
+      if (rate.norm() > p_.reacquire_max_rate_mps) continue;
+      std::vector<Rejected> m = members(rate, false);
+      // a line has one more freedom than an offset: it takes one more fix to trust (two outliers
+      // define a line, and a third near it by chance is not rare)
+      if (m.size() <= consistent_.size() || static_cast<int>(m.size()) < p_.reacquire_after + 1) continue;
+      // the least-squares slope through the members (they span time: the newest and run_[i])
+      double tm = 0;
+      Eigen::Vector2d ym = Eigen::Vector2d::Zero();
+      for (const Rejected& r : m) {
+        tm += to_seconds(r.t - t);
+        ym += r.y;
+      }
+      tm /= static_cast<double>(m.size());
+      ym /= static_cast<double>(m.size());
+      double stt = 0;
+      Eigen::Vector2d sty = Eigen::Vector2d::Zero();
+      for (const Rejected& r : m) {
+        const double d = to_seconds(r.t - t) - tm;
+        stt += d * d;
+        sty += d * (r.y - ym);
+      }
+      consistent_ = std::move(m);
+      rate_ = sty / stt;
+      spread_s2_ = stt;
+    }
   }
   return static_cast<int>(consistent_.size()) >= p_.reacquire_after;
 }
 
 Eigen::Vector2d Reacquirer::offset() const {
   if (consistent_.empty()) return Eigen::Vector2d::Zero();
+  const Utime t = run_.back().t;
   std::vector<double> xs, ys;
   for (const Rejected& r : consistent_) {
-    xs.push_back(r.y.x());
-    ys.push_back(r.y.y());
+    const Eigen::Vector2d at_newest = r.y + rate_ * to_seconds(t - r.t);
+    xs.push_back(at_newest.x());
+    ys.push_back(at_newest.y());
   }
   auto median = [](std::vector<double>& v) {
     std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
@@ -45,5 +89,7 @@ Eigen::Vector2d Reacquirer::offset() const {
   };
   return Eigen::Vector2d(median(xs), median(ys));
 }
+
+double Reacquirer::rate_sigma(double fix_sigma) const { return spread_s2_ > 0 ? fix_sigma / std::sqrt(spread_s2_) : 0; }
 
 }  // namespace tandem::ekf

@@ -24,15 +24,18 @@ struct GateParams {
   // Mahalanobis innovation gate: reject when y' S^-1 y exceeds this chi^2 (2 dof) value.
   double chi2_threshold = 13.82;  // p = 0.999
   // Re-acquisition: when this many of the last 2 * reacquire_after rejected fixes (within
-  // `reacquire_window_s`) have
-  // innovations that agree with the newest one (within `consistency_m` plus
-  // `reacquire_max_drift_mps` * dt), the filter is offset, not the fixes (a kidnap, a drift
-  // during a long blackout): it moves to them. Outliers have innovations of random size and
-  // direction: they neither form such a run nor break one.
+  // `reacquire_window_s`) have innovations on one line in time through the newest one, the
+  // filter is off, not the fixes: it moves to them. Either a constant offset (within
+  // `consistency_m` plus `reacquire_max_drift_mps` * dt: a kidnap, a drift during a long
+  // blackout) or an offset that grows at a steady rate of at most `reacquire_max_rate_mps`
+  // (within `consistency_m`, and one fix more: a velocity that is wrong, e.g. a start that took
+  // a moving robot for a still one). Outliers have innovations of random size and direction: they neither
+  // form such a run nor break one.
   int reacquire_after = 3;
   double consistency_m = 0.03;
   double reacquire_max_drift_mps = 0.1;
-  double reacquire_window_s = 2.0;  // s: rejections older than this are not part of a run
+  double reacquire_max_rate_mps = 0.5;  // m/s: a larger velocity error is no velocity of the robot (0: offsets only)
+  double reacquire_window_s = 2.0;      // s: rejections older than this are not part of a run
 };
 
 struct LastAccepted {
@@ -56,9 +59,18 @@ class Reacquirer {
   void clear() {
     run_.clear();
     consistent_.clear();
+    rate_.setZero();
+    spread_s2_ = 0;
   }
-  // The run's offset (m): the per-axis median of the agreeing innovations.
+  // The run's offset (m) at its newest fix: the per-axis median of the agreeing innovations
+  // carried to that time along the run's rate.
   Eigen::Vector2d offset() const;
+  // m/s: how fast the offset grows (the filter's velocity error); zero for a constant offset.
+  // A least-squares slope through the agreeing innovations.
+  const Eigen::Vector2d& rate() const { return rate_; }
+  // m/s, 1 sigma of rate() for fixes of noise fix_sigma (m) per axis; 0 for a constant offset.
+  double rate_sigma(double fix_sigma) const;
+  Utime newest() const { return run_.empty() ? 0 : run_.back().t; }
 
  private:
   struct Rejected {
@@ -67,7 +79,9 @@ class Reacquirer {
   };
   GateParams p_;
   std::deque<Rejected> run_;
-  std::vector<Rejected> consistent_;  // of run_, those that agree with the newest (oldest first)
+  std::vector<Rejected> consistent_;  // of run_, those on the line through the newest (oldest first)
+  Eigen::Vector2d rate_ = Eigen::Vector2d::Zero();
+  double spread_s2_ = 0;  // s^2, sum of squared time deviations of the line's members
 };
 
 }  // namespace tandem::ekf

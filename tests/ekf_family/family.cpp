@@ -40,6 +40,12 @@ Bounds chi2_mean_bounds(int dof, int n) {
   return {chi2_quantile(k, -1.959964) / n, chi2_quantile(k, 1.959964) / n};
 }
 
+// One NEES sample every 2 s. The mean's chi^2 bounds hold for independent samples, and a
+// filter's errors are not independent from one instant to the next: over the family without the
+// errors no filter can see (--white-only), the whitened error's autocorrelation is 0.60 at
+// 0.5 s, 0.30 at 1 s and 0.00 at 2 s. The summary reports it at this spacing, every run.
+constexpr double kNeesSpacing_s = 2.0;
+
 bool nominal(const ScenarioSpec& s, double t) {
   if (t < s.stationary_s + 1.0) return false;
   for (const auto& b : s.blackouts)
@@ -58,6 +64,8 @@ ScenarioResult run_scenario(const Scenario& sc, const ekf::EkfParams& ekf_params
   int nominal_samples = 0;
   double nees_sum = 0, nis_sum = 0;
   double next_nees_t = 0;
+  Eigen::Vector2d last_w = Eigen::Vector2d::Zero();
+  bool have_w = false;
   std::vector<double> kidnap_worst(sc.spec.kidnaps.size(), 0.0);
   auto seconds = [&](Utime u) { return to_seconds(u - sc.start); };
 
@@ -101,15 +109,26 @@ ScenarioResult run_scenario(const Scenario& sc, const ekf::EkfParams& ekf_params
         if (b.start_s > tk) end = std::min(end, b.start_s);
       if (t >= tk + 2.0 && t < end && has) kidnap_worst[k] = std::max(kidnap_worst[k], err.norm());
     }
-    if (!nominal(sc.spec, t)) continue;
+    if (!nominal(sc.spec, t)) {
+      have_w = false;  // pairs only of consecutive samples
+      continue;
+    }
     ++nominal_samples;
     if (has) {
       e_ekf.push_back(err.norm());
-      if (t >= next_nees_t) {  // one NEES sample a second: errors decorrelate over about that
+      if (t >= next_nees_t) {
         const Eigen::Matrix2d P = ekf.covariance().topLeftCorner<2, 2>();
         nees_sum += err.dot(P.ldlt().solve(err));
         ++r.nees_n;
-        next_nees_t = t + 1.0;
+        // the error whitened by the filter's own covariance, for its autocorrelation at the spacing
+        const Eigen::Vector2d w = Eigen::Matrix2d(P.llt().matrixL()).triangularView<Eigen::Lower>().solve(err);
+        if (have_w) {
+          r.acf_num += w.dot(last_w);
+          r.acf_den += 0.5 * (w.squaredNorm() + last_w.squaredNorm());
+        }
+        last_w = w;
+        have_w = true;
+        next_nees_t = t + kNeesSpacing_s;
       }
     }
     if (ref.running()) e_ref.push_back((ref.state().head<2>() - gt.p).norm());
@@ -131,6 +150,7 @@ FamilySummary summarise(const std::vector<ScenarioResult>& rs) {
   s.scenarios = static_cast<int>(rs.size());
   std::vector<double> raw, ref, acc, ekf_rmse, raw_rmse, ref_rmse;
   int consistent = 0, nees_ok = 0, nis_ok = 0;
+  double acf_num = 0, acf_den = 0;
   for (const auto& r : rs) {
     raw.push_back(r.ekf_rmse / r.raw_rmse);
     ref.push_back(r.ekf_rmse / r.ref_rmse);
@@ -146,7 +166,10 @@ FamilySummary summarise(const std::vector<ScenarioResult>& rs) {
     nees_ok += r.nees_bounds.holds(r.nees);
     nis_ok += r.nis_bounds.holds(r.nis);
     s.coverage_min = std::min(s.coverage_min, r.coverage);
+    acf_num += r.acf_num;
+    acf_den += r.acf_den;
   }
+  s.nees_autocorrelation = acf_den > 0 ? acf_num / acf_den : 0;
   s.ratio_raw_median = quantile(raw, 0.5);
   s.ratio_raw_worst_decile = quantile(raw, 0.9);
   s.ratio_ref_median = quantile(ref, 0.5);
@@ -174,25 +197,32 @@ std::string FamilySummary::table() const {
                 "outliers >= 0.1 m rejected  %d of %d (%.2f %%)\n"
                 "kidnaps %d, worst error from 2 s after   %.1f mm\n"
                 "NEES in 95 %% bounds %.0f %%, NIS %.0f %%, both %.0f %% of scenarios\n"
+                "NEES samples %.0f s apart, autocorrelation of the whitened error between them %.3f\n"
                 "lowest coverage of the nominal part   %.1f %%\n",
                 scenarios, 1e3 * ekf_rmse_median, 1e3 * raw_rmse_median, 1e3 * ref_rmse_median, ratio_raw_median,
                 ratio_raw_worst_decile, ratio_ref_median, ratio_ref_worst_decile, 100 * acceptance_median,
                 100 * acceptance_worst_decile, big_outliers_rejected, big_outliers,
                 big_outliers ? 100.0 * big_outliers_rejected / big_outliers : 100.0, kidnaps, 1e3 * kidnap_error_worst,
-                100 * nees_in_bounds, 100 * nis_in_bounds, 100 * consistent_share, 100 * coverage_min);
+                100 * nees_in_bounds, 100 * nis_in_bounds, 100 * consistent_share, kNeesSpacing_s, nees_autocorrelation,
+                100 * coverage_min);
   return b;
 }
 
 std::string csv(const std::vector<ScenarioResult>& rs) {
   std::ostringstream o;
   o << "seed,path,speed_mps,stationary_s,ekf_rmse_m,raw_rmse_m,ref_rmse_m,coverage,good_fixes,good_accepted,"
-       "big_outliers,big_rejected,kidnaps,kidnap_err_m,nees,nees_lo,nees_hi,nis,nis_lo,nis_hi\n";
+       "big_outliers,big_rejected,kidnaps,kidnap_err_m,nees,nees_lo,nees_hi,nis,nis_lo,nis_hi,fix_rate_hz,range_noise_"
+       "m,"
+       "colour_sigma_m,colour_tau_s,accel_noise,accel_bias_walk,latency_s,outlier_rate,stale_rate\n";
   for (const auto& r : rs)
     o << r.spec.seed << ',' << path_name(r.spec.path) << ',' << r.spec.speed_mps << ',' << r.spec.stationary_s << ','
       << r.ekf_rmse << ',' << r.raw_rmse << ',' << r.ref_rmse << ',' << r.coverage << ',' << r.good_fixes << ','
       << r.good_accepted << ',' << r.big_outliers << ',' << r.big_outliers_rejected << ',' << r.spec.kidnaps.size()
       << ',' << r.kidnap_error_after_2s << ',' << r.nees << ',' << r.nees_bounds.lo << ',' << r.nees_bounds.hi << ','
-      << r.nis << ',' << r.nis_bounds.lo << ',' << r.nis_bounds.hi << '\n';
+      << r.nis << ',' << r.nis_bounds.lo << ',' << r.nis_bounds.hi << ',' << r.spec.fix_rate_hz << ','
+      << r.spec.range_noise << ',' << r.spec.bias_sigma << ',' << r.spec.bias_tau_s << ',' << r.spec.accel_noise << ','
+      << r.spec.accel_bias_walk << ',' << r.spec.latency_s << ',' << r.spec.outlier_rate << ',' << r.spec.stale_rate
+      << '\n';
   return o.str();
 }
 

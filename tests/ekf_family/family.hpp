@@ -28,6 +28,9 @@ struct ScenarioResult {
   double nees = 0, nis = 0;                         // averages
   int nees_n = 0, nis_n = 0;
   Bounds nees_bounds, nis_bounds;
+  // sums for the autocorrelation of the whitened error w = L^-1 e (P = L L') between
+  // consecutive NEES samples: sum w_k . w_k-1 and sum (|w_k|^2 + |w_k-1|^2) / 2
+  double acf_num = 0, acf_den = 0;
   double good_acceptance() const { return good_fixes ? static_cast<double>(good_accepted) / good_fixes : 1.0; }
   bool consistent() const { return nees_bounds.holds(nees) && nis_bounds.holds(nis); }
 };
@@ -49,6 +52,7 @@ struct FamilySummary {
   double kidnap_error_worst = 0;  // m
   double consistent_share = 0, nees_in_bounds = 0, nis_in_bounds = 0;
   double coverage_min = 1;
+  double nees_autocorrelation = 0;  // pooled, between consecutive NEES samples (0: independent)
   std::string table() const;
 };
 FamilySummary summarise(const std::vector<ScenarioResult>& r);

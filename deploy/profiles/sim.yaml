@@ -149,7 +149,7 @@ ekf:
     reacquire_max_drift_mps: 0.1    # m/s, plus this much change of the offset per second
     reacquire_max_rate_mps: 0.5     # m/s, or an offset growing steadily this fast: a wrong velocity, mended too
     reacquire_window_s: 2.0         # s, rejections older than this are not part of a run
-    reacquire_velocity_sigma_mps: 0.02  # m/s added to the velocity's uncertainty when it moves
+    reacquire_velocity_sigma_mps: 0.0   # m/s added to the velocity's uncertainty on an offset (a rate mends it)
     reacquire_reset_s: 0            # s, lost again this soon: velocity and bias uncertain again (0: never; see docs)
   latency_compensation: true
   history_s: 1.0

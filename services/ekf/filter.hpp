@@ -119,8 +119,10 @@ struct EkfParams {
   // rejected, the position covariance grows so that a drifted filter takes good fixes again
   int inflate_window = 6;
   int inflate_after = 3;
-  double inflate_max_sigma = 0.015;        // m: no inflation beyond this position sigma
-  double reacquire_velocity_sigma = 0.02;  // m/s added to the velocity's uncertainty on re-acquiring
+  double inflate_max_sigma = 0.015;  // m: no inflation beyond this position sigma
+  // m/s added to the velocity's uncertainty on re-acquiring an offset (0: a kidnap moves the robot,
+  // not its velocity; a velocity that went wrong shows as a rate and is mended as one)
+  double reacquire_velocity_sigma = 0.0;
   // a second re-acquisition within this time: the motion model is wrong (velocity, bias), not
   // only the position; velocity and bias get their start-up uncertainty again
   // (initial_velocity_sigma, bias_sigma_fallback)

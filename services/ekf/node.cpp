@@ -149,8 +149,9 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
       {"m/s", "or an offset growing steadily up to this fast: a wrong velocity, corrected too (0: offsets only)"}, 0.5);
   p.gate.reacquire_window_s =
       g.number("reacquire_window_s", 0.1, 60, {"s", "rejections older than this are not part of a run"}, 2.0);
-  p.reacquire_velocity_sigma = g.number("reacquire_velocity_sigma_mps", 0, 10,
-                                        {"m/s", "added to the velocity's uncertainty on a reacquisition"}, 0.02);
+  p.reacquire_velocity_sigma =
+      g.number("reacquire_velocity_sigma_mps", 0, 10,
+               {"m/s", "added to the velocity's uncertainty on an offset's reacquisition"}, 0.0);
   p.reacquire_reset_s = g.number(
       "reacquire_reset_s", 0, 600,
       {"s", "a second reacquisition within this: velocity and bias get their start-up uncertainty back (0: never)"},

@@ -182,7 +182,7 @@ TEST_CASE("config: a service section with its defaulted keys omitted loads and f
   const Config c = check_profile(path, {});
   const YAML::Node e = c.effective()["ekf"];
   CHECK(e["r_sigma"].as<double>() == 0.008);
-  CHECK(e["gate"]["chi2_threshold"].as<double>() == 13.82);
+  CHECK(e["gate"]["chi2_threshold"].as<double>() == 18.42);
   CHECK(e["calibration"]["samples"].as<int>() == 400);
   // the defaults are what the sim profile spells out
   CHECK(e["gate"]["kind"].as<std::string>() == full.effective()["ekf"]["gate"]["kind"].as<std::string>());
@@ -258,7 +258,7 @@ TEST_CASE("config describe: every key of every profile is in the reference, each
     CHECK(md.find("| `" + r.path.substr(r.path.find('.') + 1) + "` |") != std::string::npos);
   }
   // a default lies within the key's range (the loader refuses to record one that does not)
-  CHECK(by_path.at("ekf.gate.chi2_threshold").default_value == "13.82");
+  CHECK(by_path.at("ekf.gate.chi2_threshold").default_value == "18.42");
   CHECK(by_path.at("ekf.gate.chi2_threshold").range == "[0.1, 1000]");
   CHECK(by_path.at("ultrasonic.beacons").default_value.empty());  // geometry is never guessed
   CHECK(by_path.count("camera.occlusions[].start_s") == 1);       // keys of list items too

@@ -143,7 +143,7 @@ ekf:
     rho: 1.5
     speed_floor_mps: 0.05
     min_threshold_m: 0.045
-    chi2_threshold: 13.82           # chi^2, 2 dof, p = 0.999
+    chi2_threshold: 18.42           # chi^2, 2 dof, p = 0.9999 (good fixes have heavy tails)
     reacquire_after: 3              # rejected fixes in a row that agree on one offset: move to them
     consistency_m: 0.03             # m, how far their innovations may differ
     reacquire_max_drift_mps: 0.1    # m/s, plus this much change of the offset per second

@@ -137,7 +137,7 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
       g.number("speed_floor_mps", 0, 10, {"m/s", "paper gate: least speed the expected travel assumes"}, 0.05);
   p.gate.min_threshold_m = g.number("min_threshold_m", 0, 10, {"m", "paper gate: least threshold"}, 0.045);
   p.gate.chi2_threshold =
-      g.number("chi2_threshold", 0.1, 1000, {"1", "mahalanobis gate: chi^2 bound, 2 dof (13.82: p = 0.999)"}, 13.82);
+      g.number("chi2_threshold", 0.1, 1000, {"1", "mahalanobis gate: chi^2 bound, 2 dof (18.42: p = 0.9999)"}, 18.42);
   p.gate.reacquire_after = static_cast<int>(g.integer(
       "reacquire_after", 2, 100, {"fixes", "rejected fixes in a row agreeing on one offset: move to them"}, 3));
   p.gate.consistency_m =

@@ -22,7 +22,9 @@ struct GateParams {
   double speed_floor_mps = 0.05;
   double min_threshold_m = 0.045;
   // Mahalanobis innovation gate: reject when y' S^-1 y exceeds this chi^2 (2 dof) value.
-  double chi2_threshold = 13.82;  // p = 0.999
+  // p = 0.9999: a trilaterating system's good fixes have heavier tails than a Gaussian (0.999 turned
+  // away 0.7 % of them in the family's worst decile); outliers of 5 cm at S ~ 5 mm score over 100
+  double chi2_threshold = 18.42;
   // Re-acquisition: when this many of the last 2 * reacquire_after rejected fixes (within
   // `reacquire_window_s`) have innovations on one line in time through the newest one, the
   // filter is off, not the fixes: it moves to them. Either a constant offset (within

@@ -86,18 +86,18 @@ TEST_CASE("scenario family: 200 drawn scenarios, EKF beside raw ultrasonic and t
     }
   std::printf("kidnaps back within 2 cm from 2 s on: %d of %d\n", kidnaps_within_2cm, kidnaps);
   CHECK(s.coverage_min >= 0.97);  // a start from one fix waits for two that agree
-  CHECK(s.ratio_raw_median <= 0.75);
+  CHECK(s.ratio_raw_median <= 0.70);
   CHECK(s.ratio_raw_worst_decile <= 0.95);
   CHECK(s.ratio_ref_median <= 0.95);
   CHECK(s.big_outliers > 1000);
   CHECK(s.big_outliers_rejected == s.big_outliers);
   CHECK(s.acceptance_median >= 0.98);
   CHECK(s.acceptance_worst_decile >= 0.95);
-  CHECK(s.kidnap_error_worst < 0.03);
+  CHECK(s.kidnap_error_worst < 0.025);
   CHECK(s.nis_in_bounds >= 0.9);
   // NEES is held back by the errors no filter can see in position fixes (per-beacon bias, a
   // drifting speed of sound, a coloured bias): see the white-only case below
-  CHECK(s.nees_in_bounds >= 0.75);
+  CHECK(s.nees_in_bounds >= 0.7);
 }
 
 TEST_CASE("scenario family without the errors no filter can see: the filter's covariance describes its error") {

@@ -52,6 +52,48 @@ struct StaticRun {
   }
 };
 
+// RMSE of a filter over 20 s of a robot standing at (0.8, -0.8) with 6 mm fixes, after 3 s of
+// start-up; and its counters then.
+double standing_rmse(const EkfParams& params, Counters* counters = nullptr) {
+  StaticRun run(params, {0.8, -0.8}, 0.006);
+  run.run_for(3.0);
+  std::vector<double> errors;
+  run.run_for(20.0, &errors);
+  double s2 = 0;
+  for (double e : errors) s2 += e * e;
+  if (counters) *counters = run.f.counters();
+  return std::sqrt(s2 / static_cast<double>(errors.size()));
+}
+
+// A restart while the robot drives along x at constant speed (its IMU as quiet as a still one's):
+// the filter takes up the calibration of a 3 s stationary run (its x bias edited first, if
+// asked) and starts from the first fix it gets, at rest.
+struct Restarted {
+  EkfFilter f;
+  Utime t = kT0;
+  Rng rng;
+  Eigen::Vector2d p;
+  double speed;
+  Restarted(const EkfParams& params, const Eigen::Vector2d& start, double speed_mps, uint64_t seed,
+            double x_bias_error = 0)
+      : f(params), rng(seed), p(start), speed(speed_mps) {
+    StaticRun first(params, {0.8, -0.8}, 0.006);
+    first.run_for(3.0);
+    Calibration c = *first.f.calibration();
+    c.accel_bias.x() += x_bias_error;
+    f.preset_calibration(c);
+    t = first.t;
+  }
+  // IMU sample i of the drive; a fix (6 mm noise) every 55 samples
+  void step(int i) {
+    t += kImuPeriod;
+    p.x() += speed * to_seconds(kImuPeriod);
+    f.on_imu(still_sample(t, rng));
+    if (i % 55 == 0) f.on_fix(Fix{t, p + Eigen::Vector2d(rng.normal(0.006), rng.normal(0.006))});
+  }
+  double error() const { return (f.state().head<2>() - p).norm(); }
+};
+
 }  // namespace
 
 TEST_CASE("calibration estimates the accelerometer bias from stationary samples") {
@@ -69,17 +111,11 @@ TEST_CASE("calibration estimates the accelerometer bias from stationary samples"
 }
 
 TEST_CASE("a stationary filter averages fixes: its spread is well below the fixes'") {
-  EkfParams params;
-  StaticRun run(params, {0.8, -0.8}, 0.006);
-  run.run_for(3.0);
-  std::vector<double> errors;
-  run.run_for(20.0, &errors);
-  double s2 = 0;
-  for (double e : errors) s2 += e * e;
-  const double rmse = std::sqrt(s2 / errors.size());
+  Counters c;
+  const double rmse = standing_rmse(EkfParams{}, &c);
   INFO("rmse " << rmse);
   CHECK(rmse < 0.6 * 0.006 * std::sqrt(2.0));  // 2-D RMS of a single fix is sigma * sqrt(2)
-  CHECK(run.f.counters().rejected_outlier == 0);
+  CHECK(c.rejected_outlier == 0);
 }
 
 TEST_CASE("convergence from a 5 cm initial error to below 1 cm within 0.5 s (Fig. 11)") {
@@ -447,24 +483,14 @@ TEST_CASE("re-acquisition: a run of rejected fixes with one offset moves the fil
 TEST_CASE("a restart while the robot drives: RUNNING only once fixes agree, and then within 2 cm") {
   // the stored calibration is taken up while the robot passes at 0.1 m/s: the first fix starts
   // the filter at rest, which it is not
-  EkfParams params;
-  StaticRun first(params, {0.8, -0.8}, 0.006);
-  first.run_for(3.0);
-  EkfFilter f(params);
-  f.preset_calibration(*first.f.calibration());
-  Rng rng(4);
-  Utime t = first.t;
-  Eigen::Vector2d p(0.5, -0.8);
+  Restarted r(EkfParams{}, {0.5, -0.8}, 0.1, 4);
   int running = 0;
   double worst_running = 0;
   for (int i = 0; i < 200 * 6; ++i) {
-    t += kImuPeriod;
-    p.x() += 0.1 * 0.005;
-    f.on_imu(still_sample(t, rng));
-    if (i % 55 == 0) f.on_fix(Fix{t, p + Eigen::Vector2d(rng.normal(0.006), rng.normal(0.006))});
-    if (f.phase() == Phase::Running) {
+    r.step(i);
+    if (r.f.phase() == Phase::Running) {
       ++running;
-      worst_running = std::max(worst_running, (f.state().head<2>() - p).norm());
+      worst_running = std::max(worst_running, r.error());
     }
   }
   std::printf("restart while driving: RUNNING for %.2f of 6 s, worst error while RUNNING %.1f mm\n", running * 0.005,
@@ -547,25 +573,14 @@ TEST_CASE("a calibration that took the start of motion for bias is learned again
   // straight line at constant speed looks to the filter as if it accelerated, its fixes are
   // soon all rejected. The run of rejections grows steadily (a velocity error): the filter
   // takes the rate as velocity and learns the bias again.
-  EkfParams params;
-  StaticRun first(params, {0.8, -0.8}, 0.006);
-  first.run_for(3.0);
-  Calibration wrong = *first.f.calibration();
-  wrong.accel_bias.x() -= 0.1;
-  EkfFilter f(params);
-  f.preset_calibration(wrong);
-  Rng rng(5);
-  Utime t = first.t;
-  Eigen::Vector2d p(0.5, -0.8);
+  Restarted r(EkfParams{}, {0.5, -0.8}, 0.05, 5, -0.1);
+  const EkfFilter& f = r.f;
   double late_worst = 0, mid_worst = 0, bias_error_10s = 0;
   for (int i = 0; i < 200 * 40; ++i) {
-    t += kImuPeriod;
-    p.x() += 0.05 * 0.005;
-    f.on_imu(still_sample(t, rng));
-    if (i % 55 == 0) f.on_fix(Fix{t, p + Eigen::Vector2d(rng.normal(0.006), rng.normal(0.006))});
-    if (i > 200 * 20) late_worst = std::max(late_worst, (f.state().head<2>() - p).norm());
+    r.step(i);
+    if (i > 200 * 20) late_worst = std::max(late_worst, r.error());
     if (i == 200 * 10) bias_error_10s = f.bias().x() - 0.05;
-    if (i > 200 * 5 && i <= 200 * 20) mid_worst = std::max(mid_worst, (f.state().head<2>() - p).norm());
+    if (i > 200 * 5 && i <= 200 * 20) mid_worst = std::max(mid_worst, r.error());
   }
   std::printf("bias error at 10 s %.4f, worst error 5-20 s %.1f mm\n", bias_error_10s, 1e3 * mid_worst);
   std::printf(
@@ -573,4 +588,42 @@ TEST_CASE("a calibration that took the start of motion for bias is learned again
       f.counters().reacquisitions, f.bias().x() - 0.05, 1e3 * late_worst);
   CHECK(std::abs(f.bias().x() - 0.05) < 0.01);
   CHECK(late_worst < 0.02);
+}
+
+TEST_CASE("a standing robot: zero-velocity updates, and the position averages its fixes") {
+  auto rmse_of = [](bool zupt, int64_t* updates) {
+    EkfParams params;
+    params.zupt = zupt;
+    Counters c;
+    const double rmse = standing_rmse(params, &c);
+    *updates = c.still_updates;
+    return rmse;
+  };
+  int64_t with_updates = 0, without_updates = 0;
+  const double with = rmse_of(true, &with_updates), without = rmse_of(false, &without_updates);
+  std::printf("standing 20 s, fixes 6 mm: EKF RMSE %.2f mm with zero-velocity updates (%lld), %.2f mm without\n",
+              1e3 * with, static_cast<long long>(with_updates), 1e3 * without);
+  CHECK(without_updates == 0);
+  CHECK(with_updates > 200 * 10);  // most samples, once the filter knows its speed well enough
+  CHECK(with < 0.6 * without);
+}
+
+TEST_CASE("a robot cruising straight at constant speed (a quiet IMU) gets no zero-velocity update") {
+  // a start from one fix while the robot drives: at first the filter believes it stands (and
+  // may hold it so for a moment); once the fixes have shown the motion, never again
+  Restarted r(EkfParams{}, {0.3, -0.8}, 0.08, 4);
+  const EkfFilter& f = r.f;
+  int64_t updates_at_5s = -1;
+  double worst_after_5s = 0;
+  for (int i = 0; i < 200 * 12; ++i) {
+    r.step(i);
+    if (i == 200 * 5) updates_at_5s = f.counters().still_updates;
+    if (i > 200 * 5) worst_after_5s = std::max(worst_after_5s, r.error());
+  }
+  std::printf(
+      "cruising at 0.08 m/s: %lld zero-velocity updates in the first 5 s, %lld after; worst error after %.1f mm\n",
+      static_cast<long long>(updates_at_5s), static_cast<long long>(f.counters().still_updates - updates_at_5s),
+      1e3 * worst_after_5s);
+  CHECK(f.counters().still_updates == updates_at_5s);
+  CHECK(worst_after_5s < 0.02);
 }

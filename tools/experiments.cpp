@@ -604,8 +604,9 @@ ExperimentOutcome convergence(const ExperimentOptions& o, const std::string& dir
          << "| steady state from then on: p95 error [m] | " << s4(c.steady_p95_m) << " | |\n"
          << "\nThe filter starts when its 2 s calibration ends (t = " << f1(c.start_s)
          << " s); the ultrasonic fixes come at 3.65 Hz with 0.1-0.2 s latency, so the first one lands 0.1-0.5 s "
-            "after the start. The steady state of a standing robot is about the fixes' own noise (their p95 "
-         << s4(x.metrics(r, channel::kUltrasonic).p95) << " m here).\n"
+            "after the start. A standing robot's steady state is below the fixes' own noise (their p95 "
+         << s4(x.metrics(r, channel::kUltrasonic).p95)
+         << " m here): it gets zero-velocity updates, so its position averages its fixes.\n"
          << "\n## A 5 cm kidnap of the standing robot\n\n| | tandem |\n|---|---|\n"
          << "| time from the kidnap until the error is < 2 cm [s] | " << s4(kd.below_s + (kd.start_s - kidnap_s))
          << " |\n"

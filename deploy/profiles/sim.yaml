@@ -151,6 +151,13 @@ ekf:
     reacquire_window_s: 2.0         # s, rejections older than this are not part of a run
     reacquire_velocity_sigma_mps: 0.0   # m/s added to the velocity's uncertainty on an offset (a rate mends it)
     reacquire_reset_s: 0            # s, lost again this soon: velocity and bias uncertain again (0: never; see docs)
+  zero_velocity:                    # while the robot stands, a zero velocity is a measurement
+    enabled: true
+    window: 20                      # IMU samples the stillness is judged over
+    speed_max_mps: 0.01             # m/s, filter speed + 2 sigma (a cruising robot has a quiet IMU too)
+    accel_max: 0.02                 # m/s^2, mean acceleration over the window (U, bias removed)
+    rate_max: 0.02                  # rad/s, mean yaw rate over the window
+    sigma_mps: 0.002                # m/s
   latency_compensation: true
   history_s: 1.0
   max_imu_gap_s: 0.1

@@ -111,6 +111,32 @@ void EkfFilter::correct(VecN& x, MatN& P, const Eigen::Vector2d& z) const {
   P = IKH * P * IKH.transpose() + K * R_ * K.transpose();
 }
 
+void EkfFilter::correct_still(VecN& x, MatN& P) const {
+  // H = [0 I 0] (the velocity), z = 0, R = zupt_sigma^2 I; Joseph form
+  const Eigen::Matrix2d Rv = Eigen::Matrix2d::Identity() * p_.zupt_sigma * p_.zupt_sigma;
+  const Eigen::Matrix2d S = P.block<2, 2>(2, 2) + Rv;
+  const Eigen::Matrix<double, N, 2> K = P.middleCols<2>(2) * S.inverse();
+  x -= K * x.segment<2>(2);
+  MatN IKH = MatN::Identity();
+  IKH.middleCols<2>(2) -= K;
+  P = IKH * P * IKH.transpose() + K * Rv * K.transpose();
+}
+
+bool EkfFilter::standing(const Eigen::Vector2d& a, double yaw_rate) {
+  const Eigen::Vector3d sample(a.x(), a.y(), yaw_rate);
+  still_window_.push_back(sample);
+  still_sum_ += sample;
+  if (static_cast<int>(still_window_.size()) > p_.zupt_window) {
+    still_sum_ -= still_window_.front();
+    still_window_.pop_front();
+  }
+  if (static_cast<int>(still_window_.size()) < p_.zupt_window) return false;
+  const Eigen::Vector3d mean = still_sum_ / static_cast<double>(p_.zupt_window);
+  const double sv = std::sqrt(std::max(P_(2, 2), P_(3, 3)));
+  return mean.head<2>().norm() <= p_.zupt_accel_max && std::abs(mean.z()) <= p_.zupt_rate_max &&
+         x_.segment<2>(2).norm() + 2 * sv <= p_.zupt_speed_max;
+}
+
 bool EkfFilter::gate(const VecN& x, const MatN& P, const Fix& f) {
   Innovation in;
   in.utime = f.utime;
@@ -413,8 +439,19 @@ bool EkfFilter::on_imu(const ImuSample& s) {
     M.setZero();
   }
   predict(x_, P_, dt, c, M);
+  bool still = false;
+  if (p_.zupt) {
+    const double cs = std::cos(x_[6]), sn = std::sin(x_[6]);
+    Eigen::Matrix2d Rz;
+    Rz << cs, -sn, sn, cs;
+    still = standing(Rz * (c - M * x_.segment<2>(4)), s.gyro_body.z() - gyro_bias_.z());
+    if (still) {
+      correct_still(x_, P_);
+      ++c_.still_updates;
+    }
+  }
   if (!p_.latency_compensation) return true;
-  history_.push_back(Entry{s.utime, c, M, x_, P_});
+  history_.push_back(Entry{s.utime, c, M, x_, P_, still});
   const Utime horizon = s.utime - from_seconds(p_.history_s);
   // keep the newest entry at or before the horizon: a fix measured there can still be applied
   while (history_.size() > 1 && history_[1].utime <= horizon) history_.pop_front();
@@ -535,6 +572,7 @@ FixVerdict EkfFilter::apply_late(const Fix& f) {
       ++li;
     }
     predict(x, P, to_seconds(e.utime - t), e.c, e.M);
+    if (e.still) correct_still(x, P);
     t = e.utime;
     e.x = x;
     e.P = P;

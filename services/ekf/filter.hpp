@@ -135,6 +135,16 @@ struct EkfParams {
   double confirm_m = 0.02;
   // a fix with the coordinates of one of the last `stale_memory` fixes is a repeat, whatever its stamp
   int stale_memory = 4;
+  // zero-velocity update: while the robot stands (the filter's speed below zupt_speed_max with
+  // its uncertainty, and the IMU shows no acceleration or rotation over zupt_window samples),
+  // a velocity of zero is a measurement of zupt_sigma. A wheeled robot cruising straight has a
+  // quiet IMU too: the speed test tells the two apart.
+  bool zupt = true;
+  int zupt_window = 20;          // IMU samples
+  double zupt_speed_max = 0.01;  // m/s, |v| + 2 sigma_v
+  double zupt_accel_max = 0.02;  // m/s^2, |mean acceleration in U| over the window
+  double zupt_rate_max = 0.02;   // rad/s, |mean yaw rate| over the window (gyro bias removed)
+  double zupt_sigma = 0.002;     // m/s
   GateParams gate;
   bool latency_compensation = true;
   double history_s = 1.0;      // s of IMU history kept for late fixes
@@ -161,6 +171,7 @@ enum class Phase { Calibrating, Running, DeadReckoning };
 struct Counters {
   int32_t accepted = 0, rejected_outlier = 0, rejected_stale = 0, rejected_late = 0, reacquisitions = 0;
   int64_t imu_gaps = 0, calibration_restarts = 0, calibrations_restored = 0, inflations = 0, model_resets = 0;
+  int64_t still_updates = 0;  // zero-velocity updates (IMU samples)
   bool calibration_fallback = false;
 };
 
@@ -240,6 +251,7 @@ class EkfFilter {
     Eigen::Matrix2d M;
     VecN x;
     MatN P;
+    bool still = false;  // a zero-velocity update was applied here (again on a re-run)
   };
   void calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g);
   // still: the window ran up to now, so the robot stands (its velocity is known to still_velocity_sigma)
@@ -257,6 +269,8 @@ class EkfFilter {
   Eigen::Quaterniond orientation_of(const ImuSample& s, double dt);
   void predict(VecN& x, MatN& P, double dt, const Eigen::Vector2d& c, const Eigen::Matrix2d& M) const;
   void correct(VecN& x, MatN& P, const Eigen::Vector2d& z) const;
+  void correct_still(VecN& x, MatN& P) const;  // velocity measured zero
+  bool standing(const Eigen::Vector2d& a, double yaw_rate);
   // the IMU's yaw reference -> U, fixed by the configured offset; and the newest orientation with
   // its rotation into U, reused while the IMU reports the same orientation
   Eigen::Quaterniond yaw_offset_q_ = Eigen::Quaterniond::Identity();
@@ -305,6 +319,9 @@ class EkfFilter {
   Eigen::Vector2d r_running_ = Eigen::Vector2d::Zero();  // per axis, mean of y^2 - (H P H') (bounded terms)
   int64_t adapted_fixes_ = 0;
   std::deque<bool> gate_log_;  // recent gate decisions (true = accepted)
+  // zero-velocity detection: sums over the last zupt_window samples of acceleration (U) and yaw rate
+  Ring<Eigen::Vector3d> still_window_;
+  Eigen::Vector3d still_sum_ = Eigen::Vector3d::Zero();
   std::optional<LastAccepted> last_accepted_;
   std::optional<Fix> last_received_;
   std::deque<Eigen::Vector2d> recent_z_;  // coordinates of the last fixes received

@@ -157,6 +157,23 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
       {"s", "a second reacquisition within this: velocity and bias get their start-up uncertainty back (0: never)"},
       0.0);
   g.finish();
+  Config zv = c.section("zero_velocity",
+                        "While the robot stands (the filter's speed near zero, the IMU without acceleration or "
+                        "rotation), a zero velocity is a measurement.");
+  p.zupt = zv.boolean("enabled", "apply zero-velocity updates while standing", true);
+  p.zupt_window =
+      static_cast<int>(zv.integer("window", 2, 10000, {"samples", "IMU samples the stillness is judged over"}, 20));
+  p.zupt_speed_max = zv.number("speed_max_mps", 0, 1,
+                               {"m/s",
+                                "the filter's speed plus twice its sigma must be below this (a cruising "
+                                "robot has a quiet IMU too)"},
+                               0.01);
+  p.zupt_accel_max =
+      zv.number("accel_max", 0, 10, {"m/s^2", "largest mean acceleration (in U, bias removed) over the window"}, 0.02);
+  p.zupt_rate_max =
+      zv.number("rate_max", 0, 10, {"rad/s", "largest mean yaw rate (gyro bias removed) over the window"}, 0.02);
+  p.zupt_sigma = zv.number("sigma_mps", 0.0001, 1, {"m/s", "sigma of the zero-velocity measurement"}, 0.002);
+  zv.finish();
   p.latency_compensation =
       c.boolean("latency_compensation", "apply a late fix at its own time and re-predict to now", true);
   p.history_s = c.number("history_s", 0.01, 10, {"s", "IMU history kept for late fixes"}, 1.0);
@@ -338,6 +355,7 @@ class EkfNode : public Node {
     st.set("reacquisitions", c.reacquisitions);
     st.set("imu_gaps", c.imu_gaps);
     st.set("covariance_inflations", c.inflations);
+    st.set("zero_velocity_updates", c.still_updates);
     const Eigen::Vector3d b = filter_.bias();
     st.set("bias_x_um_s2", std::lround(b.x() * 1e6));
     st.set("bias_y_um_s2", std::lround(b.y() * 1e6));

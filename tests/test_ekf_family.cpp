@@ -136,3 +136,45 @@ TEST_CASE("scenario family: the paper gate and no latency compensation on the sa
   CHECK(base.ratio_raw_median < no_lat.ratio_raw_median);
   CHECK(base.ratio_raw_median <= paper.ratio_raw_median + 0.02);
 }
+
+TEST_CASE("scenario family: the kind of independent scenario issue 8 describes, 20 noise draws") {
+  // a faster figure-eight (0.12 m/s), a slowly varying (coloured) fix bias, 3 % decimetre
+  // outliers, 5 % repeated fixes with fresh stamps, 120-180 ms latency, a 5 s blackout and a
+  // 0.3 m kidnap; each draw its own IMU, noise and kidnap direction
+  std::vector<ScenarioResult> results;
+  double ref_ratio_sum = 0, worst_kidnap = 0;
+  for (uint64_t k = 1; k <= 20; ++k) {
+    ScenarioSpec s = draw_spec(1000 + k);
+    s.path = PathKind::FigureEight;
+    s.speed_mps = 0.12;
+    s.size_m = 0.25;
+    s.stationary_s = 4;
+    s.stops.clear();
+    s.bias_sigma = 0.004;
+    s.bias_tau_s = 30;
+    s.range_noise = 0.008;
+    s.fix_rate_hz = 4;
+    s.outlier_rate = 0.03;
+    s.outlier_min_m = 0.1;
+    s.outlier_max_m = 0.3;
+    s.stale_rate = 0.05;
+    s.stale_fresh_share = 1.0;
+    s.latency_s = 0.15;
+    s.latency_jitter_s = 0.03;
+    s.blackouts = {{20, 5}};
+    const double a = static_cast<double>(k);
+    s.kidnaps = {{40, 0.3 * Eigen::Vector2d(std::cos(a), std::sin(a))}};
+    results.push_back(run_scenario(generate(s), profile_params()));
+    ref_ratio_sum += results.back().ekf_rmse / results.back().ref_rmse;
+    worst_kidnap = std::max(worst_kidnap, results.back().kidnap_error_after_2s);
+  }
+  const FamilySummary s = summarise(results);
+  std::printf("issue 8's kind of scenario, 20 draws:\n%sEKF / reference KF mean %.3f\n", s.table().c_str(),
+              ref_ratio_sum / 20);
+  CHECK(ref_ratio_sum / 20 <= 0.85);
+  CHECK(s.ratio_raw_median <= 0.85);
+  CHECK(s.big_outliers_rejected == s.big_outliers);
+  CHECK(s.acceptance_worst_decile >= 0.98);
+  CHECK(worst_kidnap < 0.025);  // 19.9 mm when written: the 2 cm of the issue, no margin
+  CHECK(s.nis_in_bounds >= 0.9);
+}

@@ -212,6 +212,103 @@ void add_noise(const float* lit, float* z, int n, float read2, float shot2) {
   for (; u < n; ++u) z[u] = lit[u] + std::sqrt(read2 + shot2 * std::max(lit[u], 0.f)) * z[u];
 }
 
+#ifdef TANDEM_AVX2_DISPATCH
+bool cpu_has_avx2() {
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  return avx2;
+}
+#endif
+
+// What add_plate_region() needs to know whether a pixel takes one cell's value of the marker's
+// plate: the plate from image homography (row-major), the plate's sizes (m), how far a sub-pixel
+// reaches, the occluder, and the marker's cells (non-zero: white).
+struct PlateCells {
+  double h[9];
+  double half_plate, half_marker, reach, cell, inv_cell, occluder_edge, side;
+  int cells;
+  Occluder occ;
+  const uint8_t* marker;
+  size_t marker_step;
+};
+
+#ifdef TANDEM_AVX2_DISPATCH
+__attribute__((target("avx2"))) inline __m256d less(__m256d a, __m256d b) { return _mm256_cmp_pd(a, b, _CMP_LT_OQ); }
+__attribute__((target("avx2"))) inline __m256d magnitude(__m256d a) {
+  return _mm256_and_pd(a, _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffffLL)));
+}
+
+// add_plate_region()'s near_edge(x), four at a time
+__attribute__((target("avx2"))) inline __m256d near_edge_avx2(const PlateCells& c, __m256d x) {
+  const __m256d reach = _mm256_set1_pd(c.reach);
+  __m256d near = less(magnitude(_mm256_sub_pd(magnitude(x), _mm256_set1_pd(c.half_plate))), reach);
+  if (c.occ == Occluder::Corner)
+    near = _mm256_or_pd(near, less(magnitude(_mm256_sub_pd(x, _mm256_set1_pd(c.occluder_edge))), reach));
+  if (c.occ == Occluder::Full) return near;
+  const __m256d t = _mm256_mul_pd(_mm256_add_pd(x, _mm256_set1_pd(c.half_marker)), _mm256_set1_pd(c.inv_cell));
+  const __m256d to_edge = _mm256_mul_pd(
+      magnitude(_mm256_sub_pd(t, _mm256_floor_pd(_mm256_add_pd(t, _mm256_set1_pd(0.5))))), _mm256_set1_pd(c.cell));
+  // not beyond the marker's edge
+  const __m256d within = _mm256_cmp_pd(magnitude(x), _mm256_set1_pd(c.half_marker + c.reach), _CMP_LE_OQ);
+  return _mm256_or_pd(near, _mm256_and_pd(within, less(to_edge, reach)));
+}
+
+// add_plate_region()'s test of a pixel's centre, four pixels at a time in double, the same
+// operations in the same order (the same decisions, the same values): value[i] is the grey of
+// the cell pixel i lies in where all its sub-pixels do (a centre clear of every edge by reach),
+// else -1 (the pixel is traced one by one). Returns how many pixels it did (a multiple of 4).
+__attribute__((target("avx2"))) int plate_cells_avx2(const PlateCells& c, const cv::Vec2d* rays, int n, float* value) {
+  const __m256d h00 = _mm256_set1_pd(c.h[0]), h01 = _mm256_set1_pd(c.h[1]), h02 = _mm256_set1_pd(c.h[2]),
+                h10 = _mm256_set1_pd(c.h[3]), h11 = _mm256_set1_pd(c.h[4]), h12 = _mm256_set1_pd(c.h[5]),
+                h20 = _mm256_set1_pd(c.h[6]), h21 = _mm256_set1_pd(c.h[7]), h22 = _mm256_set1_pd(c.h[8]);
+  const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0);
+  const __m256d half_marker = _mm256_set1_pd(c.half_marker), side = _mm256_set1_pd(c.side),
+                cells = _mm256_set1_pd(c.cells), inner_bound = _mm256_set1_pd(c.half_plate - c.reach);
+  const bool corner = c.occ == Occluder::Corner, full = c.occ == Occluder::Full;
+  int i = 0;
+  for (; i + 4 <= n; i += 4) {
+    // (x0 y0 x1 y1), (x2 y2 x3 y3) to (x0 x1 x2 x3), (y0 y1 y2 y3)
+    const __m256d p = _mm256_loadu_pd(&rays[i][0]), q = _mm256_loadu_pd(&rays[i + 2][0]);
+    const __m256d xs = _mm256_permute4x64_pd(_mm256_unpacklo_pd(p, q), _MM_SHUFFLE(3, 1, 2, 0));
+    const __m256d ys = _mm256_permute4x64_pd(_mm256_unpackhi_pd(p, q), _MM_SHUFFLE(3, 1, 2, 0));
+    const __m256d qx = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(h00, xs), _mm256_mul_pd(h01, ys)), h02);
+    const __m256d qy = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(h10, xs), _mm256_mul_pd(h11, ys)), h12);
+    const __m256d qz = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(h20, xs), _mm256_mul_pd(h21, ys)), h22);
+    const __m256d inv = _mm256_div_pd(one, qz);
+    const __m256d x = _mm256_mul_pd(qx, inv), y = _mm256_mul_pd(qy, inv);
+    const __m256d inside =
+        _mm256_and_pd(_mm256_and_pd(_mm256_cmp_pd(qz, zero, _CMP_GT_OQ), less(magnitude(x), inner_bound)),
+                      less(magnitude(y), inner_bound));
+    const __m256d clear = _mm256_andnot_pd(_mm256_or_pd(near_edge_avx2(c, x), near_edge_avx2(c, y)), inside);
+    const int take = _mm256_movemask_pd(clear);
+    // the cell (plate_value_at()'s indices), for the lanes that take one
+    alignas(32) double xv[4], yv[4];
+    alignas(16) int32_t col[4], row[4];
+    _mm256_store_pd(xv, x);
+    _mm256_store_pd(yv, y);
+    _mm_store_si128(reinterpret_cast<__m128i*>(col),
+                    _mm256_cvttpd_epi32(_mm256_mul_pd(_mm256_div_pd(_mm256_add_pd(x, half_marker), side), cells)));
+    _mm_store_si128(reinterpret_cast<__m128i*>(row),
+                    _mm256_cvttpd_epi32(_mm256_mul_pd(_mm256_div_pd(_mm256_sub_pd(half_marker, y), side), cells)));
+    for (int lane = 0; lane < 4; ++lane) {
+      float v = -1;
+      if (take >> lane & 1) {
+        const double a = xv[lane], b = yv[lane];
+        if (full || (corner && a > c.occluder_edge && b > c.occluder_edge)) {
+          v = kOccluder;
+        } else if (std::fabs(a) >= c.half_marker || std::fabs(b) >= c.half_marker) {
+          v = kWhite;
+        } else {
+          const size_t r = static_cast<size_t>(std::min(c.cells - 1, row[lane]));
+          v = c.marker[r * c.marker_step + static_cast<size_t>(std::min(c.cells - 1, col[lane]))] ? kWhite : kBlack;
+        }
+      }
+      value[i + lane] = v;
+    }
+  }
+  return i;
+}
+#endif
+
 }  // namespace
 
 namespace detail {
@@ -243,7 +340,7 @@ void undistort_rows(const CameraIntrinsics& c, int s, int v0, int v1, cv::Mat& o
     cv::undistortPoints(pix, und, cv::Mat(c.K), c.distortion, cv::noArray(), cv::noArray(),
                         cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 20, 1e-10));
     for (int v = v0; v < v1; ++v)
-      std::memcpy(static_cast<void*>(out.ptr(v)), und.data() + static_cast<size_t>(v - v0) * W,
+      std::memcpy(static_cast<void*>(out.ptr(v - v0)), und.data() + static_cast<size_t>(v - v0) * W,
                   W * sizeof(cv::Point2d));
     return;
   }
@@ -255,7 +352,7 @@ void undistort_rows(const CameraIntrinsics& c, int s, int v0, int v1, cv::Mat& o
   const double fx = c.K(0, 0), fy = c.K(1, 1), cx = c.K(0, 2), cy = c.K(1, 2), skew = c.K(0, 1);
   cv::parallel_for_(cv::Range(v0, v1), [&](const cv::Range& rows) {
     for (int v = rows.start; v < rows.end; ++v) {
-      auto* row = out.ptr<cv::Vec2d>(v);
+      auto* row = out.ptr<cv::Vec2d>(v - v0);
       const double yd = (pixel(v) - cy) / fy;
       for (int u = 0; u < W; ++u) {
         const double xd = (pixel(u) - cx - skew * yd) / fx;
@@ -301,7 +398,8 @@ MarkerRenderer::MarkerRenderer(const SceneParams& p)
   // sub-pixels only for the rows a plate is traced in, when it first is (most frames trace the
   // plate in a fraction of the rows: 20 MB of rays are not computed or touched at set-up)
   rays1_ = undistorted_grid(p.camera, 1);
-  rays_.create(H * s, W * s, CV_64FC2);
+  rays_memory_ = HugeBuffer<cv::Vec2d>(static_cast<size_t>(H) * W * s * s, false);
+  rays_ = cv::Mat(H, W * s * s, CV_64FC2, rays_memory_.data());
   rays_done_.assign(static_cast<size_t>(H), 0);
   std::vector<cv::Mat> xy;
   cv::split(rays1_, xy);
@@ -467,12 +565,10 @@ void MarkerRenderer::accumulate(const Eigen::Isometry3d& T_C_U, const std::optio
     for (int u = 0; u < acc.cols; ++u) {
       if (row_in_box && u >= box.x && u < box.x + box.width) {
         double sum = 0;
-        for (int sv = 0; sv < s; ++sv) {
-          const cv::Vec2d* sub = rays_.ptr<cv::Vec2d>(v * s + sv) + static_cast<ptrdiff_t>(u) * s;
-          for (int su = 0; su < s; ++su) {
-            const double pv = plate_value(Hm, Eigen::Vector3d(sub[su][0], sub[su][1], 1.0), occ);
-            sum += pv >= 0 ? pv : table(sub[su]);
-          }
+        const cv::Vec2d* sub = subpixel_rays(u, v);
+        for (int k = 0; k < s * s; ++k) {
+          const double pv = plate_value(Hm, Eigen::Vector3d(sub[k][0], sub[k][1], 1.0), occ);
+          sum += pv >= 0 ? pv : table(sub[k]);
         }
         out[u] += static_cast<float>(sum / (s * s));
       } else {
@@ -523,55 +619,61 @@ cv::Mat MarkerRenderer::render_full_frame(const FrameRequest& f) {
   return out;
 }
 
-void MarkerRenderer::update_background(const Eigen::Isometry3d& T_C_U) {
+std::array<float, 9> MarkerRenderer::table_homography(const Eigen::Isometry3d& T_C_U) const {
+  // In float: a texel coordinate within 1e-4 texel, a grey level within 1e-3.
+  const Eigen::Matrix3f G = texels_from_image(T_C_U).cast<float>();
+  return {G(0, 0), G(0, 1), G(0, 2), G(1, 0), G(1, 1), G(1, 2), G(2, 0), G(2, 1), G(2, 2)};
+}
+
+void MarkerRenderer::trace_table(const std::array<float, 9>& G, int v, int u0, int u1, float* albedo,
+                                 float* lit) const {
+  // locals and restrict: the build has no strict aliasing, and the compiler would reload them
+  const float g[9] = {G[0], G[1], G[2], G[3], G[4], G[5], G[6], G[7], G[8]};
+  const uint16_t* const tex = table_.data();
+  const float* x = ray_x_.ptr<float>(v) + u0;
+  const float* y = ray_y_.ptr<float>(v) + u0;
+  const float* gain = gain_.ptr<float>(v) + u0;
+  const int n = u1 - u0;
+  int done = 0;  // pixels done eight at a time
+#ifdef TANDEM_AVX2_DISPATCH
+  if (cpu_has_avx2() && n > 0) done = background_row_avx2(g, x, y, tex, gain, n, albedo, lit);
+#endif
+  // the rest: the texel coordinates of a stretch first (a loop the compiler vectorises), then the
+  // look-ups
+  constexpr int kStretch = 256;
+  int32_t index[kStretch];
+  float frac_u[kStretch], frac_v[kStretch];
+  int32_t* __restrict idx = index;
+  float* __restrict fu = frac_u;
+  float* __restrict fv = frac_v;
+  for (int c = done; c < n; c += kStretch) {
+    const int m = std::min(kStretch, n - c);
+    texel_coordinates(g, x + c, y + c, m, idx, fu, fv);
+    float* __restrict out = albedo + c;
+    float* __restrict out_lit = lit + c;
+    const float* __restrict gain_c = gain + c;
+    // The look-ups walk the texture along a line at any angle: down a column each is a new
+    // cache line that the hardware prefetchers do not foresee, so they are prefetched here a
+    // few dozen pixels ahead (the coordinates are known), both rows of the bilinear look-up.
+    constexpr int kAhead = 24;
+    for (int u = 0; u < m; ++u) {
+      if (u + kAhead < m && idx[u + kAhead] >= 0) {
+        __builtin_prefetch(tex + idx[u + kAhead]);
+        __builtin_prefetch(tex + idx[u + kAhead] + kTableTexPx);
+      }
+      out[u] = texel_from(tex, idx[u], fu[u], fv[u]);
+      out_lit[u] = out[u] * gain_c[u];
+    }
+  }
+}
+
+void MarkerRenderer::update_background(const Eigen::Isometry3d& T_C_U, const std::array<float, 9>& G) {
   if (background_pose_ && *background_pose_ == T_C_U.matrix()) return;
   background_pose_ = T_C_U.matrix();
   ++stats_.background_renders;
-  // In float: the texel coordinates of a row first (a loop the compiler vectorises), then the
-  // look-ups. Float puts a texel coordinate within 1e-4 texel, a grey level within 1e-3.
-  const Eigen::Matrix3f G = texels_from_image(T_C_U).cast<float>();
-  const int W = p_.camera.width;
-  background_.create(p_.camera.height, W, CV_32F);
-  background_lit_.create(p_.camera.height, W, CV_32F);
-#ifdef TANDEM_AVX2_DISPATCH
-  static const bool have_avx2 = __builtin_cpu_supports("avx2");
-#endif
   cv::parallel_for_(cv::Range(0, background_.rows), [&](const cv::Range& rows) {
-    // locals and restrict: the build has no strict aliasing, and the compiler would reload them
-    const float g00 = G(0, 0), g01 = G(0, 1), g02 = G(0, 2), g10 = G(1, 0), g11 = G(1, 1), g12 = G(1, 2), g20 = G(2, 0),
-                g21 = G(2, 1), g22 = G(2, 2);
-    const uint16_t* const tex = table_.data();
-    const float g[9] = {g00, g01, g02, g10, g11, g12, g20, g21, g22};
-    std::vector<int32_t> index(static_cast<size_t>(W));
-    std::vector<float> frac_u(static_cast<size_t>(W)), frac_v(static_cast<size_t>(W));
-    int32_t* __restrict idx = index.data();
-    float* __restrict fu = frac_u.data();
-    float* __restrict fv = frac_v.data();
-    for (int v = rows.start; v < rows.end; ++v) {
-      int done = 0;  // pixels of the row done eight at a time
-#ifdef TANDEM_AVX2_DISPATCH
-      if (have_avx2)
-        done = background_row_avx2(g, ray_x_.ptr<float>(v), ray_y_.ptr<float>(v), tex, gain_.ptr<float>(v), W,
-                                   background_.ptr<float>(v), background_lit_.ptr<float>(v));
-#endif
-      const int n = W - done;
-      texel_coordinates(g, ray_x_.ptr<float>(v) + done, ray_y_.ptr<float>(v) + done, n, idx, fu, fv);
-      float* __restrict out = background_.ptr<float>(v) + done;
-      float* __restrict lit = background_lit_.ptr<float>(v) + done;
-      const float* __restrict gain = gain_.ptr<float>(v) + done;
-      // The look-ups walk the texture along a line at any angle: down a column each is a new
-      // cache line that the hardware prefetchers do not foresee, so they are prefetched here a
-      // few dozen pixels ahead (the coordinates are known), both rows of the bilinear look-up.
-      constexpr int kAhead = 24;
-      for (int u = 0; u < n; ++u) {
-        if (u + kAhead < n && idx[u + kAhead] >= 0) {
-          __builtin_prefetch(tex + idx[u + kAhead]);
-          __builtin_prefetch(tex + idx[u + kAhead] + kTableTexPx);
-        }
-        out[u] = texel_from(tex, idx[u], fu[u], fv[u]);
-        lit[u] = out[u] * gain[u];
-      }
-    }
+    for (int v = rows.start; v < rows.end; ++v)
+      trace_table(G, v, 0, background_.cols, background_.ptr<float>(v), background_lit_.ptr<float>(v));
   });
 }
 
@@ -586,7 +688,15 @@ void MarkerRenderer::ensure_subpixel_rays(int v0, int v1) {
     }
     int end = v;
     while (end < v1 && !rays_done_[static_cast<size_t>(end)]) rays_done_[static_cast<size_t>(end++)] = 1;
-    undistort_rows(p_.camera, s, v * s, end * s, rays_);
+    // the grid's rows, then each pixel's s x s rays side by side (row by row of sub-pixels)
+    cv::Mat grid((end - v) * s, p_.camera.width * s, CV_64FC2);
+    undistort_rows(p_.camera, s, v * s, end * s, grid);
+    for (int r = v; r < end; ++r) {
+      cv::Vec2d* out = rays_.ptr<cv::Vec2d>(r);
+      for (int u = 0; u < p_.camera.width; ++u)
+        for (int sv = 0; sv < s; ++sv)
+          for (int su = 0; su < s; ++su) *out++ = grid.at<cv::Vec2d>((r - v) * s + sv, u * s + su);
+    }
     v = end;
   }
 }
@@ -652,15 +762,41 @@ void MarkerRenderer::add_plate_region(const Eigen::Isometry3d& T_C_U, const std:
     const double t = (x + half_marker) * inv_cell;  // cell edges at integer t
     return std::fabs(t - std::floor(t + 0.5)) * cell < reach;
   };
+#ifdef TANDEM_AVX2_DISPATCH
+  // the marker's cells, four pixels at a time where the CPU has AVX2 (a board: one by one)
+  const bool cells_avx2 = cpu_has_avx2() && p_.board.empty();
+  PlateCells cells{{Hm(0, 0), Hm(0, 1), Hm(0, 2), Hm(1, 0), Hm(1, 1), Hm(1, 2), Hm(2, 0), Hm(2, 1), Hm(2, 2)},
+                   half_plate,
+                   half_marker,
+                   reach,
+                   cell,
+                   inv_cell,
+                   occluder_edge,
+                   p_.marker_side_m,
+                   marker_img_.cols,
+                   occ,
+                   marker_img_.ptr<uint8_t>(0),
+                   marker_img_.step[0]};
+#endif
   cv::parallel_for_(cv::Range(region.y, region.y + region.height), [&](const cv::Range& rows) {
+    std::vector<float> cell_values(static_cast<size_t>(region.width));
     for (int v = rows.start; v < rows.end; ++v) {
       float* out = acc.ptr<float>(v - region.y) - region.x;
       const uint8_t* in_plate = mask.ptr<uint8_t>(v - region.y) - region.x;
       const float* bg = background_.ptr<float>(v);
       const cv::Vec2d* centre = rays1_.ptr<cv::Vec2d>(v);
+      int done = 0;  // pixels whose cell (or -1) is in cell_value, from region.x on
+      const float* cell_value = cell_values.data() - region.x;
+#ifdef TANDEM_AVX2_DISPATCH
+      if (cells_avx2) done = plate_cells_avx2(cells, centre + region.x, region.width, cell_values.data());
+#endif
       for (int u = region.x; u < region.x + region.width; ++u) {
         if (!in_plate[u]) {
           out[u] += bg[u];
+          continue;
+        }
+        if (u - region.x < done && cell_value[u] >= 0) {
+          out[u] += cell_value[u];
           continue;
         }
         const Eigen::Vector3d q = Hm * Eigen::Vector3d(centre[u][0], centre[u][1], 1.0);
@@ -674,13 +810,14 @@ void MarkerRenderer::add_plate_region(const Eigen::Isometry3d& T_C_U, const std:
           }
           off_plate = a > half_plate + reach || b > half_plate + reach;
         }
+        // the next row's sub-pixel rays here: an edge goes on in the next row near this pixel,
+        // and a pixel's rays are one cache line that the hardware prefetchers do not foresee
+        if (v + 1 < rows.end) __builtin_prefetch(subpixel_rays(u, v + 1));
         double sum = 0;
-        for (int sv = 0; sv < s; ++sv) {
-          const cv::Vec2d* sub = rays_.ptr<cv::Vec2d>(v * s + sv) + static_cast<ptrdiff_t>(u) * s;
-          for (int su = 0; su < s; ++su) {
-            const double pv = off_plate ? -1 : plate_value(Hm, Eigen::Vector3d(sub[su][0], sub[su][1], 1.0), occ);
-            sum += pv >= 0 ? pv : table_through(G, sub[su][0], sub[su][1]);
-          }
+        const cv::Vec2d* sub = subpixel_rays(u, v);
+        for (int k = 0; k < s * s; ++k) {
+          const double pv = off_plate ? -1 : plate_value(Hm, Eigen::Vector3d(sub[k][0], sub[k][1], 1.0), occ);
+          sum += pv >= 0 ? pv : table_through(G, sub[k][0], sub[k][1]);
         }
         out[u] += static_cast<float>(sum / (s * s));
       }
@@ -689,9 +826,30 @@ void MarkerRenderer::add_plate_region(const Eigen::Isometry3d& T_C_U, const std:
 }
 
 cv::Mat MarkerRenderer::render(const FrameRequest& f) {
+  cv::Mat out(p_.camera.height, p_.camera.width, CV_8U);
+  render_into(f, out);
+  return out;
+}
+
+void MarkerRenderer::render_into(const FrameRequest& f, cv::Mat out) {
   const int W = p_.camera.width, H = p_.camera.height;
+  CV_Assert(out.rows == H && out.cols == W && out.type() == CV_8U);
   ++stats_.frames;
-  update_background(f.T_C_U);
+  // The table through the camera: kept from the last frame where the camera has not moved, traced
+  // whole and kept on the first frame and where the camera has stopped (it may stay). A moving
+  // camera's is traced for this frame only, nothing kept: in the plate's region first (what the
+  // plate's trace reads), elsewhere row by row with the noise.
+  const bool moved = last_pose_ && *last_pose_ != f.T_C_U.matrix();
+  last_pose_ = f.T_C_U.matrix();
+  const std::array<float, 9> G = table_homography(f.T_C_U);
+  background_.create(H, W, CV_32F);
+  background_lit_.create(H, W, CV_32F);
+  if (moved) {
+    background_pose_.reset();
+    ++stats_.background_renders;
+  } else {
+    update_background(f.T_C_U, G);
+  }
   const auto poses = exposure_poses(f);
   // the region any sub-exposure's plate can cover; accumulate() traces the plate only where
   // the marker faces the camera
@@ -702,6 +860,12 @@ cv::Mat MarkerRenderer::render(const FrameRequest& f) {
   for (const auto& T : poses)
     if (visible(T)) region |= plate_box(*T);
   stats_.last_region = region;
+  if (moved)
+    cv::parallel_for_(cv::Range(region.y, region.y + region.height), [&](const cv::Range& rows) {
+      for (int v = rows.start; v < rows.end; ++v)
+        trace_table(G, v, region.x, region.x + region.width, background_.ptr<float>(v) + region.x,
+                    background_lit_.ptr<float>(v) + region.x);
+    });
   ensure_subpixel_rays(region.y, region.y + region.height);
   cv::Mat acc = cv::Mat::zeros(region.size(), CV_32F);
   for (const auto& T : poses) {
@@ -718,20 +882,25 @@ cv::Mat MarkerRenderer::render(const FrameRequest& f) {
   // (the sum of two independent normals), sigma^2 = read^2 + shot^2 * intensity
   const float read2 = static_cast<float>(p_.read_noise_dn * p_.read_noise_dn);
   const float shot2 = static_cast<float>(p_.shot_noise * p_.shot_noise);
-  cv::Mat out(H, W, CV_8U);
   // rows in parallel, each with its own generator seeded by frame and row: the same image
   // whatever the threads
   const uint64_t frame_seed = noise_seed_ + (static_cast<uint64_t>(stats_.frames) << 20);
-#ifdef TANDEM_AVX2_DISPATCH
-  static const bool have_avx2 = __builtin_cpu_supports("avx2");
-#endif
   cv::parallel_for_(cv::Range(0, H), [&](const cv::Range& rows) {
-    std::vector<float> lit_rows(2 * static_cast<size_t>(W)), z(2 * static_cast<size_t>(W));
+    std::vector<float> lit_rows(2 * static_cast<size_t>(W)), z(2 * static_cast<size_t>(W)),
+        albedo(static_cast<size_t>(W));
     // a row's illumination: the background's, or in the plate's region what was traced
     auto lit_at = [&](int v, float* buffer) {
-      const float* lit = background_lit_.ptr<float>(v);
-      if (v < region.y || v >= region.y + region.height) return lit;
-      std::copy(lit, lit + W, buffer);
+      const bool in_region = v >= region.y && v < region.y + region.height;
+      if (moved) {  // the table traced here, but in the region
+        const int skip_from = in_region ? region.x : W, skip_to = in_region ? region.x + region.width : W;
+        trace_table(G, v, 0, skip_from, albedo.data(), buffer);
+        trace_table(G, v, skip_to, W, albedo.data() + skip_to, buffer + skip_to);
+        if (!in_region) return static_cast<const float*>(buffer);
+      } else {
+        const float* lit = background_lit_.ptr<float>(v);
+        if (!in_region) return lit;
+        std::copy(lit, lit + W, buffer);
+      }
       const float* a = acc.ptr<float>(v - region.y);
       const float* g = gain_.ptr<float>(v) + region.x;
       for (int u = 0; u < region.width; ++u) buffer[region.x + u] = a[u] * g[u];
@@ -741,7 +910,7 @@ cv::Mat MarkerRenderer::render(const FrameRequest& f) {
     for (int v = rows.start; v < rows.end; v += 2) {
       const int n_rows = std::min(2, rows.end - v);
 #ifdef TANDEM_AVX2_DISPATCH
-      if (have_avx2 && W % 8 == 0) {
+      if (cpu_has_avx2() && W % 8 == 0) {
         for (int k = 0; k < n_rows; ++k)
           normals_avx2(frame_seed + static_cast<uint64_t>(v + k), z.data() + static_cast<size_t>(k) * W, W);
       } else
@@ -761,7 +930,6 @@ cv::Mat MarkerRenderer::render(const FrameRequest& f) {
       }
     }
   });
-  return out;
 }
 
 }  // namespace tandem::camera

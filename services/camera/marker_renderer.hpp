@@ -21,6 +21,7 @@
 #include <opencv2/core.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cstdlib>
 #include <memory>
 #include <optional>
@@ -52,16 +53,18 @@ struct SceneParams {
 namespace detail {
 void* alloc_huge(size_t bytes);
 }
-// A zeroed array on 2 MB pages where the kernel allows (madvise): for the table's texture.
+// A zeroed array on 2 MB pages where the kernel allows (madvise): for the table's texture and the
+// sub-pixel rays, read at places far apart (4 kB pages would make most reads a TLB miss).
 template <class T>
 class HugeBuffer {
  public:
   HugeBuffer() = default;
-  explicit HugeBuffer(size_t n) : p_(static_cast<T*>(detail::alloc_huge(n * sizeof(T)))), n_(n) {
-    std::fill(p_.get(), p_.get() + n, T{});
+  explicit HugeBuffer(size_t n, bool zeroed = true) : p_(static_cast<T*>(detail::alloc_huge(n * sizeof(T)))), n_(n) {
+    if (zeroed) std::fill(p_.get(), p_.get() + n, T{});
   }
   T& operator[](size_t i) { return p_.get()[i]; }
   const T& operator[](size_t i) const { return p_.get()[i]; }
+  T* data() { return p_.get(); }
   const T* data() const { return p_.get(); }
   size_t size() const { return n_; }
 
@@ -76,7 +79,7 @@ class HugeBuffer {
 // The undistorted normalised coordinates of a grid of s x s points per pixel (pixel centres for
 // s = 1; sub-pixel centres at (i + 0.5) / s - 0.5): CV_64FC2, (height * s) x (width * s).
 cv::Mat undistorted_grid(const CameraIntrinsics& c, int s);
-// The same for the grid rows [v0, v1) only, into out (the whole grid's size and type).
+// The same for the grid rows [v0, v1) only, into out's rows 0 to v1 - v0 (the grid's width and type).
 void undistort_rows(const CameraIntrinsics& c, int s, int v0, int v1, cv::Mat& out);
 
 enum class Occluder { None, Full, Corner };
@@ -101,6 +104,8 @@ class MarkerRenderer {
   explicit MarkerRenderer(const SceneParams& p);
   // An 8-bit grey image of the camera's size.
   cv::Mat render(const FrameRequest& f);
+  // The same into out (CV_8U, the camera's size; e.g. over a message's pixels).
+  void render_into(const FrameRequest& f, cv::Mat out);
   // The same image model, every pixel traced in every sub-exposure, noise from cv::RNG.
   cv::Mat render_full_frame(const FrameRequest& f);
   const RenderStats& stats() const { return stats_; }
@@ -113,8 +118,14 @@ class MarkerRenderer {
  private:
   // The marker's pose in each sub-exposure (one: no motion blur; nothing: no robot in view).
   std::vector<std::optional<Eigen::Isometry3d>> exposure_poses(const FrameRequest& f) const;
-  // Traces the table at each pixel centre for this camera pose, unless it is the last one's.
-  void update_background(const Eigen::Isometry3d& T_C_U);
+  // Traces the table at each pixel centre for this camera pose, unless it is the last one's
+  // (G: table_homography() of the pose), into background_ and background_lit_.
+  void update_background(const Eigen::Isometry3d& T_C_U, const std::array<float, 9>& G);
+  // texels_from_image() in float, row-major
+  std::array<float, 9> table_homography(const Eigen::Isometry3d& T_C_U) const;
+  // The table at the pixel centres u0..u1 of row v for G: albedo (albedo[0] is pixel u0's) and
+  // albedo times the illumination (lit).
+  void trace_table(const std::array<float, 9>& G, int v, int u0, int u1, float* albedo, float* lit) const;
   void add_plate_region(const Eigen::Isometry3d& T_C_U, const std::optional<Eigen::Isometry3d>& T_C_A, Occluder occ,
                         const cv::Rect& region, cv::Mat& acc) const;
   void accumulate(const Eigen::Isometry3d& T_C_U, const std::optional<Eigen::Isometry3d>& T_C_A, Occluder occ,
@@ -133,10 +144,17 @@ class MarkerRenderer {
   cv::Mat plate_mask(const Eigen::Isometry3d& T_C_A, const cv::Rect& region) const;
   // the sub-pixel rays of the pixel rows [v0, v1), computed on first use
   void ensure_subpixel_rays(int v0, int v1);
+  const cv::Vec2d* subpixel_rays(int u, int v) const {
+    const int s = std::max(1, p_.supersample);
+    return rays_.ptr<cv::Vec2d>(v) + static_cast<ptrdiff_t>(u) * s * s;
+  }
   SceneParams p_;
   Rng rng_;
   cv::RNG noise_rng_;
-  cv::Mat rays_;                    // CV_64FC2, supersampled grid of undistorted normalised coordinates
+  // CV_64FC2, the undistorted normalised coordinates of the sub-pixels, a row per pixel row: pixel
+  // u's s x s side by side from u * s * s (for s = 2 one cache line, what a pixel's trace reads)
+  cv::Mat rays_;  // over rays_memory_, computed rows as rays_done_ says
+  HugeBuffer<cv::Vec2d> rays_memory_;
   std::vector<uint8_t> rays_done_;  // per pixel row: its sub-pixel rows of rays_ are computed
   cv::Mat rays1_;                   // CV_64FC2, one ray per pixel centre
   cv::Mat ray_x_, ray_y_;           // CV_32F, the same as two planes (the background's loop)
@@ -145,7 +163,8 @@ class MarkerRenderer {
   cv::Mat gain_;                    // CV_32F illumination per output pixel
   uint64_t noise_seed_;
   RenderStats stats_;
-  std::optional<Eigen::Matrix4d> background_pose_;  // T_C_U the background was traced for
+  std::optional<Eigen::Matrix4d> background_pose_;  // T_C_U the background was traced for and kept
+  std::optional<Eigen::Matrix4d> last_pose_;        // the last frame's T_C_U
   cv::Mat background_;                              // CV_32F table albedo at each pixel centre
   cv::Mat background_lit_;                          // ... times the illumination
 };

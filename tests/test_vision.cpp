@@ -32,9 +32,11 @@ TEST_CASE("image codec: GRAY8 and MJPEG round trip") {
   cv::Mat img(48, 64, CV_8U);
   cv::randu(img, 0, 255);
   std::string err;
-  const cv::Mat raw = camera::decode_image(camera::encode_image(img, 1, image_t::GRAY8, 90), &err);
+  const image_t gray8 = camera::encode_image(img, 1, image_t::GRAY8, 90);
+  const cv::Mat raw = camera::decode_image(gray8, &err);
   REQUIRE(err.empty());
   CHECK(cv::norm(raw, img, cv::NORM_INF) == 0);
+  CHECK(raw.data == gray8.data.data());  // GRAY8 is read in place, not copied
   const cv::Mat jpg = camera::decode_image(camera::encode_image(img, 1, image_t::MJPEG, 95), &err);
   REQUIRE(err.empty());
   CHECK(jpg.size() == img.size());

@@ -5,24 +5,35 @@
 
 namespace tandem::camera {
 
+image_t gray8_image(int64_t utime, int width, int height) {
+  image_t m{};
+  m.utime = utime;
+  m.width = width;
+  m.height = height;
+  m.pixelformat = image_t::GRAY8;
+  m.row_stride = width;
+  m.data.resize(static_cast<size_t>(width) * static_cast<size_t>(height));
+  m.size = static_cast<int32_t>(m.data.size());
+  return m;
+}
+
+cv::Mat gray8_pixels(image_t& m) {
+  return cv::Mat(m.height, m.width, CV_8U, m.data.data(), static_cast<size_t>(m.row_stride));
+}
+
 image_t encode_image(const cv::Mat& gray, int64_t utime, int pixelformat, int jpeg_quality) {
+  if (pixelformat != image_t::MJPEG) {
+    image_t m = gray8_image(utime, gray.cols, gray.rows);
+    gray.copyTo(gray8_pixels(m));
+    return m;
+  }
   image_t m{};
   m.utime = utime;
   m.width = gray.cols;
   m.height = gray.rows;
   m.pixelformat = pixelformat;
-  if (pixelformat == image_t::MJPEG) {
-    std::vector<uint8_t> buf;
-    cv::imencode(".jpg", gray, buf, {cv::IMWRITE_JPEG_QUALITY, jpeg_quality});
-    m.row_stride = 0;
-    m.data = std::move(buf);
-  } else {
-    m.pixelformat = image_t::GRAY8;
-    m.row_stride = gray.cols;
-    m.data.resize(static_cast<size_t>(gray.cols) * gray.rows);
-    for (int r = 0; r < gray.rows; ++r)
-      std::memcpy(&m.data[static_cast<size_t>(r) * gray.cols], gray.ptr(r), gray.cols);
-  }
+  cv::imencode(".jpg", gray, m.data, {cv::IMWRITE_JPEG_QUALITY, jpeg_quality});
+  m.row_stride = 0;
   m.size = static_cast<int32_t>(m.data.size());
   return m;
 }
@@ -39,8 +50,8 @@ cv::Mat decode_image(const image_t& m, std::string* error) {
     if (m.row_stride < m.width) return fail("CAMERA_IMAGE: row_stride smaller than width");
     if (static_cast<int64_t>(m.row_stride) * m.height > m.size)
       return fail("CAMERA_IMAGE: data shorter than height x row_stride");
-    return cv::Mat(m.height, m.width, CV_8U, const_cast<uint8_t*>(m.data.data()), static_cast<size_t>(m.row_stride))
-        .clone();
+    // shared, not copied: the frame is read while its message is there (vision's handler)
+    return cv::Mat(m.height, m.width, CV_8U, const_cast<uint8_t*>(m.data.data()), static_cast<size_t>(m.row_stride));
   }
   if (m.pixelformat == image_t::RGB8) {
     if (m.row_stride < 3 * m.width) return fail("CAMERA_IMAGE: row_stride smaller than 3 x width");

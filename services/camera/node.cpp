@@ -168,9 +168,14 @@ class CameraNode : public Node {
     f.T_C_A_start = robot_at(-half);
     f.T_C_A_end = robot_at(half);
     f.occluder = occluder_at(t);
-    const cv::Mat img = renderer_->render(f);
-    // the image refers to the middle of its exposure
-    ctx.publish(channel::kCameraImage, encode_image(img, t, format_, jpeg_quality_));
+    // the image refers to the middle of its exposure; raw, rendered into the message
+    if (format_ == image_t::GRAY8) {
+      image_t m = gray8_image(t, cell_.camera.width, cell_.camera.height);
+      renderer_->render_into(f, gray8_pixels(m));
+      ctx.publish(channel::kCameraImage, m);
+    } else {
+      ctx.publish(channel::kCameraImage, encode_image(renderer_->render(f), t, format_, jpeg_quality_));
+    }
     ctx.status().set("occluded_frames", occluded_ += (f.occluder != Occluder::None));
   }
 

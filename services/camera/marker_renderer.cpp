@@ -227,8 +227,7 @@ struct PlateCells {
   double half_plate, half_marker, reach, cell, inv_cell, occluder_edge, side;
   int cells;
   Occluder occ;
-  const uint8_t* marker;
-  size_t marker_step;
+  const double* cell_grey;  // cells x cells, row-major: kWhite or kBlack
 };
 
 #ifdef TANDEM_AVX2_DISPATCH
@@ -252,18 +251,24 @@ __attribute__((target("avx2"))) inline __m256d near_edge_avx2(const PlateCells& 
   return _mm256_or_pd(near, _mm256_and_pd(within, less(to_edge, reach)));
 }
 
-// add_plate_region()'s test of a pixel's centre, four pixels at a time in double, the same
-// operations in the same order (the same decisions, the same values): value[i] is the grey of
-// the cell pixel i lies in where all its sub-pixels do (a centre clear of every edge by reach),
-// else -1 (the pixel is traced one by one). Returns how many pixels it did (a multiple of 4).
-__attribute__((target("avx2"))) int plate_cells_avx2(const PlateCells& c, const cv::Vec2d* rays, int n, float* value) {
+// add_plate_region()'s trace of four pixels at a time, in double, the same operations in the same
+// order (the same decisions, the same sums): a pixel off the plate's outline (in_plate 0) adds the
+// table's albedo bg; one whose centre is clear of every edge by reach (all its sub-pixels in one
+// cell) adds its cell's grey; the others add 0 and are listed in todo (offsets from rays), to be
+// traced one by one. Returns how many pixels it did (a multiple of 4).
+__attribute__((target("avx2"))) int plate_cells_avx2(const PlateCells& c, const cv::Vec2d* rays,
+                                                     const uint8_t* in_plate, const float* bg, int n, float* out,
+                                                     int* todo, int& n_todo) {
   const __m256d h00 = _mm256_set1_pd(c.h[0]), h01 = _mm256_set1_pd(c.h[1]), h02 = _mm256_set1_pd(c.h[2]),
                 h10 = _mm256_set1_pd(c.h[3]), h11 = _mm256_set1_pd(c.h[4]), h12 = _mm256_set1_pd(c.h[5]),
                 h20 = _mm256_set1_pd(c.h[6]), h21 = _mm256_set1_pd(c.h[7]), h22 = _mm256_set1_pd(c.h[8]);
   const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0);
   const __m256d half_marker = _mm256_set1_pd(c.half_marker), side = _mm256_set1_pd(c.side),
                 cells = _mm256_set1_pd(c.cells), inner_bound = _mm256_set1_pd(c.half_plate - c.reach);
-  const bool corner = c.occ == Occluder::Corner, full = c.occ == Occluder::Full;
+  const __m256d occluder_edge = _mm256_set1_pd(c.occluder_edge), white = _mm256_set1_pd(kWhite),
+                occluder = _mm256_set1_pd(kOccluder);
+  const __m128i last_cell = _mm_set1_epi32(c.cells - 1), no_cell = _mm_setzero_si128(),
+                row_step = _mm_set1_epi32(c.cells);
   int i = 0;
   for (; i + 4 <= n; i += 4) {
     // (x0 y0 x1 y1), (x2 y2 x3 y3) to (x0 x1 x2 x3), (y0 y1 y2 y3)
@@ -279,31 +284,31 @@ __attribute__((target("avx2"))) int plate_cells_avx2(const PlateCells& c, const 
         _mm256_and_pd(_mm256_and_pd(_mm256_cmp_pd(qz, zero, _CMP_GT_OQ), less(magnitude(x), inner_bound)),
                       less(magnitude(y), inner_bound));
     const __m256d clear = _mm256_andnot_pd(_mm256_or_pd(near_edge_avx2(c, x), near_edge_avx2(c, y)), inside);
-    const int take = _mm256_movemask_pd(clear);
-    // the cell (plate_value_at()'s indices), for the lanes that take one
-    alignas(32) double xv[4], yv[4];
-    alignas(16) int32_t col[4], row[4];
-    _mm256_store_pd(xv, x);
-    _mm256_store_pd(yv, y);
-    _mm_store_si128(reinterpret_cast<__m128i*>(col),
-                    _mm256_cvttpd_epi32(_mm256_mul_pd(_mm256_div_pd(_mm256_add_pd(x, half_marker), side), cells)));
-    _mm_store_si128(reinterpret_cast<__m128i*>(row),
-                    _mm256_cvttpd_epi32(_mm256_mul_pd(_mm256_div_pd(_mm256_sub_pd(half_marker, y), side), cells)));
-    for (int lane = 0; lane < 4; ++lane) {
-      float v = -1;
-      if (take >> lane & 1) {
-        const double a = xv[lane], b = yv[lane];
-        if (full || (corner && a > c.occluder_edge && b > c.occluder_edge)) {
-          v = kOccluder;
-        } else if (std::fabs(a) >= c.half_marker || std::fabs(b) >= c.half_marker) {
-          v = kWhite;
-        } else {
-          const size_t r = static_cast<size_t>(std::min(c.cells - 1, row[lane]));
-          v = c.marker[r * c.marker_step + static_cast<size_t>(std::min(c.cells - 1, col[lane]))] ? kWhite : kBlack;
-        }
-      }
-      value[i + lane] = v;
-    }
+    // plate_value_at(): the occluder, the white quiet zone, else the marker's cell
+    const __m128i col = _mm256_cvttpd_epi32(_mm256_mul_pd(_mm256_div_pd(_mm256_add_pd(x, half_marker), side), cells));
+    const __m128i row = _mm256_cvttpd_epi32(_mm256_mul_pd(_mm256_div_pd(_mm256_sub_pd(half_marker, y), side), cells));
+    // (indices clamped to the marker: a lane off it reads a cell and discards it)
+    const __m128i index =
+        _mm_add_epi32(_mm_mullo_epi32(_mm_max_epi32(no_cell, _mm_min_epi32(last_cell, row)), row_step),
+                      _mm_max_epi32(no_cell, _mm_min_epi32(last_cell, col)));
+    __m256d grey = _mm256_mask_i32gather_pd(zero, c.cell_grey, index, _mm256_cmp_pd(zero, zero, _CMP_EQ_OQ), 8);
+    grey = _mm256_blendv_pd(grey, white,
+                            _mm256_or_pd(_mm256_cmp_pd(magnitude(x), half_marker, _CMP_GE_OQ),
+                                         _mm256_cmp_pd(magnitude(y), half_marker, _CMP_GE_OQ)));
+    if (c.occ == Occluder::Full) grey = occluder;
+    if (c.occ == Occluder::Corner)
+      grey = _mm256_blendv_pd(
+          grey, occluder,
+          _mm256_and_pd(_mm256_cmp_pd(x, occluder_edge, _CMP_GT_OQ), _mm256_cmp_pd(y, occluder_edge, _CMP_GT_OQ)));
+    // what each pixel adds: its cell's grey, 0 (traced later) or, off the outline, the table
+    int32_t flags;
+    std::memcpy(&flags, in_plate + i, 4);
+    const __m128 on_outline =
+        _mm_castsi128_ps(_mm_cmpgt_epi32(_mm_cvtepu8_epi32(_mm_cvtsi32_si128(flags)), _mm_setzero_si128()));
+    const __m128 add = _mm_blendv_ps(_mm_loadu_ps(bg + i), _mm256_cvtpd_ps(_mm256_and_pd(clear, grey)), on_outline);
+    _mm_storeu_ps(out + i, _mm_add_ps(_mm_loadu_ps(out + i), add));
+    int traced = _mm_movemask_ps(on_outline) & ~_mm256_movemask_pd(clear);
+    for (; traced; traced &= traced - 1) todo[n_todo++] = i + __builtin_ctz(static_cast<unsigned>(traced));
   }
   return i;
 }
@@ -763,41 +768,35 @@ void MarkerRenderer::add_plate_region(const Eigen::Isometry3d& T_C_U, const std:
     return std::fabs(t - std::floor(t + 0.5)) * cell < reach;
   };
 #ifdef TANDEM_AVX2_DISPATCH
-  // the marker's cells, four pixels at a time where the CPU has AVX2 (a board: one by one)
+  // four pixels at a time where the CPU has AVX2 (a board: one by one)
   const bool cells_avx2 = cpu_has_avx2() && p_.board.empty();
-  PlateCells cells{{Hm(0, 0), Hm(0, 1), Hm(0, 2), Hm(1, 0), Hm(1, 1), Hm(1, 2), Hm(2, 0), Hm(2, 1), Hm(2, 2)},
-                   half_plate,
-                   half_marker,
-                   reach,
-                   cell,
-                   inv_cell,
-                   occluder_edge,
-                   p_.marker_side_m,
-                   marker_img_.cols,
-                   occ,
-                   marker_img_.ptr<uint8_t>(0),
-                   marker_img_.step[0]};
+  std::vector<double> cell_grey(static_cast<size_t>(marker_img_.rows) * static_cast<size_t>(marker_img_.cols));
+  for (int r = 0; r < marker_img_.rows; ++r)
+    for (int k = 0; k < marker_img_.cols; ++k)
+      cell_grey[static_cast<size_t>(r * marker_img_.cols + k)] = marker_img_.at<uint8_t>(r, k) ? kWhite : kBlack;
+  const PlateCells cells{{Hm(0, 0), Hm(0, 1), Hm(0, 2), Hm(1, 0), Hm(1, 1), Hm(1, 2), Hm(2, 0), Hm(2, 1), Hm(2, 2)},
+                         half_plate,
+                         half_marker,
+                         reach,
+                         cell,
+                         inv_cell,
+                         occluder_edge,
+                         p_.marker_side_m,
+                         marker_img_.cols,
+                         occ,
+                         cell_grey.data()};
 #endif
   cv::parallel_for_(cv::Range(region.y, region.y + region.height), [&](const cv::Range& rows) {
-    std::vector<float> cell_values(static_cast<size_t>(region.width));
+    std::vector<int> todo(static_cast<size_t>(region.width));
     for (int v = rows.start; v < rows.end; ++v) {
       float* out = acc.ptr<float>(v - region.y) - region.x;
       const uint8_t* in_plate = mask.ptr<uint8_t>(v - region.y) - region.x;
       const float* bg = background_.ptr<float>(v);
       const cv::Vec2d* centre = rays1_.ptr<cv::Vec2d>(v);
-      int done = 0;  // pixels whose cell (or -1) is in cell_value, from region.x on
-      const float* cell_value = cell_values.data() - region.x;
-#ifdef TANDEM_AVX2_DISPATCH
-      if (cells_avx2) done = plate_cells_avx2(cells, centre + region.x, region.width, cell_values.data());
-#endif
-      for (int u = region.x; u < region.x + region.width; ++u) {
+      auto trace = [&](int u) {
         if (!in_plate[u]) {
           out[u] += bg[u];
-          continue;
-        }
-        if (u - region.x < done && cell_value[u] >= 0) {
-          out[u] += cell_value[u];
-          continue;
+          return;
         }
         const Eigen::Vector3d q = Hm * Eigen::Vector3d(centre[u][0], centre[u][1], 1.0);
         bool off_plate = false;  // every sub-pixel on the table
@@ -806,7 +805,7 @@ void MarkerRenderer::add_plate_region(const Eigen::Isometry3d& T_C_U, const std:
           const double a = std::fabs(x), b = std::fabs(y);
           if (a < half_plate - reach && b < half_plate - reach && !near_edge(x) && !near_edge(y)) {
             out[u] += static_cast<float>(plate_value_at(x, y, occ));
-            continue;
+            return;
           }
           off_plate = a > half_plate + reach || b > half_plate + reach;
         }
@@ -820,7 +819,15 @@ void MarkerRenderer::add_plate_region(const Eigen::Isometry3d& T_C_U, const std:
           sum += pv >= 0 ? pv : table_through(G, sub[k][0], sub[k][1]);
         }
         out[u] += static_cast<float>(sum / (s * s));
-      }
+      };
+      int done = 0, n_todo = 0;  // pixels from region.x on done four at a time; those left to trace
+#ifdef TANDEM_AVX2_DISPATCH
+      if (cells_avx2)
+        done = plate_cells_avx2(cells, centre + region.x, in_plate + region.x, bg + region.x, region.width,
+                                out + region.x, todo.data(), n_todo);
+#endif
+      for (int k = 0; k < n_todo; ++k) trace(region.x + todo[static_cast<size_t>(k)]);
+      for (int u = region.x + done; u < region.x + region.width; ++u) trace(u);
     }
   });
 }

@@ -24,9 +24,10 @@ using namespace tandem;
 
 namespace {
 // A video of the board moving about in front of the camera (MJPG in AVI: OpenCV's own writer).
-std::string board_video(const CalibrationTarget& t, int frames) {
-  // one file per frame count: ctest -j runs the tests that use it at the same time
-  std::string path = test::out_path("board_" + std::to_string(frames) + ".avi");
+std::string board_video(const CalibrationTarget& t, int frames, const std::string& name) {
+  // one file per test: ctest -j runs the tests that use one at the same time (a file written
+  // while another test reads it gave that one no frames)
+  std::string path = test::out_path("board_" + name + "_" + std::to_string(frames) + ".avi");
   camera::MarkerRenderer r(test::board_scene(t));
   cv::VideoWriter w(path, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 30, cv::Size(640, 480), false);
   REQUIRE(w.isOpened());
@@ -50,7 +51,7 @@ std::string board_video(const CalibrationTarget& t, int frames) {
 TEST_CASE("camera service, file source: frames of a video are published as CAMERA_IMAGE") {
   CalibrationTarget t;
   t.dictionary = cv::aruco::DICT_5X5_250;
-  const std::string video = board_video(t, 12);
+  const std::string video = board_video(t, 12, "file_source");
   LoopHost host;
   Config profile = Config::load_file(test::sim_profile(), {"camera.source=file", "camera.device=" + video});
   Config section = profile.section("camera");
@@ -127,7 +128,7 @@ TEST_CASE("camera service, device source: read on its own thread, the host never
   t.dictionary = cv::aruco::DICT_5X5_250;
   // a video file stands in for the device: the same reader thread, paced at capture.fps; at its
   // end the read fails as an unplugged camera's does, and it is opened again after reopen_s
-  const std::string video = board_video(t, 12);
+  const std::string video = board_video(t, 12, "device_source");
   const CameraWatcher w = run_device_camera(
       {"camera.source=device", "camera.device=" + video, "camera.capture.fps=40", "camera.capture.reopen_s=0.2"}, 1.5);
   // 12 frames in 0.3 s, 0.2 s closed, again: about 40 frames in 1.5 s; more than one pass
@@ -157,7 +158,7 @@ TEST_CASE("camera service, device source: a device that is not there is an ERROR
 TEST_CASE("tandem calibrate --camera: intrinsics from a video of board views") {
   CalibrationTarget t;
   t.dictionary = cv::aruco::DICT_5X5_250;
-  const std::string video = board_video(t, 240);  // calibrate takes every 10th frame
+  const std::string video = board_video(t, 240, "calibrate");  // calibrate takes every 10th frame
   const CalibrationResult r = calibrate_from_camera(video, 24, t);
   std::printf("calibration from video: %d views, fx %.2f fy %.2f cx %.2f cy %.2f, RMS %.3f px\n", r.views,
               r.camera.fx(), r.camera.fy(), r.camera.cx(), r.camera.cy(), r.rms_px);

@@ -265,6 +265,8 @@ __attribute__((target("avx2"))) int plate_cells_avx2(const PlateCells& c, const 
   const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0);
   const __m256d half_marker = _mm256_set1_pd(c.half_marker), side = _mm256_set1_pd(c.side),
                 cells = _mm256_set1_pd(c.cells), inner_bound = _mm256_set1_pd(c.half_plate - c.reach);
+  const bool by_product = c.reach > 1e-9;
+  const __m256d inv_cell = _mm256_set1_pd(c.inv_cell);
   const __m256d occluder_edge = _mm256_set1_pd(c.occluder_edge), white = _mm256_set1_pd(kWhite),
                 occluder = _mm256_set1_pd(kOccluder);
   const __m128i last_cell = _mm_set1_epi32(c.cells - 1), no_cell = _mm_setzero_si128(),
@@ -284,9 +286,18 @@ __attribute__((target("avx2"))) int plate_cells_avx2(const PlateCells& c, const 
         _mm256_and_pd(_mm256_and_pd(_mm256_cmp_pd(qz, zero, _CMP_GT_OQ), less(magnitude(x), inner_bound)),
                       less(magnitude(y), inner_bound));
     const __m256d clear = _mm256_andnot_pd(_mm256_or_pd(near_edge_avx2(c, x), near_edge_avx2(c, y)), inside);
-    // plate_value_at(): the occluder, the white quiet zone, else the marker's cell
-    const __m128i col = _mm256_cvttpd_epi32(_mm256_mul_pd(_mm256_div_pd(_mm256_add_pd(x, half_marker), side), cells));
-    const __m128i row = _mm256_cvttpd_epi32(_mm256_mul_pd(_mm256_div_pd(_mm256_sub_pd(half_marker, y), side), cells));
+    // plate_value_at(): the occluder, the white quiet zone, else the marker's cell. Its index is
+    // (x + half_marker) / side * cells rounded down; a centre clear of the cells' edges by reach
+    // (> 1e-9 m, while the product's rounding moves it by ~1e-16 m) has the same with one
+    // multiplication instead of a division.
+    __m128i col, row;
+    if (by_product) {
+      col = _mm256_cvttpd_epi32(_mm256_mul_pd(_mm256_add_pd(x, half_marker), inv_cell));
+      row = _mm256_cvttpd_epi32(_mm256_mul_pd(_mm256_sub_pd(half_marker, y), inv_cell));
+    } else {
+      col = _mm256_cvttpd_epi32(_mm256_mul_pd(_mm256_div_pd(_mm256_add_pd(x, half_marker), side), cells));
+      row = _mm256_cvttpd_epi32(_mm256_mul_pd(_mm256_div_pd(_mm256_sub_pd(half_marker, y), side), cells));
+    }
     // (indices clamped to the marker: a lane off it reads a cell and discards it)
     const __m128i index =
         _mm_add_epi32(_mm_mullo_epi32(_mm_max_epi32(no_cell, _mm_min_epi32(last_cell, row)), row_step),

@@ -236,6 +236,21 @@ __attribute__((target("avx2"))) inline __m256d magnitude(__m256d a) {
   return _mm256_and_pd(a, _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffffLL)));
 }
 
+// The plate-from-image homography c.h at four rays (x, y interleaved), as Eigen's product does it:
+// q = (h0 * x + h1 * y) + h2 for each row.
+__attribute__((target("avx2"))) inline void plate_homography_avx2(const PlateCells& c, const cv::Vec2d* rays,
+                                                                  __m256d& qx, __m256d& qy, __m256d& qz) {
+  // (x0 y0 x1 y1), (x2 y2 x3 y3) to (x0 x1 x2 x3), (y0 y1 y2 y3)
+  const __m256d p = _mm256_loadu_pd(&rays[0][0]), q = _mm256_loadu_pd(&rays[2][0]);
+  const __m256d xs = _mm256_permute4x64_pd(_mm256_unpacklo_pd(p, q), _MM_SHUFFLE(3, 1, 2, 0));
+  const __m256d ys = _mm256_permute4x64_pd(_mm256_unpackhi_pd(p, q), _MM_SHUFFLE(3, 1, 2, 0));
+  __m256d* out[3] = {&qx, &qy, &qz};
+  for (int r = 0; r < 3; ++r)
+    *out[r] = _mm256_add_pd(
+        _mm256_add_pd(_mm256_mul_pd(_mm256_set1_pd(c.h[3 * r]), xs), _mm256_mul_pd(_mm256_set1_pd(c.h[3 * r + 1]), ys)),
+        _mm256_set1_pd(c.h[3 * r + 2]));
+}
+
 // add_plate_region()'s near_edge(x), four at a time
 __attribute__((target("avx2"))) inline __m256d near_edge_avx2(const PlateCells& c, __m256d x) {
   const __m256d reach = _mm256_set1_pd(c.reach);
@@ -259,9 +274,6 @@ __attribute__((target("avx2"))) inline __m256d near_edge_avx2(const PlateCells& 
 __attribute__((target("avx2"))) int plate_cells_avx2(const PlateCells& c, const cv::Vec2d* rays,
                                                      const uint8_t* in_plate, const float* bg, int n, float* out,
                                                      int* todo, int& n_todo) {
-  const __m256d h00 = _mm256_set1_pd(c.h[0]), h01 = _mm256_set1_pd(c.h[1]), h02 = _mm256_set1_pd(c.h[2]),
-                h10 = _mm256_set1_pd(c.h[3]), h11 = _mm256_set1_pd(c.h[4]), h12 = _mm256_set1_pd(c.h[5]),
-                h20 = _mm256_set1_pd(c.h[6]), h21 = _mm256_set1_pd(c.h[7]), h22 = _mm256_set1_pd(c.h[8]);
   const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0);
   const __m256d half_marker = _mm256_set1_pd(c.half_marker), side = _mm256_set1_pd(c.side),
                 cells = _mm256_set1_pd(c.cells), inner_bound = _mm256_set1_pd(c.half_plate - c.reach);
@@ -273,13 +285,8 @@ __attribute__((target("avx2"))) int plate_cells_avx2(const PlateCells& c, const 
                 row_step = _mm_set1_epi32(c.cells);
   int i = 0;
   for (; i + 4 <= n; i += 4) {
-    // (x0 y0 x1 y1), (x2 y2 x3 y3) to (x0 x1 x2 x3), (y0 y1 y2 y3)
-    const __m256d p = _mm256_loadu_pd(&rays[i][0]), q = _mm256_loadu_pd(&rays[i + 2][0]);
-    const __m256d xs = _mm256_permute4x64_pd(_mm256_unpacklo_pd(p, q), _MM_SHUFFLE(3, 1, 2, 0));
-    const __m256d ys = _mm256_permute4x64_pd(_mm256_unpackhi_pd(p, q), _MM_SHUFFLE(3, 1, 2, 0));
-    const __m256d qx = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(h00, xs), _mm256_mul_pd(h01, ys)), h02);
-    const __m256d qy = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(h10, xs), _mm256_mul_pd(h11, ys)), h12);
-    const __m256d qz = _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(h20, xs), _mm256_mul_pd(h21, ys)), h22);
+    __m256d qx, qy, qz;
+    plate_homography_avx2(c, rays + i, qx, qy, qz);
     const __m256d inv = _mm256_div_pd(one, qz);
     const __m256d x = _mm256_mul_pd(qx, inv), y = _mm256_mul_pd(qy, inv);
     const __m256d inside =
@@ -322,6 +329,35 @@ __attribute__((target("avx2"))) int plate_cells_avx2(const PlateCells& c, const 
     for (; traced; traced &= traced - 1) todo[n_todo++] = i + __builtin_ctz(static_cast<unsigned>(traced));
   }
   return i;
+}
+
+// plate_value() at a pixel's four sub-pixels (supersample 2) at once, in double, the same
+// operations in the same order: grey[k] for sub-pixel k, -1 off the plate or behind the camera.
+__attribute__((target("avx2"))) void subpixel_values_avx2(const PlateCells& c, const cv::Vec2d* sub, double* grey) {
+  __m256d qx, qy, qz;
+  plate_homography_avx2(c, sub, qx, qy, qz);
+  const __m256d a = _mm256_div_pd(qx, qz), b = _mm256_div_pd(qy, qz);
+  const __m256d half_plate = _mm256_set1_pd(c.half_plate), half_marker = _mm256_set1_pd(c.half_marker),
+                side = _mm256_set1_pd(c.side), cells = _mm256_set1_pd(c.cells);
+  const __m256d on_plate = _mm256_and_pd(_mm256_cmp_pd(qz, _mm256_setzero_pd(), _CMP_GT_OQ),
+                                         _mm256_and_pd(_mm256_cmp_pd(magnitude(a), half_plate, _CMP_LE_OQ),
+                                                       _mm256_cmp_pd(magnitude(b), half_plate, _CMP_LE_OQ)));
+  const __m128i last_cell = _mm_set1_epi32(c.cells - 1), no_cell = _mm_setzero_si128();
+  const __m128i col = _mm256_cvttpd_epi32(_mm256_mul_pd(_mm256_div_pd(_mm256_add_pd(a, half_marker), side), cells));
+  const __m128i row = _mm256_cvttpd_epi32(_mm256_mul_pd(_mm256_div_pd(_mm256_sub_pd(half_marker, b), side), cells));
+  const __m128i index =
+      _mm_add_epi32(_mm_mullo_epi32(_mm_max_epi32(no_cell, _mm_min_epi32(last_cell, row)), _mm_set1_epi32(c.cells)),
+                    _mm_max_epi32(no_cell, _mm_min_epi32(last_cell, col)));
+  __m256d value = _mm256_mask_i32gather_pd(_mm256_setzero_pd(), c.cell_grey, index, on_plate, 8);
+  value = _mm256_blendv_pd(value, _mm256_set1_pd(kWhite),
+                           _mm256_or_pd(_mm256_cmp_pd(magnitude(a), half_marker, _CMP_GE_OQ),
+                                        _mm256_cmp_pd(magnitude(b), half_marker, _CMP_GE_OQ)));
+  const __m256d occluder = _mm256_set1_pd(kOccluder), edge = _mm256_set1_pd(c.occluder_edge);
+  if (c.occ == Occluder::Full) value = occluder;
+  if (c.occ == Occluder::Corner)
+    value = _mm256_blendv_pd(value, occluder,
+                             _mm256_and_pd(_mm256_cmp_pd(a, edge, _CMP_GT_OQ), _mm256_cmp_pd(b, edge, _CMP_GT_OQ)));
+  _mm256_storeu_pd(grey, _mm256_blendv_pd(_mm256_set1_pd(-1.0), value, on_plate));
 }
 #endif
 
@@ -825,8 +861,16 @@ void MarkerRenderer::add_plate_region(const Eigen::Isometry3d& T_C_U, const std:
         if (v + 1 < rows.end) __builtin_prefetch(subpixel_rays(u, v + 1));
         double sum = 0;
         const cv::Vec2d* sub = subpixel_rays(u, v);
+        double grey[4];  // the four sub-pixels' plate_value() at once (supersample 2, AVX2)
+        bool four = false;
+#ifdef TANDEM_AVX2_DISPATCH
+        four = cells_avx2 && s == 2 && !off_plate;
+        if (four) subpixel_values_avx2(cells, sub, grey);
+#endif
         for (int k = 0; k < s * s; ++k) {
-          const double pv = off_plate ? -1 : plate_value(Hm, Eigen::Vector3d(sub[k][0], sub[k][1], 1.0), occ);
+          const double pv = off_plate ? -1
+                            : four    ? grey[k]
+                                      : plate_value(Hm, Eigen::Vector3d(sub[k][0], sub[k][1], 1.0), occ);
           sum += pv >= 0 ? pv : table_through(G, sub[k][0], sub[k][1]);
         }
         out[u] += static_cast<float>(sum / (s * s));

@@ -94,3 +94,47 @@ TEST_CASE("log reader: events larger than its window, and many around the window
   CHECK_FALSE(st.damaged());
   CHECK(st.file_bytes == static_cast<int64_t>(std::filesystem::file_size(log)));
 }
+
+TEST_CASE("log writer: a failed write() is thrown (by write or close), not lost") {
+  REQUIRE(std::filesystem::exists("/dev/full"));  // Linux: every write() fails with ENOSPC
+  LogWriter w("/dev/full");
+  const std::vector<uint8_t> data(1000, 7);
+  bool threw = false;
+  try {
+    for (int i = 0; i < 2000; ++i) w.write("X", data, i);  // 2 MB: several buffers written
+  } catch (const std::runtime_error& e) {
+    threw = std::string(e.what()).find("failed") != std::string::npos;
+  }
+  try {
+    w.close();
+  } catch (const std::runtime_error& e) {
+    threw = threw || std::string(e.what()).find("failed") != std::string::npos;
+  }
+  CHECK(threw);
+}
+
+TEST_CASE("log writer: replacing a file leaves a hard link to the old one as it was") {
+  const std::string log = test::out_path("replaced.lcm"), link = test::out_path("replaced_link.lcm");
+  std::filesystem::remove(log);
+  std::filesystem::remove(link);
+  const std::vector<uint8_t> old_data(300000, 1), new_data(500, 2);
+  {
+    LogWriter w(log);
+    w.write("OLD", old_data, 1);
+    w.close();
+  }
+  std::filesystem::create_hard_link(log, link);
+  {
+    LogWriter w(log);
+    for (int i = 0; i < 1000; ++i) w.write("NEW", new_data, i);
+    w.close();
+  }
+  const auto kept = all(link, true), written = all(log, true);
+  REQUIRE(kept.size() == 1);
+  CHECK(kept[0].channel == "OLD");
+  CHECK(kept[0].data == old_data);
+  REQUIRE(written.size() == 1000);
+  CHECK(written.back().channel == "NEW");
+  CHECK(written.back().eventnum == 999);
+  CHECK(written.back().data == new_data);
+}

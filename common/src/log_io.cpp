@@ -2,6 +2,7 @@
 
 #include <lcm/lcm-cpp.hpp>
 
+#include <endian.h>
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -15,9 +16,9 @@ namespace tandem {
 
 bool message_utime(const std::vector<uint8_t>& data, Utime* out) {
   if (data.size() < 16) return false;
-  uint64_t v = 0;
-  for (int i = 8; i < 16; ++i) v = (v << 8) | data[i];
-  *out = static_cast<Utime>(v);
+  uint64_t v;
+  std::memcpy(&v, data.data() + 8, 8);
+  *out = static_cast<Utime>(be64toh(v));
   return true;
 }
 
@@ -262,16 +263,17 @@ void LogWriter::write(const std::string& channel, const uint8_t* data, size_t si
     flush();
     if (n > buf_.size()) buf_.resize(n);  // an event larger than the buffer
   }
-  // the header straight into the buffer, big-endian
+  // the header straight into the buffer, big-endian, one store per field
   uint8_t* p = buf_.data() + used_;
-  auto put = [&p](uint64_t v, int bytes) {
-    for (int i = 0; i < bytes; ++i) *p++ = static_cast<uint8_t>(v >> (8 * (bytes - 1 - i)));
-  };
-  put(kMagic, 4);
-  put(static_cast<uint64_t>(eventnum_++), 8);
-  put(static_cast<uint64_t>(timestamp), 8);
-  put(channel.size(), 4);
-  put(size, 4);
+  const uint32_t magic = htobe32(kMagic), chlen = htobe32(static_cast<uint32_t>(channel.size())),
+                 datalen = htobe32(static_cast<uint32_t>(size));
+  const uint64_t num = htobe64(static_cast<uint64_t>(eventnum_++)), stamp = htobe64(static_cast<uint64_t>(timestamp));
+  std::memcpy(p, &magic, 4);
+  std::memcpy(p + 4, &num, 8);
+  std::memcpy(p + 12, &stamp, 8);
+  std::memcpy(p + 20, &chlen, 4);
+  std::memcpy(p + 24, &datalen, 4);
+  p += kHeader;
   std::memcpy(p, channel.data(), channel.size());  // NOLINT(bugprone-not-null-terminated-result): the format has no NUL
   if (size) std::memcpy(p + channel.size(), data, size);
   used_ += n;

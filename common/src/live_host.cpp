@@ -33,8 +33,8 @@ class LiveHost::Context : public NodeContext {
   void unwatch_fd(int id) override { host_.remove_watch(id); }
 
  protected:
-  void publish_raw(const std::string& channel, const uint8_t* data, size_t size) override {
-    if (host_.lcm_.publish(channel, data, static_cast<unsigned>(size)) != 0) {
+  void publish_raw(std::string_view channel, const std::vector<uint8_t>& bytes) override {
+    if (host_.lcm_.publish(std::string(channel), bytes.data(), static_cast<unsigned>(bytes.size())) != 0) {
       status().count("publish_error");
     }
   }

@@ -28,13 +28,13 @@ class LoopHost::Context : public NodeContext {
   }
 
  protected:
-  void publish_raw(const std::string& channel, const uint8_t* data, size_t size) override {
+  void publish_raw(std::string_view channel, const std::vector<uint8_t>& bytes) override {
     // a node publishes one or two channels: the last one's number is kept, no hash per message
     if (last_number_ < 0 || channel != last_channel_) {
-      last_number_ = host_.channel_id(channel);
       last_channel_ = channel;
+      last_number_ = host_.channel_id(last_channel_);
     }
-    host_.publish_from(last_number_, data, size);
+    host_.publish_from(last_number_, bytes);
   }
   void subscribe_raw(const std::string& channel, std::function<void(const uint8_t*, size_t)> fn) override {
     host_.subscribers_[static_cast<size_t>(host_.channel_id(channel))].push_back(std::move(fn));
@@ -78,6 +78,19 @@ int32_t LoopHost::channel_id(const std::string& channel) {
   channel_names_.push_back(channel);
   subscribers_.emplace_back();
   return id;
+}
+
+void LoopHost::publish_from(int32_t channel, const std::vector<uint8_t>& bytes) {
+  // Nothing queued and nobody subscribed: its delivery would be the next one and only the tap's,
+  // at this time (messages are delivered in the order published, at the time published), so
+  // the tap has it now, from the publisher's buffer: no copy, no queue. A replay's outputs
+  // (EKF_STATE, WHEEL_ODOMETRY, STATUS) all go this way.
+  if (messages_.empty() && subscribers_[static_cast<size_t>(channel)].empty()) {
+    ++seq_;  // the sequence number it would have had
+    if (tap_) tap_(channel_names_[static_cast<size_t>(channel)], bytes, now_);
+    return;
+  }
+  publish_from(channel, bytes.data(), bytes.size());
 }
 
 void LoopHost::publish_from(int32_t channel, const uint8_t* data, size_t size) {

@@ -18,7 +18,8 @@ namespace tandem {
 
 class LoopHost : public HostBase {
  public:
-  // Called for every message delivered on the in-process bus, in delivery order.
+  // Called for every message delivered on the in-process bus, in delivery order (one that no node
+  // subscribes to when it is published is tapped then: its delivery would be next, at that time).
   using Tap = std::function<void(const std::string& channel, const std::vector<uint8_t>& bytes, Utime time)>;
 
   LoopHost();
@@ -79,7 +80,8 @@ class LoopHost : public HostBase {
   void publish_from(const std::string& channel, const uint8_t* data, size_t size) {
     publish_from(channel_id(channel), data, size);
   }
-  void publish_from(int32_t channel, const uint8_t* data, size_t size);
+  void publish_from(int32_t channel, const uint8_t* data, size_t size);   // queued
+  void publish_from(int32_t channel, const std::vector<uint8_t>& bytes);  // a node's: tapped at once if it can be
   void deliver(int32_t channel, uint32_t payload);
   void deliver_bytes(int32_t channel, const std::vector<uint8_t>& bytes);
 

@@ -37,13 +37,15 @@ class NodeContext {
   // Channels this node takes input from (replay warns when none of them was in the log).
   const std::vector<std::string>& subscribed() const { return subscribed_; }
 
+  // (a string_view: a node's channel constant is passed on as it is, no std::string per message)
   template <class T>
-  void publish(const std::string& channel, const T& msg) {
-    // encoded into one buffer kept for the next message (the host copies or sends the bytes)
+  void publish(std::string_view channel, const T& msg) {
+    // encoded into one buffer kept for the next message, sized to it (no allocation once it has
+    // held the largest): the host copies, taps or sends the bytes
     const int size = msg.getEncodedSize();
-    if (scratch_.size() < static_cast<size_t>(size)) scratch_.resize(static_cast<size_t>(size));
+    scratch_.resize(static_cast<size_t>(size));
     msg.encode(scratch_.data(), 0, size);
-    publish_raw(channel, scratch_.data(), static_cast<size_t>(size));
+    publish_raw(channel, scratch_);
     if (channel != channel::kStatus) status_.count_out();  // the heartbeat itself is no output
   }
 
@@ -101,7 +103,7 @@ class NodeContext {
  protected:
   explicit NodeContext(std::string service) : status_(std::move(service)) {}
   // the bytes are valid during the call only
-  virtual void publish_raw(const std::string& channel, const uint8_t* data, size_t size) = 0;
+  virtual void publish_raw(std::string_view channel, const std::vector<uint8_t>& bytes) = 0;
   virtual void subscribe_raw(const std::string& channel, std::function<void(const uint8_t*, size_t)> fn) = 0;
   virtual void on_advertise(const std::string&) {}
 

@@ -87,6 +87,57 @@ TEST_CASE("loop host: push by channel number (delivered straight away) gives wha
 }
 
 namespace {
+// IN -> MID (subscribed, by Relay) and OUT (nobody's) in the order given; MID -> LAST (nobody's)
+class Fork : public Node {
+ public:
+  explicit Fork(bool out_first) : out_first_(out_first) {}
+  void start(NodeContext& ctx) override {
+    ctx.subscribe<mobile_command_t>("IN", [this, &ctx](const mobile_command_t& m) {
+      if (out_first_) ctx.publish("OUT", m);
+      ctx.publish("MID", m);
+      if (!out_first_) ctx.publish("OUT", m);
+    });
+  }
+
+ private:
+  bool out_first_;
+};
+class Relay : public Node {
+ public:
+  void start(NodeContext& ctx) override {
+    ctx.subscribe<mobile_command_t>("MID", [&ctx](const mobile_command_t& m) { ctx.publish("LAST", m); });
+  }
+};
+}  // namespace
+
+TEST_CASE("loop host: a message nobody subscribes to is tapped in publishing order, also behind a queued one") {
+  for (const bool out_first : {false, true}) {
+    LoopHost host;
+    host.add_node("fork", std::make_unique<Fork>(out_first));
+    host.add_node("relay", std::make_unique<Relay>());
+    std::vector<std::pair<std::string, Utime>> tapped;
+    host.set_tap([&](const std::string& ch, const std::vector<uint8_t>& b, Utime t) {
+      if (ch != channel::kStatus) tapped.push_back({ch, t});
+      CHECK(b.size() == static_cast<size_t>(mobile_command_t{}.getEncodedSize()));
+    });
+    host.start(1000000);
+    mobile_command_t m{};
+    m.utime = 1200000;
+    host.push(host.channel_number("IN"), encode(m), m.utime);
+    host.drain();
+    // delivery order is publishing order: OUT queued behind MID (it may not overtake it), LAST behind OUT
+    const std::vector<std::pair<std::string, Utime>> expected =
+        out_first ? std::vector<std::pair<std::string, Utime>>{{"IN", 1200000},
+                                                               {"OUT", 1200000},
+                                                               {"MID", 1200000},
+                                                               {"LAST", 1200000}}
+                  : std::vector<std::pair<std::string, Utime>>{
+                        {"IN", 1200000}, {"MID", 1200000}, {"OUT", 1200000}, {"LAST", 1200000}};
+    CHECK(tapped == expected);
+  }
+}
+
+namespace {
 class ImageSink : public Node {
  public:
   int images = 0;

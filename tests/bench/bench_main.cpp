@@ -331,10 +331,17 @@ void BM_PlainEigenKf(benchmark::State& state) {
   });
 }
 
-// wall seconds per pass of the replay and of the read-only pass, for the side-by-side line
-std::map<std::string, double>& replay_rates() {
-  static std::map<std::string, double> r;
+// wall seconds per pass of the replay and of the read-only pass, one entry per repetition
+// (--benchmark_repetitions), for the side-by-side line: it shows their medians
+std::map<std::string, std::vector<double>>& replay_rates() {
+  static std::map<std::string, std::vector<double>> r;
   return r;
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  return n % 2 ? v[n / 2] : (v[n / 2 - 1] + v[n / 2]) / 2;
 }
 
 double log_seconds() {
@@ -367,8 +374,8 @@ void replay_passes(benchmark::State& state, const std::string& nodes, const std:
     run_s += std::chrono::duration<double>(Clock::now() - t1).count();
   }
   if (out == 0) state.SkipWithError("the replay wrote nothing");
-  replay_rates()[key] = run_s / static_cast<double>(state.iterations());
-  replay_rates()[key + "_setup"] = setup_s / static_cast<double>(state.iterations());
+  replay_rates()[key].push_back(run_s / static_cast<double>(state.iterations()));
+  replay_rates()[key + "_setup"].push_back(setup_s / static_cast<double>(state.iterations()));
   state.counters["x_realtime"] =
       benchmark::Counter(secs * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
@@ -392,7 +399,7 @@ void BM_Replay_Baseline_ReadOnly(benchmark::State& state) {
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (bytes == 0) state.SkipWithError("the log read empty");
-  replay_rates()["read"] = wall / static_cast<double>(state.iterations());
+  replay_rates()["read"].push_back(wall / static_cast<double>(state.iterations()));
   state.counters["x_realtime"] =
       benchmark::Counter(secs * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
@@ -422,18 +429,20 @@ int main(int argc, char** argv) {
     std::fprintf(console ? stdout : stderr, "%s / BM_PlainEigenKf samples_per_s: %.3f (%.0f / %.0f)\n", name,
                  e->second / b->second, e->second, b->second);
   }
-  // replay beside the read-only pass of the same log, wall clock, same run
-  const auto& rr = replay_rates();
+  // replay beside the read-only pass of the same log, wall clock, same run (medians of the repetitions)
+  std::map<std::string, double> rr;
+  for (const auto& [key, passes] : replay_rates()) rr[key] = median(passes);
   if (rr.count("replay") && rr.count("read")) {
     const double secs = log_seconds(), replay = rr.at("replay"), read = rr.at("read"), setup = rr.at("replay_setup");
     std::fprintf(
         console ? stdout : stderr,
-        "replay %s (%.1f s) through ekf,wheel_odometry, wall clock: %.2f ms (%.0fx real time; with the set-up, "
+        "replay %s (%.1f s) through ekf,wheel_odometry, median of %zu, wall clock: %.2f ms (%.0fx real time; with the "
+        "set-up, "
         "%.2f ms of profile YAML and nodes, %.2f ms, %.0fx) beside the read-only pass %.2f ms (%.0fx real "
         "time): %.0f %% of the read speed (%.0f %% with the set-up)\n",
-        std::filesystem::path(kLog).filename().c_str(), secs, replay * 1e3, secs / replay, setup * 1e3,
-        (replay + setup) * 1e3, secs / (replay + setup), read * 1e3, secs / read, 100 * read / replay,
-        100 * read / (replay + setup));
+        std::filesystem::path(kLog).filename().c_str(), secs, replay_rates().at("replay").size(), replay * 1e3,
+        secs / replay, setup * 1e3, (replay + setup) * 1e3, secs / (replay + setup), read * 1e3, secs / read,
+        100 * read / replay, 100 * read / (replay + setup));
     if (rr.count("replay_wo"))
       std::fprintf(console ? stdout : stderr,
                    "replay through wheel_odometry alone (no EKF): %.2f ms (%.0fx real time): %.0f %% of the read "

@@ -176,6 +176,13 @@ void run_ekf(benchmark::State& state, const std::string& name, bool latency_comp
 void BM_EkfCore(benchmark::State& s) { run_ekf(s, "BM_EkfCore", true); }
 void BM_EkfCore_NoHistory(benchmark::State& s) { run_ekf(s, "BM_EkfCore_NoHistory", false); }
 
+// the median of a non-empty set (the plain filter's start-up, the replay's repetitions)
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const size_t m = v.size() / 2;
+  return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
+}
+
 // The plain baseline: state [x, y, vx, vy, bx, by, dpsi] (position, velocity in U; horizontal
 // accelerometer bias, body; yaw error of the IMU's orientation). Per IMU sample
 // a = Rz(dpsi) (c - M b) with c = (R(q) (f - (0, 0, bz)))_xy and M = R(q)_xy,xy; P = F P F' +
@@ -244,12 +251,6 @@ class PlainEigenKf {
   static constexpr double kBiasWalk = 0.001, kYawWalk = 0.003;       // /sqrt(s)
   static constexpr double kSigmaAMin = 0.05, kBiasSigmaMin = 0.003;  // m/s^2
   static constexpr double kRSigma = 0.007, kRSigmaMin = 0.003;       // m
-
-  static double median(std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    const size_t m = v.size() / 2;
-    return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
-  }
 
   void start() {
     if (still_.empty() || n_ == 0) return;  // nothing to start from yet
@@ -331,17 +332,22 @@ void BM_PlainEigenKf(benchmark::State& state) {
   });
 }
 
-// wall seconds per pass of the replay and of the read-only pass, one entry per repetition
-// (--benchmark_repetitions), for the side-by-side line: it shows their medians
-std::map<std::string, std::vector<double>>& replay_rates() {
-  static std::map<std::string, std::vector<double>> r;
+// wall seconds per pass of the replay and of the read-only pass, with the run's iteration count,
+// one entry per run of the benchmark function, for the side-by-side line
+std::map<std::string, std::vector<std::pair<int64_t, double>>>& replay_rates() {
+  static std::map<std::string, std::vector<std::pair<int64_t, double>>> r;
   return r;
 }
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n % 2 ? v[n / 2] : (v[n / 2 - 1] + v[n / 2]) / 2;
+// The median over the repetitions (--benchmark_repetitions): the runs with the most iterations.
+// Google Benchmark's first runs, which choose the iteration count, have fewer and are left out.
+std::pair<double, size_t> median_of_repetitions(const std::vector<std::pair<int64_t, double>>& runs) {
+  int64_t most = 0;
+  for (const auto& r : runs) most = std::max(most, r.first);
+  std::vector<double> v;
+  for (const auto& r : runs)
+    if (r.first == most) v.push_back(r.second);
+  return {v.empty() ? 0.0 : median(v), v.size()};
 }
 
 double log_seconds() {
@@ -374,8 +380,9 @@ void replay_passes(benchmark::State& state, const std::string& nodes, const std:
     run_s += std::chrono::duration<double>(Clock::now() - t1).count();
   }
   if (out == 0) state.SkipWithError("the replay wrote nothing");
-  replay_rates()[key].push_back(run_s / static_cast<double>(state.iterations()));
-  replay_rates()[key + "_setup"].push_back(setup_s / static_cast<double>(state.iterations()));
+  const auto n = static_cast<int64_t>(state.iterations());
+  replay_rates()[key].push_back({n, run_s / static_cast<double>(n)});
+  replay_rates()[key + "_setup"].push_back({n, setup_s / static_cast<double>(n)});
   state.counters["x_realtime"] =
       benchmark::Counter(secs * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
@@ -399,7 +406,8 @@ void BM_Replay_Baseline_ReadOnly(benchmark::State& state) {
   }
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (bytes == 0) state.SkipWithError("the log read empty");
-  replay_rates()["read"].push_back(wall / static_cast<double>(state.iterations()));
+  replay_rates()["read"].push_back(
+      {static_cast<int64_t>(state.iterations()), wall / static_cast<double>(state.iterations())});
   state.counters["x_realtime"] =
       benchmark::Counter(secs * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
@@ -431,7 +439,12 @@ int main(int argc, char** argv) {
   }
   // replay beside the read-only pass of the same log, wall clock, same run (medians of the repetitions)
   std::map<std::string, double> rr;
-  for (const auto& [key, passes] : replay_rates()) rr[key] = median(passes);
+  size_t repetitions = 0;
+  for (const auto& [key, runs] : replay_rates()) {
+    const auto [m, n] = median_of_repetitions(runs);
+    rr[key] = m;
+    if (key == "replay") repetitions = n;
+  }
   if (rr.count("replay") && rr.count("read")) {
     const double secs = log_seconds(), replay = rr.at("replay"), read = rr.at("read"), setup = rr.at("replay_setup");
     std::fprintf(
@@ -440,9 +453,9 @@ int main(int argc, char** argv) {
         "set-up, "
         "%.2f ms of profile YAML and nodes, %.2f ms, %.0fx) beside the read-only pass %.2f ms (%.0fx real "
         "time): %.0f %% of the read speed (%.0f %% with the set-up)\n",
-        std::filesystem::path(kLog).filename().c_str(), secs, replay_rates().at("replay").size(), replay * 1e3,
-        secs / replay, setup * 1e3, (replay + setup) * 1e3, secs / (replay + setup), read * 1e3, secs / read,
-        100 * read / replay, 100 * read / (replay + setup));
+        std::filesystem::path(kLog).filename().c_str(), secs, repetitions, replay * 1e3, secs / replay, setup * 1e3,
+        (replay + setup) * 1e3, secs / (replay + setup), read * 1e3, secs / read, 100 * read / replay,
+        100 * read / (replay + setup));
     if (rr.count("replay_wo"))
       std::fprintf(console ? stdout : stderr,
                    "replay through wheel_odometry alone (no EKF): %.2f ms (%.0fx real time): %.0f %% of the read "

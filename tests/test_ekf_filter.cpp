@@ -541,6 +541,12 @@ TEST_CASE("the reacquirer: an offset growing at a steady rate is a velocity erro
   CHECK((drift.rate() - rate).norm() < 0.03);
   CHECK((drift.offset() - (start + rate * 0.29 * (fixes - 1))).norm() < 0.01);
   CHECK(drift.rate_sigma(0.004) > 0);
+  // fixes arrive out of stamp order (a late one after a newer one): still one run
+  Reacquirer late(g);
+  late.add_rejected(from_seconds(1.0), Eigen::Vector2d(0.300, 0));
+  late.add_rejected(from_seconds(1.3), Eigen::Vector2d(0.310, 0));
+  CHECK(late.add_rejected(from_seconds(1.1), Eigen::Vector2d(0.325, 0)));
+  CHECK(late.newest() == from_seconds(1.3));
   // a constant offset keeps a zero rate (the kidnap: velocity untouched)
   Reacquirer kidnap(g);
   for (int i = 0; i < 3; ++i) kidnap.add_rejected(from_seconds(0.29 * i), Eigen::Vector2d(0.3, -0.1));
@@ -626,4 +632,39 @@ TEST_CASE("a robot cruising straight at constant speed (a quiet IMU) gets no zer
       1e3 * worst_after_5s);
   CHECK(f.counters().still_updates == updates_at_5s);
   CHECK(worst_after_5s < 0.02);
+}
+
+TEST_CASE("a gentle start below the stillness test's acceleration ends the stand: the fixes release it") {
+  // 20 s standing, then 0.01 m/s^2 (half the stillness threshold) up to 0.1 m/s, then 30 s
+  // cruising: the IMU never looks busy, only the fixes show the motion
+  auto run = [](const EkfParams& params, Counters* counters) {
+    EkfFilter f(params);
+    Rng rng(13);
+    Utime t = kT0;
+    Eigen::Vector2d p(0.4, -0.8);
+    double v = 0, worst_late = 0;
+    for (int i = 0; i < 200 * 60; ++i) {
+      t += kImuPeriod;
+      const double a = (i > 200 * 20 && v < 0.1) ? 0.01 : 0.0;
+      v += a * 0.005;
+      p.x() += v * 0.005;
+      ImuSample s = still_sample(t, rng);
+      s.accel_body.x() += a;
+      f.on_imu(s);
+      if (i % 55 == 0) f.on_fix(Fix{t, p + Eigen::Vector2d(rng.normal(0.006), rng.normal(0.006))});
+      if (i > 200 * 40) worst_late = std::max(worst_late, (f.state().head<2>() - p).norm());
+    }
+    *counters = f.counters();
+    return worst_late;
+  };
+  Counters c, held;
+  const double worst = run(EkfParams{}, &c);
+  EkfParams never_released;
+  never_released.zupt_release_nis = 1e9;
+  const double worst_held = run(never_released, &held);
+  std::printf(
+      "gentle start: worst error 40-60 s %.1f mm (%lld stands released), %.1f mm when a stand is never released\n",
+      1e3 * worst, static_cast<long long>(c.still_releases), 1e3 * worst_held);
+  CHECK(c.still_releases >= 1);
+  CHECK(worst < 0.02);
 }

@@ -124,7 +124,7 @@ ekf:
     estimate: true
     walk: 0.003                     # rad/sqrt(s)
     sigma0: 0.02                    # rad, at start
-  r_adapt:                          # R from the innovations of accepted fixes (bounded)
+  r_adapt:                          # R from the innovations of good fixes (bounded)
     enabled: true
     window: 40                      # fixes: the running estimate forgets at this rate
     prior_fixes: 8                  # weight of the start-up R, in fixes
@@ -158,6 +158,9 @@ ekf:
     accel_max: 0.02                 # m/s^2, mean acceleration over the window (U, bias removed)
     rate_max: 0.02                  # rad/s, mean yaw rate over the window
     sigma_mps: 0.002                # m/s
+    release_nis: 9.21               # a fix this far off (not an outlier) ends a stand: a start the IMU missed
+    release_s: 1.0                  # s after the last update
+    hold_s: 2.0                     # s without updates after a release
   latency_compensation: true
   history_s: 1.0
   max_imu_gap_s: 0.1

@@ -122,7 +122,26 @@ void EkfFilter::correct_still(VecN& x, MatN& P) const {
   P = IKH * P * IKH.transpose() + K * Rv * K.transpose();
 }
 
+void EkfFilter::release_still() {
+  // the fixes disagree with a stand: the robot may be moving with a quiet IMU (a gentle start).
+  // The velocity gets room again, here and on every re-run (the history keeps it), and the
+  // stand's updates are not re-applied when a late fix re-runs the history.
+  const double w = p_.initial_velocity_sigma * p_.initial_velocity_sigma;
+  P_.block<2, 2>(2, 2) += Eigen::Matrix2d::Identity() * w;
+  for (size_t i = 0; i < history_.size(); ++i) history_[i].still = false;
+  if (!history_.empty()) {
+    history_.back().widen += w;
+    history_.back().P = P_;
+  }
+  still_window_.clear();
+  still_sum_.setZero();
+  still_blocked_until_ = t_ + from_seconds(p_.zupt_hold_s);
+  last_still_ = 0;
+  ++c_.still_releases;
+}
+
 bool EkfFilter::standing(const Eigen::Vector2d& a, double yaw_rate) {
+  if (t_ < still_blocked_until_) return false;
   const Eigen::Vector3d sample(a.x(), a.y(), yaw_rate);
   still_window_.push_back(sample);
   still_sum_ += sample;
@@ -437,6 +456,8 @@ bool EkfFilter::on_imu(const ImuSample& s) {
     ++c_.imu_gaps;  // bridged without acceleration
     c.setZero();
     M.setZero();
+    still_window_.clear();  // a gap is no evidence of standing
+    still_sum_.setZero();
   }
   predict(x_, P_, dt, c, M);
   bool still = false;
@@ -448,6 +469,7 @@ bool EkfFilter::on_imu(const ImuSample& s) {
     if (still) {
       correct_still(x_, P_);
       ++c_.still_updates;
+      last_still_ = s.utime;
     }
   }
   if (!p_.latency_compensation) return true;
@@ -468,23 +490,27 @@ void EkfFilter::accept(const Fix& f) {
 FixVerdict EkfFilter::rejected(const Fix& f) {
   // a good fix in the noise's tail that the gate turned away still tells of R: left out, R comes
   // out low (and NIS high); decimetre outliers lie far beyond this bound
-  if (innovation_ && innovation_->nis <= p_.r_rejected_nis_max) adapt_noise(*innovation_);
+  // (only an isolated rejection: a run of them is the filter being off, not the noise's tail)
+  const bool isolated = gate_log_.size() < 2 || gate_log_[gate_log_.size() - 2];
+  if (innovation_ && isolated && innovation_->nis <= p_.r_rejected_nis_max) adapt_noise(*innovation_);
+  const double fix_sigma = std::sqrt(R_.diagonal().maxCoeff());
   if (innovation_ && reacq_.add_rejected(f.utime, innovation_->y)) {
     // a run of fixes that agree on one offset from the estimate: the estimate is wrong (kidnap,
     // drift during a long blackout). Move the position by the run's offset. Velocity, bias and
-    // yaw error keep their values: a kidnap moves the robot, not its IMU, and the next fixes
-    // mend a velocity that drifted (an offset change estimated from three noisy fixes, one of
-    // them perhaps an outlier that happened to agree, would be worse).
+    // yaw error keep their values: a kidnap moves the robot, not its IMU (an offset change
+    // estimated from three noisy fixes, one of them perhaps an outlier that happened to agree,
+    // would be worse than the velocity it would mend).
     // An offset that grew at a steady rate is a velocity error as well (a start that took a
     // moving robot for a still one): the velocity takes the rate, with the rate's uncertainty.
     const Eigen::Vector2d rate = reacq_.rate();
-    x_.head<2>() += reacq_.offset() + rate * to_seconds(t_ - reacq_.newest());
+    const double since = to_seconds(t_ - reacq_.newest());  // the offset is carried along the rate to now
+    const double rate_sigma = reacq_.rate_sigma(fix_sigma);
+    x_.head<2>() += reacq_.offset() + rate * since;
     x_.segment<2>(2) += rate;
     P_.topRows<2>().setZero();
     P_.leftCols<2>().setZero();
-    P_.topLeftCorner<2, 2>() = 2 * R_;
+    P_.topLeftCorner<2, 2>() = 2 * R_ + Eigen::Matrix2d::Identity() * std::pow(rate_sigma * since, 2);
     // some room for the velocity: a filter that needed re-acquiring may have had it wrong too
-    const double rate_sigma = reacq_.rate_sigma(std::sqrt(R_.diagonal().maxCoeff()));
     P_.block<2, 2>(2, 2) += Eigen::Matrix2d::Identity() *
                             (p_.reacquire_velocity_sigma * p_.reacquire_velocity_sigma + rate_sigma * rate_sigma);
     if (!rate.isZero()) {
@@ -573,6 +599,7 @@ FixVerdict EkfFilter::apply_late(const Fix& f) {
     }
     predict(x, P, to_seconds(e.utime - t), e.c, e.M);
     if (e.still) correct_still(x, P);
+    if (e.widen > 0) P.block<2, 2>(2, 2) += Eigen::Matrix2d::Identity() * e.widen;
     t = e.utime;
     e.x = x;
     e.P = P;
@@ -611,14 +638,23 @@ FixVerdict EkfFilter::on_fix(const Fix& f) {
     accept(f);
     return FixVerdict::Initialised;
   }
+  FixVerdict v;
   if (p_.latency_compensation && f.utime < t_ && !history_.empty()) {
     if (f.utime < history_.front().utime) {
       ++c_.rejected_late;
       return FixVerdict::RejectedLate;
     }
-    return apply_late(f);
+    v = apply_late(f);
+  } else {
+    v = apply_now(f);
   }
-  return apply_now(f);
+  // a fix that disagrees with a recent stand, more than the noise's tail and less than an
+  // outlier: the robot may have started without the IMU noticing (a gentle ramp)
+  if (innovation_ && last_still_ != 0 && to_seconds(t_ - last_still_) <= p_.zupt_release_s &&
+      v != FixVerdict::Reacquired && innovation_->nis > p_.zupt_release_nis &&
+      (innovation_->accepted || innovation_->nis <= p_.r_rejected_nis_max))
+    release_still();
+  return v;
 }
 
 }  // namespace tandem::ekf

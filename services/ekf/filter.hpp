@@ -145,6 +145,13 @@ struct EkfParams {
   double zupt_accel_max = 0.02;  // m/s^2, |mean acceleration in U| over the window
   double zupt_rate_max = 0.02;   // rad/s, |mean yaw rate| over the window (gyro bias removed)
   double zupt_sigma = 0.002;     // m/s
+  // a fix that disagrees with a stand (NIS above zupt_release_nis, and not an outlier beyond
+  // r_rejected_nis_max) within zupt_release_s of the last update ends it: no updates for
+  // zupt_hold_s, and the velocity's uncertainty grows by initial_velocity_sigma (a gentle start
+  // the IMU did not see)
+  double zupt_release_nis = 9.21;  // chi^2, 2 dof, p = 0.99
+  double zupt_release_s = 1.0;
+  double zupt_hold_s = 2.0;
   GateParams gate;
   bool latency_compensation = true;
   double history_s = 1.0;      // s of IMU history kept for late fixes
@@ -171,7 +178,8 @@ enum class Phase { Calibrating, Running, DeadReckoning };
 struct Counters {
   int32_t accepted = 0, rejected_outlier = 0, rejected_stale = 0, rejected_late = 0, reacquisitions = 0;
   int64_t imu_gaps = 0, calibration_restarts = 0, calibrations_restored = 0, inflations = 0, model_resets = 0;
-  int64_t still_updates = 0;  // zero-velocity updates (IMU samples)
+  int64_t still_updates = 0;   // zero-velocity updates (IMU samples)
+  int64_t still_releases = 0;  // stands the fixes contradicted
   bool calibration_fallback = false;
 };
 
@@ -252,6 +260,7 @@ class EkfFilter {
     VecN x;
     MatN P;
     bool still = false;  // a zero-velocity update was applied here (again on a re-run)
+    double widen = 0;    // (m/s)^2 added to the velocity's variance here (again on a re-run)
   };
   void calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g);
   // still: the window ran up to now, so the robot stands (its velocity is known to still_velocity_sigma)
@@ -314,6 +323,10 @@ class EkfFilter {
   std::deque<CalibBlock> calib_blocks_;
   std::vector<Fix> calib_fixes_;
   std::optional<Utime> last_reacquired_;  // IMU time of the last re-acquisition
+  // zero-velocity updates: the last one (IMU time), and none before this time (a stand the
+  // fixes contradicted: the robot may have started without the IMU noticing)
+  Utime last_still_ = 0, still_blocked_until_ = 0;
+  void release_still();
   Ring<Entry> history_;
   std::deque<Fix> applied_;                              // accepted fixes inside the history window
   Eigen::Vector2d r_running_ = Eigen::Vector2d::Zero();  // per axis, mean of y^2 - (H P H') (bounded terms)

@@ -99,7 +99,8 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
   p.yaw_walk = y.number("walk", 0, 1, {"rad/sqrt(s)", "random walk of the yaw error"}, 0.003);
   p.yaw_sigma0 = y.number("sigma0", 0, 3.2, {"rad", "yaw error sigma at start"}, 0.02);
   y.finish();
-  Config ra = c.section("r_adapt", "R from the innovations of accepted fixes (bounded).");
+  Config ra =
+      c.section("r_adapt", "R from the innovations of good fixes, with the tail the gate turns away (bounded).");
   p.adapt_r = ra.boolean("enabled", "adapt R from the innovations", true);
   p.r_window = static_cast<int>(
       ra.integer("window", 2, 10000,
@@ -173,6 +174,13 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
   p.zupt_rate_max =
       zv.number("rate_max", 0, 10, {"rad/s", "largest mean yaw rate (gyro bias removed) over the window"}, 0.02);
   p.zupt_sigma = zv.number("sigma_mps", 0.0001, 1, {"m/s", "sigma of the zero-velocity measurement"}, 0.002);
+  p.zupt_release_nis = zv.number(
+      "release_nis", 0, 1e9,
+      {"1", "a fix this far off (NIS, and not beyond r_adapt.rejected_nis_max) ends a stand: a start the IMU missed"},
+      9.21);
+  p.zupt_release_s =
+      zv.number("release_s", 0, 60, {"s", "how soon after the last update such a fix ends the stand"}, 1.0);
+  p.zupt_hold_s = zv.number("hold_s", 0, 600, {"s", "no zero-velocity update for this long after a release"}, 2.0);
   zv.finish();
   p.latency_compensation =
       c.boolean("latency_compensation", "apply a late fix at its own time and re-predict to now", true);
@@ -356,6 +364,7 @@ class EkfNode : public Node {
     st.set("imu_gaps", c.imu_gaps);
     st.set("covariance_inflations", c.inflations);
     st.set("zero_velocity_updates", c.still_updates);
+    st.set("zero_velocity_releases", c.still_releases);
     const Eigen::Vector3d b = filter_.bias();
     st.set("bias_x_um_s2", std::lround(b.x() * 1e6));
     st.set("bias_y_um_s2", std::lround(b.y() * 1e6));

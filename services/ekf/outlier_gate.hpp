@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 
+#include <algorithm>
 #include <deque>
 #include <optional>
 #include <vector>
@@ -72,7 +73,12 @@ class Reacquirer {
   const Eigen::Vector2d& rate() const { return rate_; }
   // m/s, 1 sigma of rate() for fixes of noise fix_sigma (m) per axis; 0 for a constant offset.
   double rate_sigma(double fix_sigma) const;
-  Utime newest() const { return run_.empty() ? 0 : run_.back().t; }
+  // stamp of the newest fix of the run that moved the filter (the offset refers to it)
+  Utime newest() const {
+    Utime n = 0;
+    for (const Rejected& r : consistent_) n = std::max(n, r.t);
+    return n;
+  }
 
  private:
   struct Rejected {
@@ -81,7 +87,7 @@ class Reacquirer {
   };
   GateParams p_;
   std::deque<Rejected> run_;
-  std::vector<Rejected> consistent_;  // of run_, those on the line through the newest (oldest first)
+  std::vector<Rejected> consistent_;  // of run_, those on the line through the newest (by stamp once moved)
   Eigen::Vector2d rate_ = Eigen::Vector2d::Zero();
   double spread_s2_ = 0;  // s^2, sum of squared time deviations of the line's members
 };

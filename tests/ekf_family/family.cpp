@@ -114,6 +114,7 @@ ScenarioResult run_scenario(const Scenario& sc, const ekf::EkfParams& ekf_params
       continue;
     }
     ++nominal_samples;
+    if (!has) have_w = false;
     if (has) {
       e_ekf.push_back(err.norm());
       if (t >= next_nees_t) {

@@ -105,10 +105,7 @@ TEST_CASE("scenario family without the errors no filter can see: the filter's co
   // noise, outliers, repeats, latency, blackouts, kidnaps stay
   std::vector<ScenarioResult> results;
   for (uint64_t seed = 1; seed <= 200; ++seed) {
-    ScenarioSpec spec = draw_spec(seed);
-    spec.range_bias.setZero();
-    spec.scale_sigma = spec.bias_sigma = 0;
-    results.push_back(run_scenario(generate(spec), profile_params()));
+    results.push_back(run_scenario(generate(draw_spec(seed).without_invisible_errors()), profile_params()));
   }
   const FamilySummary s = summarise(results);
   std::printf("EKF over the white-only scenario family (seeds 1-200):\n%s", s.table().c_str());

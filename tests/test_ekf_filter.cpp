@@ -574,11 +574,12 @@ TEST_CASE("the reacquirer: an offset growing at a steady rate is a velocity erro
   CHECK(with_lines - offsets_only <= 20);
 }
 
-TEST_CASE("a calibration that took the start of motion for bias is learned again, not kept") {
+TEST_CASE("a stored bias 0.1 m/s^2 off is learned from the fixes while the robot drives, not kept") {
   // the stored calibration says the accelerometer's x bias is 0.1 m/s^2 off: a robot driving a
-  // straight line at constant speed looks to the filter as if it accelerated, its fixes are
-  // soon all rejected. The run of rejections grows steadily (a velocity error): the filter
-  // takes the rate as velocity and learns the bias again.
+  // straight line at constant speed looks to the filter as if it accelerated; the fixes pull
+  // the bias state back (a re-acquisition, if one comes, takes the position). The line
+  // re-acquisition that resets the bias is exercised by the white-only family's starts
+  // (seeds 150, 195) and the reacquirer's own test.
   Restarted r(EkfParams{}, {0.5, -0.8}, 0.05, 5, -0.1);
   const EkfFilter& f = r.f;
   double late_worst = 0, mid_worst = 0, bias_error_10s = 0;

@@ -43,7 +43,7 @@ Bounds chi2_mean_bounds(int dof, int n) {
 // One NEES sample every 2 s. The mean's chi^2 bounds hold for independent samples, and a
 // filter's errors are not independent from one instant to the next: over the family without the
 // errors no filter can see (--white-only), the whitened error's autocorrelation is 0.60 at
-// 0.5 s, 0.30 at 1 s and 0.00 at 2 s. The summary reports it at this spacing, every run.
+// 0.5 s, 0.30 at 1 s and 0.00-0.03 at 2 s. The summary reports it at this spacing, every run.
 constexpr double kNeesSpacing_s = 2.0;
 
 bool nominal(const ScenarioSpec& s, double t) {

@@ -123,10 +123,7 @@ int main(int argc, char** argv) {
     for (int i = 0; i < count; ++i) {
       const uint64_t seed = first + static_cast<uint64_t>(i);
       ScenarioSpec spec = draw_spec(seed);
-      if (white_only) {
-        spec.range_bias.setZero();
-        spec.scale_sigma = spec.bias_sigma = 0;
-      }
+      if (white_only) spec = spec.without_invisible_errors();
       if (ideal_imu) {
         spec.accel_noise = spec.accel_bias_walk = spec.tilt_rad = spec.yaw_noise = spec.yaw_drift = 0;
         spec.gyro_noise = 0;

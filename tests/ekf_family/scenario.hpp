@@ -66,6 +66,15 @@ struct ScenarioSpec {
   std::vector<Kidnap> kidnaps;
 
   std::string describe() const;
+  // The same scenario without the ultrasonic errors no filter can see in position fixes
+  // (per-beacon bias, speed-of-sound drift, coloured bias): white range noise, outliers,
+  // repeats, latency, blackouts and kidnaps stay.
+  ScenarioSpec without_invisible_errors() const {
+    ScenarioSpec s = *this;
+    s.range_bias.setZero();
+    s.scale_sigma = s.bias_sigma = 0;
+    return s;
+  }
 };
 
 // Draws a spec from the family's ranges; the same seed gives the same spec.

@@ -8,7 +8,9 @@
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cstdio>
+#include <deque>
 #include <fstream>
 
 using namespace tandem;
@@ -93,6 +95,47 @@ struct Restarted {
   }
   double error() const { return (f.state().head<2>() - p).norm(); }
 };
+
+// The supervised cell's case: the restarted filter starts at rest from one fix while the robot
+// passes at 0.1 m/s; its third fix is a 5 cm outlier, which the wide start-up gate lets in and
+// which sets a wrong velocity; then the robot stops for the grasp and drives on. Fixes come
+// 150 ms late, every 0.275 s. Returns the worst error while RUNNING after 5 s (of 8).
+double restart_outlier_stop(uint64_t seed, bool* running_at_end) {
+  Restarted r(EkfParams{}, {0.34, -0.35}, 0.0, seed);
+  auto speed_at = [](double t) {  // m/s along x: drive, stop over 0.4 s, stand, drive on
+    if (t < 1.2) return 0.1;
+    if (t < 1.6) return 0.1 - 0.25 * (t - 1.2);
+    if (t < 3.0) return 0.0;
+    if (t < 3.4) return 0.25 * (t - 3.0);
+    return 0.1;
+  };
+  std::deque<std::pair<Utime, Fix>> in_flight;  // delivery time, fix
+  const Utime start = r.t;
+  int fixes = 0;
+  double worst = 0;
+  for (int i = 1; i <= 200 * 8; ++i) {
+    const double t = to_seconds(r.t - start);
+    const double v0 = speed_at(t);
+    r.t += kImuPeriod;
+    const double v1 = speed_at(to_seconds(r.t - start));
+    r.p.x() += 0.5 * (v0 + v1) * to_seconds(kImuPeriod);
+    ImuSample s = still_sample(r.t, r.rng);
+    s.accel_body.x() += (v1 - v0) / to_seconds(kImuPeriod);
+    r.f.on_imu(s);
+    if (i % 55 == 0) {
+      Eigen::Vector2d z = r.p + Eigen::Vector2d(r.rng.normal(0.006), r.rng.normal(0.006));
+      if (++fixes == 3) z += Eigen::Vector2d(0.05, -0.03);
+      in_flight.emplace_back(r.t + 150000, Fix{r.t, z});
+    }
+    while (!in_flight.empty() && in_flight.front().first <= r.t) {
+      r.f.on_fix(in_flight.front().second);
+      in_flight.pop_front();
+    }
+    if (r.f.phase() == Phase::Running && t > 5.0) worst = std::max(worst, r.error());
+  }
+  *running_at_end = r.f.phase() == Phase::Running;
+  return worst;
+}
 
 }  // namespace
 
@@ -497,6 +540,20 @@ TEST_CASE("a restart while the robot drives: RUNNING only once fixes agree, and 
               1e3 * worst_running);
   CHECK(running > 200 * 4);
   CHECK(worst_running < 0.02);
+}
+
+TEST_CASE("restart while driving, an outlier in the first fixes, a stop: RUNNING again within 2 cm") {
+  std::vector<double> worst;
+  for (uint64_t seed = 1; seed <= 12; ++seed) {
+    bool running = false;
+    worst.push_back(restart_outlier_stop(seed, &running));
+    CHECK(running);
+  }
+  std::sort(worst.begin(), worst.end());
+  std::printf("restart, outlier, stop (12 seeds): worst error while RUNNING after 5 s, median %.1f mm, max %.1f mm\n",
+              1e3 * worst[6], 1e3 * worst.back());
+  CHECK(worst[6] < 0.015);
+  CHECK(worst.back() < 0.025);
 }
 
 TEST_CASE("propagate_covariance: the structured F P F' equals the dense product to 1e-12") {

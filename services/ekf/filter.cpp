@@ -523,12 +523,20 @@ FixVerdict EkfFilter::rejected(const Fix& f) {
         P_.block<2, 2>(4, 4) = Eigen::Matrix2d::Identity() * p_.bias_sigma_fallback * p_.bias_sigma_fallback;
       }
     }
-    if (p_.reacquire_reset_s > 0 && last_reacquired_ && to_seconds(t_ - *last_reacquired_) < p_.reacquire_reset_s) {
-      // lost again soon after the last re-acquisition: the velocity or the bias is what is
-      // wrong (a start that mistook motion for bias); both get their start-up uncertainty back
+    const bool lost_again =
+        p_.reacquire_reset_s > 0 && last_reacquired_ && to_seconds(t_ - *last_reacquired_) < p_.reacquire_reset_s;
+    // a start from one fix not yet borne out by agreeing fixes (a restart while the robot
+    // drives): its velocity came from two or three fixes, one of them perhaps an outlier the
+    // start's wide gate let in, and is what sent the estimate off
+    const bool unconfirmed = confirmed_ < p_.confirm_fixes;
+    if (lost_again || unconfirmed) {
+      // the velocity (or, lost again soon, the bias: a start that mistook motion for bias) gets
+      // its start-up uncertainty back
       P_.block<2, 5>(2, 2).setZero();
       P_.block<5, 2>(2, 2).setZero();
       P_.block<2, 2>(2, 2) = Eigen::Matrix2d::Identity() * p_.initial_velocity_sigma * p_.initial_velocity_sigma;
+    }
+    if (lost_again) {
       if (p_.estimate_bias) {
         P_.block<2, 2>(4, 4) = Eigen::Matrix2d::Identity() * p_.bias_sigma_fallback * p_.bias_sigma_fallback;
         P_.block<2, 1>(4, 6).setZero();  // a new bias block with the old link to the yaw error is no covariance

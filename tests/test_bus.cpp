@@ -75,8 +75,8 @@ TEST_CASE("bus: undecodable bytes, NaN and backwards utime on IMU and ULTRASONIC
   };
   send_good_imu(450);  // calibration (400) and a little more
   position_fix_t fix{};
-  // the first fix starts the filter, RUNNING once two more agree with it
-  for (double dx : {0.0, 0.001, -0.001}) {
+  // no fixes during the calibration: three on a line start the track, RUNNING once two more agree
+  for (double dx : {0.0, 0.001, -0.001, 0.0005, -0.0005}) {
     fix.utime = t;
     fix.receive_utime = t;
     fix.position[0] = 0.8 + dx;
@@ -84,7 +84,7 @@ TEST_CASE("bus: undecodable bytes, NaN and backwards utime on IMU and ULTRASONIC
     lcm.publish(channel::kUltrasonic, &fix);
     send_good_imu(50);
   }
-  REQUIRE(pump_until(lcm, 3, [&] { return l.ekf_states >= 600; }));
+  REQUIRE(pump_until(lcm, 3, [&] { return l.ekf_states >= 700; }));  // every sample so far answered
   REQUIRE(l.last_ekf.status == ekf_state_t::RUNNING);
   const ekf_state_t before = l.last_ekf;
 

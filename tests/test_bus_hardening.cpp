@@ -146,10 +146,11 @@ struct EkfDriver {
     f.position[1] = y;
     return f;
   }
-  // calibration, a start and the two agreeing fixes that make it RUNNING
+  // calibration without fixes, then fixes: three on a line start the track, the two agreeing
+  // after them make it RUNNING
   void start() {
     imu(450);
-    for (double dx : {0.0, 0.001, -0.001}) {
+    for (double dx : {0.0, 0.001, -0.001, 0.0005, -0.0005}) {
       bus.publish(channel::kUltrasonic, fix(dx));
       imu(50);
     }

@@ -85,7 +85,9 @@ TEST_CASE("scenario family: 200 drawn scenarios, EKF beside raw ultrasonic and t
       kidnaps_within_2cm += r.kidnap_error_after_2s < 0.02;
     }
   std::printf("kidnaps back within 2 cm from 2 s on: %d of %d\n", kidnaps_within_2cm, kidnaps);
-  CHECK(s.coverage_min >= 0.97);  // a start from one fix waits for two that agree
+  // a start from fixes alone waits for three on a line and two more that agree (0.956 when written:
+  // a robot that drives off after 0.85 s, accelerating, gives no line for a while)
+  CHECK(s.coverage_min >= 0.95);
   CHECK(s.ratio_raw_median <= 0.70);
   CHECK(s.ratio_raw_worst_decile <= 0.95);
   CHECK(s.ratio_ref_median <= 0.95);
@@ -174,4 +176,22 @@ TEST_CASE("scenario family: the kind of independent scenario issue 8 describes, 
   CHECK(s.acceptance_worst_decile >= 0.98);
   CHECK(worst_kidnap < 0.025);  // 19.9 mm when written: the 2 cm of the issue, no margin
   CHECK(s.nis_in_bounds >= 0.9);
+}
+
+TEST_CASE("scenario family: a restart mid-run (stored calibration, the robot driving) over 60 scenarios") {
+  // as a crashed service's restart: the new filter takes up the stored calibration and starts from
+  // the fixes of a robot driving at up to 0.2 m/s, with the family's latency, outliers and repeats
+  const ekf::EkfParams p = profile_params();
+  std::vector<RestartResult> restarts;
+  for (uint64_t seed = 1; seed <= 60; ++seed) {
+    const Scenario sc = generate(draw_spec(seed));
+    restarts.push_back(run_restart(sc, p, restart_time(sc.spec)));
+  }
+  const RestartSummary s = summarise(restarts);
+  std::printf("family, 60 restarts mid-run:\n%s", s.table().c_str());
+  CHECK(s.restarts >= 55);
+  CHECK(s.never_running == 0);
+  CHECK(s.to_running_median < 2.0);
+  CHECK(s.worst_median < 0.02);
+  CHECK(s.worst_max < 0.06);
 }

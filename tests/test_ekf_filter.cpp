@@ -69,7 +69,7 @@ double standing_rmse(const EkfParams& params, Counters* counters = nullptr) {
 
 // A restart while the robot drives along x at constant speed (its IMU as quiet as a still one's):
 // the filter takes up the calibration of a 3 s stationary run (its x bias edited first, if
-// asked) and starts from the first fix it gets, at rest.
+// asked) and starts from the first fixes that agree on a line.
 struct Restarted {
   EkfFilter f;
   Utime t = kT0;
@@ -310,7 +310,7 @@ TEST_CASE("calibration waits while the robot cruises at constant speed (quiet ac
   CHECK((f.state().head<2>() - p).norm() < 0.01);
 }
 
-TEST_CASE("a stored calibration is taken up again: the first fix starts the filter, no stationary window") {
+TEST_CASE("a stored calibration is taken up again: three agreeing fixes start the filter, no stationary window") {
   EkfParams params;
   StaticRun first(params, {0.8, -0.8}, 0.006);
   first.run_for(3.0);
@@ -328,15 +328,15 @@ TEST_CASE("a stored calibration is taken up again: the first fix starts the filt
   restarted.preset_calibration(*back);
   Rng rng(3);
   const Utime t = first.t + 5000;
-  restarted.on_imu(still_sample(t, rng));
-  CHECK(restarted.on_fix(Fix{t, {0.8, -0.8}}) == FixVerdict::Initialised);
-  restarted.on_imu(still_sample(t + 5000, rng));
-  CHECK(restarted.phase() == Phase::Calibrating);  // one fix: not yet confirmed
-  for (int k = 1; k <= 2; ++k) {
-    restarted.on_imu(still_sample(t + 5000 + Utime{k} * 270000, rng));
-    CHECK(restarted.on_fix(Fix{t + 5000 + Utime{k} * 270000, {0.8 + 0.002 * k, -0.8}}) == FixVerdict::Accepted);
+  // the start: once three fixes agree on one line (the robot may be driving; no stationary window),
+  // RUNNING once two more agree with it
+  for (int k = 0; k <= 5; ++k) {
+    const Utime tk = t + Utime{k} * 270000;
+    restarted.on_imu(still_sample(tk, rng));
+    const FixVerdict v = restarted.on_fix(Fix{tk, {0.8 + 0.002 * k, -0.8}});
+    CHECK(v == (k < 2 ? FixVerdict::Calibrating : k == 2 ? FixVerdict::Initialised : FixVerdict::Accepted));
+    CHECK(restarted.phase() == (k < 4 ? Phase::Calibrating : Phase::Running));
   }
-  CHECK(restarted.phase() == Phase::Running);
   CHECK(restarted.bias().x() == Approx(cal->accel_bias.x()).margin(0.001));  // the fixes since refine it
 
   CHECK_FALSE(read_calibration(tandem::test::out_path("missing_calibration.yaml"), &why));
@@ -524,8 +524,8 @@ TEST_CASE("re-acquisition: a run of rejected fixes with one offset moves the fil
 }
 
 TEST_CASE("a restart while the robot drives: RUNNING only once fixes agree, and then within 2 cm") {
-  // the stored calibration is taken up while the robot passes at 0.1 m/s: the first fix starts
-  // the filter at rest, which it is not
+  // the stored calibration is taken up while the robot passes at 0.1 m/s: the filter starts from
+  // the first fixes that agree on a line
   Restarted r(EkfParams{}, {0.5, -0.8}, 0.1, 4);
   int running = 0;
   double worst_running = 0;
@@ -578,6 +578,70 @@ TEST_CASE("propagate_covariance: the structured F P F' equals the dense product 
   }
   INFO("largest difference, relative to the largest element: " << worst);
   CHECK(worst < 1e-12);
+}
+
+TEST_CASE("the track starter: a line through agreeing fixes, outliers left out, the newest must agree") {
+  TrackStartParams tp;
+  Rng rng(5);
+  const Eigen::Vector2d p0(0.4, -0.6), v(0.15, -0.05);
+  auto fix_at = [&](int k) {
+    const double t = 0.27 * k;
+    return std::make_pair(from_seconds(100 + t),
+                          Eigen::Vector2d(p0 + v * t + Eigen::Vector2d(rng.normal(0.005), rng.normal(0.005))));
+  };
+  // three fixes on the line of a robot driving at 0.16 m/s: a start on the third
+  TrackStarter line(tp);
+  std::optional<TrackStart> s;
+  for (int k = 0; k < 3; ++k) {
+    const auto [t, z] = fix_at(k);
+    s = line.add(t, z, 0.005);
+    if (k < 2) CHECK_FALSE(s);
+  }
+  REQUIRE(s);
+  CHECK(s->members == 3);
+  CHECK(s->utime == from_seconds(100 + 0.54));
+  CHECK((s->v - v).norm() < 0.04);
+  CHECK((s->p - (p0 + v * 0.54)).norm() < 0.01);
+  CHECK(s->P.isApprox(s->P.transpose()));
+  CHECK(s->P.topLeftCorner<2, 2>()(0, 0) > 0);
+  CHECK(s->P(0, 2) > 0);  // the line pivots about its mean stamp, before the newest: a steeper one ends further on
+  // an outlier (12 cm off) among them is left out: the start waits for a third agreeing fix
+  TrackStarter with_outlier(tp);
+  std::optional<TrackStart> o;
+  int k = 0;
+  for (; k < 6 && !o; ++k) {
+    auto [t, z] = fix_at(k);
+    if (k == 1) z += Eigen::Vector2d(0.12, 0.02);
+    o = with_outlier.add(t, z, 0.005);
+  }
+  REQUIRE(o);
+  CHECK(k == 4);  // fixes 0, 2, 3
+  CHECK(o->members == 3);
+  CHECK((o->v - v).norm() < 0.04);
+  // the newest fix an outlier: no start from the older line (it would not describe now)
+  TrackStarter newest_off(tp);
+  for (int j = 0; j < 2; ++j) {
+    const auto [t, z] = fix_at(j);
+    newest_off.add(t, z, 0.005);
+  }
+  const auto [t2, z2] = fix_at(2);
+  CHECK_FALSE(newest_off.add(t2, z2 + Eigen::Vector2d(0, 0.15), 0.005));
+  // faster than any robot (1 m/s between fixes): no line
+  TrackStarter fast(tp);
+  for (int j = 0; j < 4; ++j)
+    CHECK_FALSE(fast.add(from_seconds(0.1 * j), Eigen::Vector2d(0.1 * j * (j % 2 ? 1 : -1), 0), 0.005));
+  // out of stamp order, and fixes older than the window drop out
+  TrackStarter order(tp);
+  CHECK_FALSE(order.add(from_seconds(1.0), Eigen::Vector2d(0.10, 0), 0.004));
+  CHECK_FALSE(order.add(from_seconds(1.6), Eigen::Vector2d(0.16, 0), 0.004));
+  const auto late = order.add(from_seconds(1.3), Eigen::Vector2d(0.13, 0), 0.004);
+  REQUIRE(late);
+  CHECK(late->utime == from_seconds(1.6));
+  CHECK(late->v.x() == Approx(0.1).margin(0.01));
+  TrackStarter window(tp);
+  window.add(from_seconds(0), Eigen::Vector2d(0, 0), 0.004);
+  window.add(from_seconds(5), Eigen::Vector2d(0, 0), 0.004);
+  CHECK(window.size() == 1);
 }
 
 TEST_CASE("the reacquirer: an offset growing at a steady rate is a velocity error, outliers never form one") {

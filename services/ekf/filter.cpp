@@ -47,7 +47,7 @@ void propagate_covariance(Eigen::Matrix<double, 7, 7>& P, double dt, const Eigen
   P.leftCols<2>() += dt * A.middleCols<2>(2);
 }
 
-EkfFilter::EkfFilter(const EkfParams& p) : p_(p), reacq_(p.gate) {
+EkfFilter::EkfFilter(const EkfParams& p) : p_(p), reacq_(p.gate), starter_(p.track_start) {
   yaw_offset_q_ = quat_from_yaw(-p_.yaw_offset);
   R_ = R0_ = Eigen::Matrix2d::Identity() * p_.r_sigma * p_.r_sigma;
   bias_var0_ = p_.bias_sigma_fallback * p_.bias_sigma_fallback;
@@ -367,7 +367,7 @@ void EkfFilter::finish_calibration(bool fallback, bool still) {
     }
     const Fix& newest = calib_fixes_.back();
     // two fixes that disagree: one of them is an outlier and a median cannot tell which; the
-    // first fix from now on starts the filter (a wrong start is re-acquired from the next ones)
+    // fixes from now on start the track (TrackStarter: a few agreeing on a line)
     const bool undecided = calib_fixes_.size() == 2 && (calib_fixes_[0].z - calib_fixes_[1].z).norm() > 0.05;
     if (!undecided) {
       // the median of three or more still fixes is agreed; one fix (or a fallback) is not yet
@@ -483,6 +483,7 @@ bool EkfFilter::on_imu(const ImuSample& s) {
 
 void EkfFilter::accept(const Fix& f) {
   ++c_.accepted;
+  rejected_in_row_ = 0;
   reacq_.clear();
   last_accepted_ = LastAccepted{f.utime, f.z};
 }
@@ -552,6 +553,20 @@ FixVerdict EkfFilter::rejected(const Fix& f) {
     reacq_.clear();
     last_accepted_ = LastAccepted{f.utime, f.z};
     return FixVerdict::Reacquired;
+  }
+  // a start not yet borne out that rejects fix after fix, in no pattern the re-acquirer moves
+  // to (a wide start-up gate let an outlier set a velocity far off, so the innovations grow
+  // faster than any line it accepts): it starts over from the newest fix, as it started
+  if (confirmed_ < p_.confirm_fixes && ++rejected_in_row_ > 2 * p_.gate.reacquire_after) {
+    have_position_ = false;
+    history_.clear();
+    applied_.clear();
+    gate_log_.clear();
+    reacq_.clear();
+    starter_.clear();
+    rejected_in_row_ = 0;
+    ++c_.reacquisitions;
+    return start_from_fixes(f);
   }
   ++c_.rejected_outlier;
   return FixVerdict::RejectedOutlier;
@@ -628,6 +643,35 @@ bool EkfFilter::is_repeat(const Fix& f) const {
   return std::find(recent_z_.begin(), recent_z_.end(), f.z) != recent_z_.end();
 }
 
+FixVerdict EkfFilter::start_from_fixes(const Fix& f) {
+  // one older than the history (a repeat with its old stamp) is late, as it would be while running
+  if (p_.latency_compensation && f.utime < t_ && to_seconds(t_ - f.utime) > p_.history_s) {
+    ++c_.rejected_late;
+    return FixVerdict::RejectedLate;
+  }
+  const auto line = starter_.add(f.utime, f.z, std::sqrt(R_.diagonal().maxCoeff()));
+  if (!line) return FixVerdict::Calibrating;  // waiting for fixes that agree
+  // the line's position refers to its newest member's stamp: carried to the filter's time along
+  // the line's velocity (the fixes' latency), with the covariance F P F' of that carry
+  const double since = line->utime < t_ ? to_seconds(t_ - line->utime) : 0.0;
+  Eigen::Matrix4d F = Eigen::Matrix4d::Identity();
+  F.topRightCorner<2, 2>() = Eigen::Matrix2d::Identity() * since;
+  const Eigen::Matrix4d P4 = F * line->P * F.transpose();
+  // not yet RUNNING: the next fixes must agree with the line too (confirm_fixes); one fix fewer
+  // let a line's first seconds reach 2.5 cm while RUNNING in the bus restart test
+  start_at(line->p + line->v * since, line->v, P4.topLeftCorner<2, 2>(), false, 0);
+  P_.topLeftCorner<4, 4>() = P4;
+  // the line's velocity is a mean over its span, while the robot's speed changes within it: the
+  // start-up velocity uncertainty on top (without it, a line over a turn held a wrong velocity
+  // with a least-squares confidence: 288 mm worst error over the family's restarts, 40 mm with)
+  P_.block<2, 2>(2, 2) += Eigen::Matrix2d::Identity() * p_.initial_velocity_sigma * p_.initial_velocity_sigma;
+  starter_.clear();
+  history_.clear();
+  applied_.clear();
+  accept(f);
+  return FixVerdict::Initialised;
+}
+
 FixVerdict EkfFilter::on_fix(const Fix& f) {
   innovation_.reset();
   if (is_repeat(f)) {
@@ -641,11 +685,7 @@ FixVerdict EkfFilter::on_fix(const Fix& f) {
     calib_fixes_.push_back(f);
     return FixVerdict::Calibrating;
   }
-  if (!have_position_) {
-    start_at(f.z, Eigen::Vector2d::Zero(), R_, false, p_.initial_velocity_sigma);
-    accept(f);
-    return FixVerdict::Initialised;
-  }
+  if (!have_position_) return start_from_fixes(f);
   FixVerdict v;
   if (p_.latency_compensation && f.utime < t_ && !history_.empty()) {
     if (f.utime < history_.front().utime) {

@@ -13,6 +13,7 @@
 // compensation by re-propagating a short history. Pure and deterministic: every input carries
 // its utime.
 #include "outlier_gate.hpp"
+#include "track_start.hpp"
 
 #include <tandem/time.hpp>
 
@@ -129,8 +130,8 @@ struct EkfParams {
   double reacquire_reset_s = 0.0;  // 0: never (on the family it mends some starts and slows some kidnaps)
   // s: how long before its detection a start of motion may have begun (fix latency, a gentle ramp)
   double motion_lookback_s = 0.5;
-  // a start from a single fix (a restart with a stored calibration, two start-up fixes that
-  // disagreed) is not RUNNING until this many fixes in a row agree with it within confirm_m
+  // a start not borne out yet (told where the robot stands, fewer than three still calibration
+  // fixes) is not RUNNING until this many fixes in a row agree with it within confirm_m
   int confirm_fixes = 2;
   double confirm_m = 0.02;
   // a fix with the coordinates of one of the last `stale_memory` fixes is a repeat, whatever its stamp
@@ -153,6 +154,8 @@ struct EkfParams {
   double zupt_release_s = 1.0;
   double zupt_hold_s = 2.0;
   GateParams gate;
+  // a start from fixes alone (a restart while the robot drives): a few agreeing on one line
+  TrackStartParams track_start;
   bool latency_compensation = true;
   double history_s = 1.0;      // s of IMU history kept for late fixes
   double max_imu_gap_s = 0.1;  // s: a longer gap is bridged without acceleration
@@ -237,7 +240,7 @@ class EkfFilter {
   const std::optional<Innovation>& last_innovation() const { return innovation_; }
   Utime last_fix_utime() const { return last_accepted_ ? last_accepted_->utime : 0; }
   // Calibration result once calibrated (to persist it), and starting from a stored one: no
-  // stationary window needed, the first fix sets the position.
+  // stationary window needed, the first fixes that agree on a line start the track.
   std::optional<Calibration> calibration() const;
   void preset_calibration(const Calibration& c);
   // Sets position and velocity directly (tests: a known initial error).
@@ -274,6 +277,7 @@ class EkfFilter {
   void set_process_noise();
   void start_at(const Eigen::Vector2d& p, const Eigen::Vector2d& v, const Eigen::Matrix2d& P_pos, bool agreed,
                 double velocity_sigma);
+  FixVerdict start_from_fixes(const Fix& f);  // feeds the track starter until fixes agree on a line
   void confirm(const Innovation& in);
   Eigen::Quaterniond orientation_of(const ImuSample& s, double dt);
   void predict(VecN& x, MatN& P, double dt, const Eigen::Vector2d& c, const Eigen::Matrix2d& M) const;
@@ -297,7 +301,7 @@ class EkfFilter {
   EkfParams p_;
   Reacquirer reacq_;
   bool calibrated_ = false, have_position_ = false, have_time_ = false;
-  int confirmed_ = 0;  // fixes in a row that agreed with a start from one fix
+  int confirmed_ = 0;  // fixes in a row that agreed with a start not yet borne out
   Utime t_ = 0, calib_start_ = 0, calibrated_at_ = 0;
   VecN x_ = VecN::Zero();
   MatN P_ = MatN::Identity();
@@ -332,6 +336,8 @@ class EkfFilter {
   Eigen::Vector2d r_running_ = Eigen::Vector2d::Zero();  // per axis, mean of y^2 - (H P H') (bounded terms)
   int64_t adapted_fixes_ = 0;
   std::deque<bool> gate_log_;  // recent gate decisions (true = accepted)
+  int rejected_in_row_ = 0;    // gated fixes rejected since the last accepted one
+  TrackStarter starter_;
   // zero-velocity detection: sums over the last zupt_window samples of acceleration (U) and yaw rate
   Ring<Eigen::Vector3d> still_window_;
   Eigen::Vector3d still_sum_ = Eigen::Vector3d::Zero();

@@ -125,7 +125,9 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
   p.stale_memory = static_cast<int>(
       c.integer("stale_memory", 1, 1000, {"fixes", "a fix repeating one of this many last coordinates is stale"}, 4));
   p.confirm_fixes = static_cast<int>(c.integer(
-      "confirm_fixes", 0, 100, {"fixes", "a start from one fix is RUNNING once this many in a row agree"}, 2));
+      "confirm_fixes", 0, 100,
+      {"fixes", "a start not borne out yet (start_position, < 3 still fixes) is RUNNING once this many in a row agree"},
+      2));
   p.confirm_m = c.number("confirm_m", 0.001, 1, {"m", "how closely the confirming fixes agree"}, 0.02);
   Config g = c.section("gate", "Outlier rejection of fixes (eq. 16-17).");
   p.gate.kind = g.choice("kind", {"paper", "mahalanobis"},
@@ -158,6 +160,20 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
       {"s", "a second reacquisition within this: velocity and bias get their start-up uncertainty back (0: never)"},
       0.0);
   g.finish();
+  Config ts = c.section("track_start",
+                        "A start from fixes alone (a restart that took up the stored calibration while the robot "
+                        "drives): once a few recent fixes agree on one constant-velocity line.");
+  p.track_start.min_fixes =
+      static_cast<int>(ts.integer("min_fixes", 2, 20, {"fixes", "members of the line, the newest fix among them"}, 3));
+  p.track_start.window_s =
+      ts.number("window_s", 0.1, 60, {"s", "fixes older than this before the newest take no part"}, 2.0);
+  p.track_start.tolerance_m = ts.number(
+      "tolerance_m", 0, 1, {"m", "a member's distance from the line, on top of 3 sigma of the fix noise"}, 0.02);
+  p.track_start.max_speed_mps = ts.number("max_speed_mps", 0.01, 10, {"m/s", "a faster line is no robot's"}, 0.5);
+  p.track_start.min_span_s =
+      ts.number("min_span_s", 0, 60, {"s", "the members' stamps span at least this (a velocity needs time)"}, 0.2);
+  ts.finish();
+  ts.check(p.track_start.min_span_s < p.track_start.window_s, "min_span_s", "must be below window_s");
   Config zv = c.section("zero_velocity",
                         "While the robot stands (the filter's speed near zero, the IMU without acceleration or "
                         "rotation), a zero velocity is a measurement.");

@@ -146,6 +146,68 @@ ScenarioResult run_scenario(const Scenario& sc, const ekf::EkfParams& ekf_params
   return r;
 }
 
+double restart_time(const ScenarioSpec& s) { return s.stationary_s + 0.4 * (s.duration_s - s.stationary_s); }
+
+RestartResult run_restart(const Scenario& sc, const ekf::EkfParams& ekf_params, double at_s) {
+  RestartResult r;
+  const Utime at = sc.start + from_seconds(at_s);
+  ekf::EkfFilter first(ekf_params);
+  size_t i = 0, fi = 0;
+  auto feed = [&](ekf::EkfFilter& f) {
+    for (; fi < sc.fixes.size() && sc.fixes[fi].deliver <= sc.imu[i].utime; ++fi) f.on_fix(sc.fixes[fi].fix);
+    f.on_imu(sc.imu[i]);
+  };
+  for (; i < sc.imu.size() && sc.imu[i].utime < at; ++i) feed(first);
+  const auto cal = first.calibration();
+  if (!cal) return r;
+  r.restarted = true;
+  ekf::EkfFilter f(ekf_params);
+  f.preset_calibration(*cal);
+  for (; i < sc.imu.size(); ++i) {
+    feed(f);
+    if (f.phase() != ekf::Phase::Running) continue;
+    const double since = to_seconds(sc.imu[i].utime - at), t = to_seconds(sc.imu[i].utime - sc.start);
+    if (r.to_running_s < 0) r.to_running_s = since;
+    if (since >= r.to_running_s + 2.0 && since < 20.0 && nominal(sc.spec, t))
+      r.worst_error = std::max(r.worst_error, (f.state().head<2>() - sc.truth[i].p).norm());
+  }
+  return r;
+}
+
+RestartSummary summarise(const std::vector<RestartResult>& rs) {
+  RestartSummary s;
+  std::vector<double> to_running, worst;
+  for (const auto& r : rs) {
+    if (!r.restarted) continue;
+    ++s.restarts;
+    if (r.to_running_s < 0) {
+      ++s.never_running;
+      continue;
+    }
+    to_running.push_back(r.to_running_s);
+    worst.push_back(r.worst_error);
+  }
+  if (to_running.empty()) return s;
+  s.to_running_median = quantile(to_running, 0.5);
+  s.to_running_p90 = quantile(to_running, 0.9);
+  s.to_running_max = *std::max_element(to_running.begin(), to_running.end());
+  s.worst_median = quantile(worst, 0.5);
+  s.worst_p90 = quantile(worst, 0.9);
+  s.worst_max = *std::max_element(worst.begin(), worst.end());
+  return s;
+}
+
+std::string RestartSummary::table() const {
+  char b[512];
+  std::snprintf(b, sizeof b,
+                "restarts mid-run (stored calibration, robot driving) %d, never RUNNING %d\n"
+                "  to RUNNING                median %.2f s  p90 %.2f s  max %.2f s\n"
+                "  worst error from 2 s on   median %.1f mm  p90 %.1f mm  max %.1f mm\n",
+                restarts, never_running, to_running_median, to_running_p90, to_running_max, 1e3 * worst_median,
+                1e3 * worst_p90, 1e3 * worst_max);
+  return b;
+}
+
 FamilySummary summarise(const std::vector<ScenarioResult>& rs) {
   FamilySummary s;
   s.scenarios = static_cast<int>(rs.size());

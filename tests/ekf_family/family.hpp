@@ -56,6 +56,25 @@ struct FamilySummary {
   std::string table() const;
 };
 FamilySummary summarise(const std::vector<ScenarioResult>& r);
+// A restart in the middle of a scenario, as a crashed service's: the filter runs up to at_s, then a
+// new one takes up the first one's calibration and starts from the fixes while the robot drives.
+struct RestartResult {
+  bool restarted = false;    // the first filter had a calibration to hand over by at_s
+  double to_running_s = -1;  // s from the restart to RUNNING (-1: never)
+  double worst_error = 0;    // m, nominal instants from 2 s after RUNNING to 20 s after the restart
+};
+RestartResult run_restart(const Scenario& sc, const ekf::EkfParams& ekf_params, double at_s);
+// the usual instant: 40 % of the way through the motion
+double restart_time(const ScenarioSpec& s);
+
+struct RestartSummary {
+  int restarts = 0, never_running = 0;
+  double to_running_median = 0, to_running_p90 = 0, to_running_max = 0;  // s
+  double worst_median = 0, worst_p90 = 0, worst_max = 0;                 // m
+  std::string table() const;
+};
+RestartSummary summarise(const std::vector<RestartResult>& r);
+
 // One line per scenario (CSV) with a header line.
 std::string csv(const std::vector<ScenarioResult>& r);
 

@@ -120,6 +120,7 @@ int main(int argc, char** argv) {
     const Config root = Config::load_file(config, sets);
     const ekf::EkfParams params = ekf::parse_ekf_params(root.section("ekf"));
     std::vector<ScenarioResult> results;
+    std::vector<RestartResult> restarts;
     for (int i = 0; i < count; ++i) {
       const uint64_t seed = first + static_cast<uint64_t>(i);
       ScenarioSpec spec = draw_spec(seed);
@@ -128,7 +129,9 @@ int main(int argc, char** argv) {
         spec.accel_noise = spec.accel_bias_walk = spec.tilt_rad = spec.yaw_noise = spec.yaw_drift = 0;
         spec.gyro_noise = 0;
       }
-      results.push_back(run_scenario(generate(spec), params));
+      const Scenario sc = generate(spec);
+      results.push_back(run_scenario(sc, params));
+      restarts.push_back(run_restart(sc, params, restart_time(spec)));
       const ScenarioResult& r = results.back();
       if (verbose)
         std::printf(
@@ -139,7 +142,7 @@ int main(int argc, char** argv) {
             1e3 * r.kidnap_error_after_2s, r.nees, r.nees_bounds.lo, r.nees_bounds.hi, r.nis, r.nis_bounds.lo,
             r.nis_bounds.hi, r.coverage);
     }
-    std::cout << summarise(results).table();
+    std::cout << summarise(results).table() << summarise(restarts).table();
     if (!csv_path.empty()) {
       std::ofstream(csv_path) << csv(results);
       std::cout << "wrote " << csv_path << "\n";

@@ -69,7 +69,8 @@ Eigen::Quaterniond EkfFilter::orientation_of(const ImuSample& s, double dt) {
   return quat_from_yaw(yaw_ - p_.yaw_offset);
 }
 
-void EkfFilter::predict(VecN& x, MatN& P, double dt, const Eigen::Vector2d& c, const Eigen::Matrix2d& M) const {
+Eigen::Vector2d EkfFilter::predict(VecN& x, MatN& P, double dt, const Eigen::Vector2d& c,
+                                   const Eigen::Matrix2d& M) const {
   // eq. 10 (constant acceleration over dt) with a = Rz(dpsi) (c - M b), and eq. 14 with
   // Q = G diag(sigma_a^2) G' plus the random walks of bias and yaw error
   const double h = 0.5 * dt * dt;
@@ -99,6 +100,7 @@ void EkfFilter::predict(VecN& x, MatN& P, double dt, const Eigen::Vector2d& c, c
   P.block<2, 2>(2, 2) += dt * dt * Q_;
   if (p_.estimate_bias) P.block<2, 2>(4, 4).diagonal().array() += p_.bias_walk * p_.bias_walk * dt;
   if (p_.estimate_yaw) P(6, 6) += p_.yaw_walk * p_.yaw_walk * dt;
+  return a;
 }
 
 void EkfFilter::correct(VecN& x, MatN& P, const Eigen::Vector2d& z) const {
@@ -459,13 +461,12 @@ bool EkfFilter::on_imu(const ImuSample& s) {
     still_window_.clear();  // a gap is no evidence of standing
     still_sum_.setZero();
   }
-  predict(x_, P_, dt, c, M);
+  // the acceleration in U that moved the state: prediction leaves the bias and yaw error it is
+  // made with as they were, so it is the one the stillness test needs too
+  const Eigen::Vector2d a = predict(x_, P_, dt, c, M);
   bool still = false;
   if (p_.zupt) {
-    const double cs = std::cos(x_[6]), sn = std::sin(x_[6]);
-    Eigen::Matrix2d Rz;
-    Rz << cs, -sn, sn, cs;
-    still = standing(Rz * (c - M * x_.segment<2>(4)), s.gyro_body.z() - gyro_bias_.z());
+    still = standing(a, s.gyro_body.z() - gyro_bias_.z());
     if (still) {
       correct_still(x_, P_);
       ++c_.still_updates;
@@ -473,7 +474,15 @@ bool EkfFilter::on_imu(const ImuSample& s) {
     }
   }
   if (!p_.latency_compensation) return true;
-  history_.push_back(Entry{s.utime, c, M, x_, P_, still});
+  // filled in its slot: an entry is ~500 bytes, built and copied 200 times a second otherwise
+  Entry& e = history_.emplace_back();
+  e.utime = s.utime;
+  e.c = c;
+  e.M = M;
+  e.x = x_;
+  e.P = P_;
+  e.still = still;
+  e.widen = 0;
   const Utime horizon = s.utime - from_seconds(p_.history_s);
   // keep the newest entry at or before the horizon: a fix measured there can still be applied
   while (history_.size() > 1 && history_[1].utime <= horizon) history_.pop_front();

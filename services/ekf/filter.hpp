@@ -28,33 +28,37 @@ namespace tandem::ekf {
 
 // A FIFO in one growing ring of slots: push_back and pop_front reuse the slots, so a history of
 // ~500-byte entries costs no allocation per sample (std::deque allocated a block for each one).
+// The slots are a power of two (16, then doubled), so an index wraps with a mask, not a division.
 template <class T>
 class Ring {
  public:
   size_t size() const { return size_; }
   bool empty() const { return size_ == 0; }
   void clear() { head_ = size_ = 0; }
-  T& operator[](size_t i) { return slots_[(head_ + i) % slots_.size()]; }
-  const T& operator[](size_t i) const { return slots_[(head_ + i) % slots_.size()]; }
+  T& operator[](size_t i) { return slots_[(head_ + i) & (slots_.size() - 1)]; }
+  const T& operator[](size_t i) const { return slots_[(head_ + i) & (slots_.size() - 1)]; }
   T& front() { return (*this)[0]; }
   const T& front() const { return (*this)[0]; }
   T& back() { return (*this)[size_ - 1]; }
   void pop_front() {
-    head_ = (head_ + 1) % slots_.size();
+    head_ = (head_ + 1) & (slots_.size() - 1);
     --size_;
   }
-  void push_back(const T& v) {
+  // the slot push_back(v) would fill, for the caller to fill in place (no entry built and copied)
+  T& emplace_back() {
     if (size_ == slots_.size()) {  // full: the same entries, in order, in twice the slots
+      const size_t n = std::max<size_t>(16, 2 * slots_.size());
       std::vector<T> grown;
-      grown.reserve(std::max<size_t>(16, 2 * slots_.size()));
+      grown.reserve(n);
       for (size_t i = 0; i < size_; ++i) grown.push_back((*this)[i]);
-      grown.resize(grown.capacity());
+      grown.resize(n);
       slots_.swap(grown);
       head_ = 0;
     }
-    slots_[(head_ + size_) % slots_.size()] = v;
     ++size_;
+    return back();
   }
+  void push_back(const T& v) { emplace_back() = v; }
 
  private:
   std::vector<T> slots_;
@@ -276,7 +280,8 @@ class EkfFilter {
                 double velocity_sigma);
   void confirm(const Innovation& in);
   Eigen::Quaterniond orientation_of(const ImuSample& s, double dt);
-  void predict(VecN& x, MatN& P, double dt, const Eigen::Vector2d& c, const Eigen::Matrix2d& M) const;
+  // returns the acceleration in U it applied, a = Rz(dpsi) (c - M b_xy)
+  Eigen::Vector2d predict(VecN& x, MatN& P, double dt, const Eigen::Vector2d& c, const Eigen::Matrix2d& M) const;
   void correct(VecN& x, MatN& P, const Eigen::Vector2d& z) const;
   void correct_still(VecN& x, MatN& P) const;  // velocity measured zero
   bool standing(const Eigen::Vector2d& a, double yaw_rate);

@@ -15,7 +15,7 @@
 
 namespace tandem::ekf {
 
-std::string check_imu(const imu_t& m) {
+const char* check_imu(const imu_t& m) {
   if (!all_finite(m.linear_accel) || !all_finite(m.angular_velocity) || !all_finite(m.orientation))
     return "IMU: non-finite value";
   if (!all_within(m.linear_accel, 160.0) || !all_within(m.angular_velocity, 35.0)) return "IMU: value out of range";
@@ -24,13 +24,13 @@ std::string check_imu(const imu_t& m) {
                                m.orientation[2] * m.orientation[2] + m.orientation[3] * m.orientation[3]);
     if (std::fabs(n - 1.0) > 0.1) return "IMU: orientation not a unit quaternion";
   }
-  return "";
+  return nullptr;
 }
 
-std::string check_fix(const position_fix_t& m) {
+const char* check_fix(const position_fix_t& m) {
   if (!all_finite(m.position)) return "ULTRASONIC: non-finite value";
   if (!all_within(m.position, 1000.0)) return "ULTRASONIC: position out of range";
-  return "";
+  return nullptr;
 }
 
 EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
@@ -294,7 +294,7 @@ class EkfNode : public Node {
     ctx.advertise(channel::kEkfState);
     ctx.status().on_report([this](StatusCounters& st) { report_status(st); });
     ctx.subscribe<imu_t>(channel::kImu, [this, &ctx](const imu_t& m) {
-      if (auto why = check_imu(m); !why.empty()) return ctx.status().drop_bad_input(why);
+      if (const char* why = check_imu(m)) return ctx.status().drop_bad_input(why);
       const bool first = !imu_gate_.last();
       if (!imu_gate_.admit(m.utime, ctx.now(), ctx.status())) return;
       if (first) restore(ctx, m.utime);
@@ -314,7 +314,7 @@ class EkfNode : public Node {
       publish(ctx);
     });
     ctx.subscribe<position_fix_t>(channel::kUltrasonic, [this, &ctx](const position_fix_t& m) {
-      if (auto why = check_fix(m); !why.empty()) return ctx.status().drop_bad_input(why);
+      if (const char* why = check_fix(m)) return ctx.status().drop_bad_input(why);
       if (!fix_gate_.admit(m.utime, ctx.now(), ctx.status())) return;
       fix_lost_.see(m.seq, ctx.status());
       if (m.flags & position_fix_t::FLAG_NOT_AVAILABLE) return ctx.status().count("fix_not_available");
@@ -327,11 +327,12 @@ class EkfNode : public Node {
  private:
   void publish(NodeContext& ctx) {
     ekf_state_t out{};
+    const Phase phase = filter_.phase();
     out.utime = filter_.time();
-    out.status = status_of(filter_.phase());
+    out.status = status_of(phase);
     Eigen::Map<Eigen::Matrix<double, 4, 1>>(out.state) = filter_.state();
     Eigen::Map<Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(out.covariance) = filter_.covariance();
-    if (filter_.phase() == Phase::Calibrating) {
+    if (phase == Phase::Calibrating) {
       // not usable yet, and the covariance says so too (σ 100 m, 100 m/s) for a reader that only looks at it
       Eigen::Map<Eigen::Matrix<double, 4, 4, Eigen::RowMajor>>(out.covariance) = Eigen::Matrix4d::Identity() * 1e4;
     }

@@ -23,9 +23,9 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store = nullptr);
 std::optional<Calibration> read_calibration(const std::string& path, std::string* error);
 bool write_calibration(const std::string& path, const Calibration& c);
 
-// Input checks (pure): empty string = valid, else the reason for dropping.
-// (time is checked by each stream's UtimeGate)
-std::string check_imu(const imu_t& m);
-std::string check_fix(const position_fix_t& m);
+// Input checks (pure): nullptr = valid, else the reason for dropping (a literal: nothing is built
+// for the valid message, checked 200 times a second). Time is checked by each stream's UtimeGate.
+const char* check_imu(const imu_t& m);
+const char* check_fix(const position_fix_t& m);
 
 }  // namespace tandem::ekf

@@ -21,6 +21,10 @@ class WheelOdometryNode : public Node {
 
   void start(NodeContext& ctx) override {
     ctx.advertise(channel::kWheelOdometry);
+    // set at the 1 Hz report, not per tick (only on_ticks changes it), once a tick reached the core
+    ctx.status().on_report([this](StatusCounters& st) {
+      if (ticked_) st.set("rejected_tick_jumps", odo_.rejected_jumps());
+    });
     if (initial_source_ == "ground_truth") {
       // aligns the dead-reckoning start with the reference, as the paper does with OptiTrack
       ctx.subscribe<pose_t>(channel::kGroundTruth, [this, &ctx](const pose_t& gt) {
@@ -36,8 +40,8 @@ class WheelOdometryNode : public Node {
         ctx.status().count("waiting_for_initial_pose");
         return;
       }
+      ticked_ = true;
       if (auto pose = odo_.on_ticks(t)) ctx.publish(channel::kWheelOdometry, *pose);
-      ctx.status().set("rejected_tick_jumps", odo_.rejected_jumps());
     });
   }
 
@@ -54,6 +58,7 @@ class WheelOdometryNode : public Node {
   }
   WheelOdometry odo_;
   std::string initial_source_;
+  bool ticked_ = false;  // a tick reached odo_ (rejected_tick_jumps is on STATUS from then on)
   PoseStreamCheck gt_check_{channel::kGroundTruth};
   UtimeGate ticks_gate_{channel::kWheelTicks};
   SeqGapCounter ticks_lost_{channel::kWheelTicks};

@@ -8,6 +8,7 @@
 #include <tandem/loop_host.hpp>
 #include <tandem/status_t.hpp>
 
+#include <array>
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
@@ -64,6 +65,32 @@ ReplaySummary Replayer::run() {
     bool replaced = false, status = false;
   };
   std::unordered_map<std::string, Channel> channels;
+  // In front of the map, the channel last seen in each of a few slots chosen by the name's length
+  // and its first and last letters: the channels of the design contract (channels.hpp) each have a
+  // slot of their own, so an event costs one comparison of its name, not a hash and a bucket walk
+  // (other names share slots and fall back to the map). An unordered_map's nodes stay put: the
+  // pointers stay valid as channels are added.
+  struct Recent {
+    const std::string* name = nullptr;
+    Channel* channel = nullptr;
+  };
+  std::array<Recent, 32> recent{};
+  auto channel_of = [&](const std::string& name) -> Channel& {
+    const size_t first = name.empty() ? 0 : static_cast<unsigned char>(name.front()),
+                 last = name.empty() ? 0 : static_cast<unsigned char>(name.back());
+    Recent& r = recent[(name.size() + 7 * first + last) % recent.size()];
+    if (r.name && *r.name == name) return *r.channel;
+    auto ch = channels.find(name);
+    if (ch == channels.end()) {
+      Channel c;
+      c.number = host.channel_number(name);
+      c.replaced = replaced.count(name) > 0;
+      c.status = name == channel::kStatus;
+      ch = channels.emplace(name, c).first;
+    }
+    r = Recent{&ch->first, &ch->second};
+    return ch->second;
+  };
   Utime first = 0, last = 0;
   // The replay clock follows the events' times but never jumps: an event more than kMaxJump from
   // the clock (a damaged stamp, or a gap between appended recordings) is delivered at the clock;
@@ -100,19 +127,12 @@ ReplaySummary Replayer::run() {
     }
     t -= offset;
     last = std::max(last, t);
-    auto ch = channels.find(e.channel);
-    if (ch == channels.end()) {
-      Channel c;
-      c.number = host.channel_number(e.channel);
-      c.replaced = replaced.count(e.channel) > 0;
-      c.status = e.channel == channel::kStatus;
-      ch = channels.emplace(e.channel, c).first;
-    }
-    if (ch->second.replaced) {
+    const Channel& ch = channel_of(e.channel);
+    if (ch.replaced) {
       ++sum.events_replaced;  // the hosted node produces this channel anew
       return;
     }
-    if (ch->second.status) {
+    if (ch.status) {
       status_t s;
       // a malformed STATUS is passed on like any other input
       const bool hosted_status = decode_bounded(s, e.data.data(), e.data.size()) && hosted.count(s.service);
@@ -122,7 +142,7 @@ ReplaySummary Replayer::run() {
       }
     }
     ++sum.events_passed;
-    host.push(ch->second.number, e.data, t);
+    host.push(ch.number, e.data, t);
   };
   std::error_code ec;
   const auto file_bytes = static_cast<double>(std::filesystem::file_size(o.in, ec));

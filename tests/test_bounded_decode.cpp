@@ -10,6 +10,7 @@
 #include "node_registry.hpp"
 
 #include <tandem/interaction_t.hpp>
+#include <tandem/pose_t.hpp>
 
 #include <catch2/catch.hpp>
 
@@ -123,6 +124,35 @@ TEST_CASE("bounded decode: every truncation and 20 000 random corruptions of the
   }
   INFO("decoded " << decoded << ", refused " << refused);
   CHECK(refused > 0);
+}
+
+TEST_CASE("bounded decode: a fixed-size type's fingerprint and length tell what decoding would (decodes_whole)") {
+  pose_t p{};
+  p.utime = 42;
+  p.position[0] = 0.5;
+  p.orientation[0] = 1;
+  const std::vector<uint8_t> good = encode_message(p);
+  auto agree = [](const std::vector<uint8_t>& b, size_t n) {
+    pose_t m;
+    const bool decodes = decode_bounded(m, b.data(), n);
+    CHECK(decodes_whole<pose_t>(b.data(), n) == decodes);
+    return decodes;
+  };
+  CHECK(agree(good, good.size()));
+  for (size_t n = 0; n < good.size(); ++n) CHECK_FALSE(agree(good, n));  // every truncation
+  std::vector<uint8_t> longer = good;
+  longer.push_back(0);
+  CHECK_FALSE(agree(longer, longer.size()));
+  Rng rng(5);
+  int decoded = 0;
+  for (int k = 0; k < 2000; ++k) {  // damage anywhere: in the fingerprint it is refused, elsewhere not
+    std::vector<uint8_t> b = good;
+    b[static_cast<size_t>(rng.uniform(0, static_cast<double>(b.size())))] ^=
+        static_cast<uint8_t>(1 + rng.uniform(0, 255));
+    decoded += agree(b, b.size());
+  }
+  CHECK(decoded > 0);
+  CHECK(decoded < 2000);
 }
 
 TEST_CASE("bounded decode in the nodes: vision, camera and arm_control count the 76-byte ARM_STATE and live on") {

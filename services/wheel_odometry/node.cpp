@@ -26,12 +26,14 @@ class WheelOdometryNode : public Node {
       if (ticked_) st.set("rejected_tick_jumps", odo_.rejected_jumps());
     });
     if (initial_source_ == "ground_truth") {
-      // aligns the dead-reckoning start with the reference, as the paper does with OptiTrack
-      ctx.subscribe<pose_t>(channel::kGroundTruth, [this, &ctx](const pose_t& gt) {
-        if (odo_.has_initial_pose()) return;
-        if (!gt_check_.accept(gt, ctx.now(), ctx.status())) return;
-        odo_.set_initial_pose(gt.position[0], gt.position[1], yaw_of(quat_from_wxyz(gt.orientation)));
-      });
+      // aligns the dead-reckoning start with the reference, as the paper does with OptiTrack; the
+      // messages after that are counted, not decoded
+      ctx.subscribe_while<pose_t>(
+          channel::kGroundTruth, [this] { return !odo_.has_initial_pose(); },
+          [this, &ctx](const pose_t& gt) {
+            if (!gt_check_.accept(gt, ctx.now(), ctx.status())) return;
+            odo_.set_initial_pose(gt.position[0], gt.position[1], yaw_of(quat_from_wxyz(gt.orientation)));
+          });
     }
     ctx.subscribe<wheel_ticks_t>(channel::kWheelTicks, [this, &ctx](const wheel_ticks_t& t) {
       if (!ticks_gate_.admit(t.utime, ctx.now(), ctx.status())) return;

@@ -11,11 +11,13 @@
 #include <tandem/arm_state_t.hpp>
 #include <tandem/image_t.hpp>
 #include <tandem/interaction_t.hpp>
+#include <tandem/pose_t.hpp>
 #include <tandem/status_t.hpp>
 
 #include <cstddef>
 #include <cstdint>
 #include <exception>
+#include <type_traits>
 
 namespace tandem {
 
@@ -97,6 +99,26 @@ bool decode_bounded(T& m, const uint8_t* data, size_t size) {
   } catch (const std::exception&) {
     return false;
   }
+}
+
+// Types whose every field is a number or a fixed-size array: one encoded size for every message,
+// so decoding fails only on the fingerprint or the length (listed by hand: lcm-gen says nothing
+// of it; a type with a string or a variable array must not be listed).
+template <class T>
+struct fixed_size_message : std::false_type {};
+template <>
+struct fixed_size_message<pose_t> : std::true_type {};
+
+// For a fixed-size T: whether decode_bounded would take these bytes, found without decoding the
+// fields (the fingerprint, big-endian, and the one length).
+template <class T>
+bool decodes_whole(const uint8_t* data, size_t size) {
+  static_assert(fixed_size_message<T>::value, "only a fixed-size type is told by its fingerprint and length");
+  static const size_t kSize = static_cast<size_t>(T().getEncodedSize());
+  if (size != kSize) return false;
+  uint64_t hash = 0;
+  for (int i = 0; i < 8; ++i) hash = (hash << 8) | data[i];
+  return static_cast<int64_t>(hash) == T::getHash();
 }
 
 }  // namespace tandem

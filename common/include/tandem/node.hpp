@@ -53,8 +53,25 @@ class NodeContext {
   // exception from decoding or from the handler ever leaves (live, it would cross LCM's C callback).
   template <class T>
   void subscribe(const std::string& channel, std::function<void(const T&)> handler) {
+    subscribe_while<T>(channel, nullptr, std::move(handler));
+  }
+  // The same for a handler that needs the channel only while wanted() (wheel_odometry: its start
+  // pose from GROUND_TRUTH, then nothing of the 100 Hz stream). A message that arrives while it is
+  // not wanted is not decoded: a fixed-size T is checked as decoding would check it
+  // (decodes_whole) and counted alike, so STATUS says the same. wanted() must not throw.
+  template <class T>
+  void subscribe_while(const std::string& channel, std::function<bool()> wanted,
+                       std::function<void(const T&)> handler) {
+    if (wanted && !fixed_size_message<T>::value)
+      throw std::logic_error(channel + ": subscribe_while needs a fixed-size message type");
     subscribed_.push_back(channel);
-    subscribe_raw(channel, [this, channel, handler, what = channel + " handler"](const uint8_t* data, size_t size) {
+    auto deliver = [this, channel, wanted, handler, what = channel + " handler"](const uint8_t* data, size_t size) {
+      if constexpr (fixed_size_message<T>::value) {
+        if (wanted && !wanted()) {
+          if (!decodes_whole<T>(data, size)) return status_.drop_bad_input(channel + ": undecodable");
+          return status_.count_in();
+        }
+      }
       T msg;
       if (!decode_bounded(msg, data, size)) {
         status_.drop_bad_input(channel + ": undecodable");
@@ -63,7 +80,8 @@ class NodeContext {
       status_.count_in();
       // never thrown through LCM's C callbacks; counted and reported instead
       guarded("handler_error", what, [&] { handler(msg); });
-    });
+    };
+    subscribe_raw(channel, std::move(deliver));
   }
 
   // Runs fn(); an exception from it is counted under `counter` and reported on STATUS (DEGRADED,

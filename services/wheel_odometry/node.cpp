@@ -21,13 +21,19 @@ class WheelOdometryNode : public Node {
 
   void start(NodeContext& ctx) override {
     ctx.advertise(channel::kWheelOdometry);
+    // set at the 1 Hz report, not per tick (only on_ticks changes it), once a tick reached the core
+    ctx.status().on_report([this](StatusCounters& st) {
+      if (ticked_) st.set("rejected_tick_jumps", odo_.rejected_jumps());
+    });
     if (initial_source_ == "ground_truth") {
-      // aligns the dead-reckoning start with the reference, as the paper does with OptiTrack
-      ctx.subscribe<pose_t>(channel::kGroundTruth, [this, &ctx](const pose_t& gt) {
-        if (odo_.has_initial_pose()) return;
-        if (!gt_check_.accept(gt, ctx.now(), ctx.status())) return;
-        odo_.set_initial_pose(gt.position[0], gt.position[1], yaw_of(quat_from_wxyz(gt.orientation)));
-      });
+      // aligns the dead-reckoning start with the reference, as the paper does with OptiTrack; the
+      // messages after that are counted, not decoded
+      ctx.subscribe_while<pose_t>(
+          channel::kGroundTruth, [this] { return !odo_.has_initial_pose(); },
+          [this, &ctx](const pose_t& gt) {
+            if (!gt_check_.accept(gt, ctx.now(), ctx.status())) return;
+            odo_.set_initial_pose(gt.position[0], gt.position[1], yaw_of(quat_from_wxyz(gt.orientation)));
+          });
     }
     ctx.subscribe<wheel_ticks_t>(channel::kWheelTicks, [this, &ctx](const wheel_ticks_t& t) {
       if (!ticks_gate_.admit(t.utime, ctx.now(), ctx.status())) return;
@@ -36,8 +42,8 @@ class WheelOdometryNode : public Node {
         ctx.status().count("waiting_for_initial_pose");
         return;
       }
+      ticked_ = true;
       if (auto pose = odo_.on_ticks(t)) ctx.publish(channel::kWheelOdometry, *pose);
-      ctx.status().set("rejected_tick_jumps", odo_.rejected_jumps());
     });
   }
 
@@ -54,6 +60,7 @@ class WheelOdometryNode : public Node {
   }
   WheelOdometry odo_;
   std::string initial_source_;
+  bool ticked_ = false;  // a tick reached odo_ (rejected_tick_jumps is on STATUS from then on)
   PoseStreamCheck gt_check_{channel::kGroundTruth};
   UtimeGate ticks_gate_{channel::kWheelTicks};
   SeqGapCounter ticks_lost_{channel::kWheelTicks};

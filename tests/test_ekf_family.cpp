@@ -191,6 +191,7 @@ TEST_CASE("scenario family: a restart mid-run (stored calibration, the robot dri
   std::printf("family, 60 restarts mid-run:\n%s", s.table().c_str());
   CHECK(s.restarts >= 55);
   CHECK(s.never_running == 0);
+  CHECK(s.fell_back == 0);  // no start given up after it was RUNNING
   CHECK(s.to_running_median < 2.0);
   CHECK(s.worst_median < 0.02);
   CHECK(s.worst_max < 0.06);

@@ -96,10 +96,10 @@ struct Restarted {
   double error() const { return (f.state().head<2>() - p).norm(); }
 };
 
-// The supervised cell's case: the restarted filter starts at rest from one fix while the robot
-// passes at 0.1 m/s; its third fix is a 5 cm outlier, which the wide start-up gate lets in and
-// which sets a wrong velocity; then the robot stops for the grasp and drives on. Fixes come
-// 150 ms late, every 0.275 s. Returns the worst error while RUNNING after 5 s (of 8).
+// The supervised cell's case: a restart while the robot passes at 0.1 m/s, its third fix a 5 cm
+// outlier (the start from one fix it had before let it in, with a wrong velocity; the track
+// starter leaves it out), then a stop for the grasp and driving on. Fixes come 150 ms late,
+// every 0.275 s. Returns the worst error while RUNNING after 5 s (of 8).
 double restart_outlier_stop(uint64_t seed, bool* running_at_end) {
   Restarted r(EkfParams{}, {0.34, -0.35}, 0.0, seed);
   auto speed_at = [](double t) {  // m/s along x: drive, stop over 0.4 s, stand, drive on
@@ -580,6 +580,46 @@ TEST_CASE("propagate_covariance: the structured F P F' equals the dense product 
   CHECK(worst < 1e-12);
 }
 
+TEST_CASE("a start from fixes that rejects fix after fix starts over from the calibration and a new line") {
+  EkfParams params;
+  StaticRun first(params, {0.8, -0.8}, 0.006);
+  first.run_for(3.0);
+  const auto cal = first.f.calibration();
+  REQUIRE(cal);
+  EkfFilter f(params);
+  f.preset_calibration(*cal);
+  Rng rng(9);
+  Utime t = first.t;
+  auto step = [&](const Eigen::Vector2d& z) {
+    for (int i = 0; i < 54; ++i) f.on_imu(still_sample(t += kImuPeriod, rng));
+    return f.on_fix(Fix{t, z});
+  };
+  // a fix older than the history, and one far ahead of the IMU's time, start nothing
+  f.on_imu(still_sample(t += kImuPeriod, rng));
+  CHECK(f.on_fix(Fix{t - from_seconds(1.5), {0.7, -0.7}}) == FixVerdict::RejectedLate);
+  CHECK(f.counters().rejected_late == 1);
+  CHECK(f.on_fix(Fix{t + from_seconds(1.5), {0.9, -0.9}}) == FixVerdict::Calibrating);
+  // three on a line start the track (not yet RUNNING)
+  for (int k = 0; k < 3; ++k) step({0.8 + 0.001 * k, -0.8});
+  REQUIRE(f.has_position());
+  CHECK(f.phase() == Phase::Calibrating);
+  // then fixes 1 m off in ever other directions: no offset, no line; after 2 * reacquire_after
+  // of them in a row the start is given up
+  int k = 0;
+  for (; k < 10 && f.has_position(); ++k) {
+    const double a = 2.4 * k;
+    step(Eigen::Vector2d(0.8, -0.8) + 1.0 * Eigen::Vector2d(std::cos(a), std::sin(a)));
+  }
+  CHECK(k == 2 * params.gate.reacquire_after + 1);
+  CHECK_FALSE(f.has_position());
+  CHECK(f.bias().x() == Approx(cal->accel_bias.x()).margin(1e-9));  // back to the calibration's
+  CHECK(f.bias().y() == Approx(cal->accel_bias.y()).margin(1e-9));
+  // a new line, and two more agreeing: RUNNING where the fixes are
+  for (int j = 0; j < 5; ++j) step({0.8 + 0.001 * j, -0.8});
+  CHECK(f.phase() == Phase::Running);
+  CHECK((f.state().head<2>() - Eigen::Vector2d(0.804, -0.8)).norm() < 0.01);
+}
+
 TEST_CASE("the track starter: a line through agreeing fixes, outliers left out, the newest must agree") {
   TrackStartParams tp;
   Rng rng(5);
@@ -618,14 +658,21 @@ TEST_CASE("the track starter: a line through agreeing fixes, outliers left out, 
   CHECK(k == 4);  // fixes 0, 2, 3
   CHECK(o->members == 3);
   CHECK((o->v - v).norm() < 0.04);
-  // the newest fix an outlier: no start from the older line (it would not describe now)
+  // the newest fix an outlier: no start from the older line of three (it would not describe now);
+  // the third good fix arrives last but is older than the outlier
   TrackStarter newest_off(tp);
-  for (int j = 0; j < 2; ++j) {
+  for (int j : {0, 2}) {
     const auto [t, z] = fix_at(j);
-    newest_off.add(t, z, 0.005);
+    CHECK_FALSE(newest_off.add(t, z, 0.005));
   }
-  const auto [t2, z2] = fix_at(2);
-  CHECK_FALSE(newest_off.add(t2, z2 + Eigen::Vector2d(0, 0.15), 0.005));
+  const auto [t3, z3] = fix_at(3);
+  CHECK_FALSE(newest_off.add(t3, z3 + Eigen::Vector2d(0, 0.15), 0.005));
+  const auto [t1, z1] = fix_at(1);
+  CHECK_FALSE(newest_off.add(t1, z1, 0.005));
+  const auto [t4, z4] = fix_at(4);
+  const auto after = newest_off.add(t4, z4, 0.005);  // a good newest fix: the line of four
+  REQUIRE(after);
+  CHECK(after->members == 4);
   // faster than any robot (1 m/s between fixes): no line
   TrackStarter fast(tp);
   for (int j = 0; j < 4; ++j)

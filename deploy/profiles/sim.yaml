@@ -136,7 +136,7 @@ ekf:
     after_rejections: 3
     max_sigma_m: 0.015              # never beyond this position sigma (decimetre outliers stay out)
   stale_memory: 4                   # fixes: the same coordinates again are a repeat, whatever the stamp
-  confirm_fixes: 2                  # a start not borne out (start_position, < 3 still fixes) is RUNNING once this many fixes
+  confirm_fixes: 2                  # a start not borne out (a line of fixes, start_position, < 3 still fixes) is RUNNING once this many fixes
   confirm_m: 0.02                   #   in a row agree with it within this (m)
   gate:
     kind: mahalanobis               # paper (eq. 16-17, mended) | mahalanobis

@@ -350,6 +350,7 @@ void EkfFilter::finish_calibration(bool fallback, bool still) {
   }
   x_[4] = bias.x();
   x_[5] = bias.y();
+  calibrated_bias_ = bias.head<2>();
   bias_z_ = bias.z();
   set_process_noise();
   calibrated_ = true;
@@ -420,6 +421,7 @@ std::optional<Calibration> EkfFilter::calibration() const {
 void EkfFilter::preset_calibration(const Calibration& c) {
   x_[4] = c.accel_bias.x();
   x_[5] = c.accel_bias.y();
+  calibrated_bias_ = c.accel_bias.head<2>();
   bias_z_ = c.accel_bias.z();
   gyro_bias_ = c.gyro_bias;
   sigma_a_ = c.accel_sigma;
@@ -535,9 +537,8 @@ FixVerdict EkfFilter::rejected(const Fix& f) {
     }
     const bool lost_again =
         p_.reacquire_reset_s > 0 && last_reacquired_ && to_seconds(t_ - *last_reacquired_) < p_.reacquire_reset_s;
-    // a start from one fix not yet borne out by agreeing fixes (a restart while the robot
-    // drives): its velocity came from two or three fixes, one of them perhaps an outlier the
-    // start's wide gate let in, and is what sent the estimate off
+    // a start not yet borne out by agreeing fixes (a line of a few fixes, a start told where the
+    // robot stands): its velocity rests on few fixes and is what most likely sent it off
     const bool unconfirmed = confirmed_ < p_.confirm_fixes;
     if (lost_again || unconfirmed) {
       // the velocity (or, lost again soon, the bias: a start that mistook motion for bias) gets
@@ -555,6 +556,8 @@ FixVerdict EkfFilter::rejected(const Fix& f) {
       ++c_.model_resets;
     }
     last_reacquired_ = t_;
+    rejected_in_row_ = 0;
+    if (unconfirmed) confirmed_ = 0;  // agreeing fixes count from the moved estimate on
     history_.clear();
     applied_.clear();
     gate_log_.clear();
@@ -564,16 +567,22 @@ FixVerdict EkfFilter::rejected(const Fix& f) {
     return FixVerdict::Reacquired;
   }
   // a start not yet borne out that rejects fix after fix, in no pattern the re-acquirer moves
-  // to (a wide start-up gate let an outlier set a velocity far off, so the innovations grow
-  // faster than any line it accepts): it starts over from the newest fix, as it started
+  // to (a velocity far off makes the innovations grow faster than any line it accepts): it
+  // starts over, from fixes that agree on a line (the track starter, emptied: three new ones)
   if (confirmed_ < p_.confirm_fixes && ++rejected_in_row_ > 2 * p_.gate.reacquire_after) {
     have_position_ = false;
+    // the run that went off may have moved the bias and the yaw error too, with covariances the
+    // start would make tight again: they start over from the calibration as well
+    x_.segment<2>(4) = calibrated_bias_;
+    x_[6] = 0;
     history_.clear();
     applied_.clear();
     gate_log_.clear();
     reacq_.clear();
     starter_.clear();
     rejected_in_row_ = 0;
+    innovation_.reset();
+    last_reacquired_.reset();
     ++c_.reacquisitions;
     return start_from_fixes(f);
   }
@@ -658,22 +667,28 @@ FixVerdict EkfFilter::start_from_fixes(const Fix& f) {
     ++c_.rejected_late;
     return FixVerdict::RejectedLate;
   }
+  // one stamped far ahead of the IMU's time would stay the starter's newest fix, on no line with
+  // the real ones, and hold the start off until the clock passed it
+  if (have_time_ && f.utime > t_ && to_seconds(f.utime - t_) > p_.history_s) return FixVerdict::Calibrating;
   const auto line = starter_.add(f.utime, f.z, std::sqrt(R_.diagonal().maxCoeff()));
   if (!line) return FixVerdict::Calibrating;  // waiting for fixes that agree
   // the line's position refers to its newest member's stamp: carried to the filter's time along
   // the line's velocity (the fixes' latency), with the covariance F P F' of that carry
+  // The line's velocity is a mean over its span, while the robot's speed changes within it: the
+  // start-up velocity uncertainty on top, before the carry (without it, a line over a turn held a
+  // wrong velocity with a least-squares confidence: 288 mm worst error over the family's
+  // restarts, 40 mm with)
   const double since = line->utime < t_ ? to_seconds(t_ - line->utime) : 0.0;
+  Eigen::Matrix4d P_line = line->P;
+  P_line.bottomRightCorner<2, 2>() +=
+      Eigen::Matrix2d::Identity() * p_.initial_velocity_sigma * p_.initial_velocity_sigma;
   Eigen::Matrix4d F = Eigen::Matrix4d::Identity();
   F.topRightCorner<2, 2>() = Eigen::Matrix2d::Identity() * since;
-  const Eigen::Matrix4d P4 = F * line->P * F.transpose();
+  const Eigen::Matrix4d P4 = F * P_line * F.transpose();
   // not yet RUNNING: the next fixes must agree with the line too (confirm_fixes); one fix fewer
   // let a line's first seconds reach 2.5 cm while RUNNING in the bus restart test
   start_at(line->p + line->v * since, line->v, P4.topLeftCorner<2, 2>(), false, 0);
   P_.topLeftCorner<4, 4>() = P4;
-  // the line's velocity is a mean over its span, while the robot's speed changes within it: the
-  // start-up velocity uncertainty on top (without it, a line over a turn held a wrong velocity
-  // with a least-squares confidence: 288 mm worst error over the family's restarts, 40 mm with)
-  P_.block<2, 2>(2, 2) += Eigen::Matrix2d::Identity() * p_.initial_velocity_sigma * p_.initial_velocity_sigma;
   starter_.clear();
   history_.clear();
   applied_.clear();
@@ -707,8 +722,8 @@ FixVerdict EkfFilter::on_fix(const Fix& f) {
   }
   // a fix that disagrees with a recent stand, more than the noise's tail and less than an
   // outlier: the robot may have started without the IMU noticing (a gentle ramp)
-  if (innovation_ && last_still_ != 0 && to_seconds(t_ - last_still_) <= p_.zupt_release_s &&
-      v != FixVerdict::Reacquired && innovation_->nis > p_.zupt_release_nis &&
+  if (have_position_ && innovation_ && last_still_ != 0 && to_seconds(t_ - last_still_) <= p_.zupt_release_s &&
+      v != FixVerdict::Reacquired && v != FixVerdict::Initialised && innovation_->nis > p_.zupt_release_nis &&
       (innovation_->accepted || innovation_->nis <= p_.r_rejected_nis_max))
     release_still();
   return v;

@@ -134,8 +134,9 @@ struct EkfParams {
   double reacquire_reset_s = 0.0;  // 0: never (on the family it mends some starts and slows some kidnaps)
   // s: how long before its detection a start of motion may have begun (fix latency, a gentle ramp)
   double motion_lookback_s = 0.5;
-  // a start not borne out yet (told where the robot stands, fewer than three still calibration
-  // fixes) is not RUNNING until this many fixes in a row agree with it within confirm_m
+  // a start not borne out yet (from a line of fixes, told where the robot stands, fewer than
+  // three still calibration fixes) is not RUNNING until this many fixes in a row agree with it
+  // within confirm_m
   int confirm_fixes = 2;
   double confirm_m = 0.02;
   // a fix with the coordinates of one of the last `stale_memory` fixes is a repeat, whatever its stamp
@@ -227,6 +228,9 @@ class EkfFilter {
   FixVerdict on_fix(const Fix& f);
 
   Phase phase() const;
+  // within Calibrating: the IMU calibration done (or taken up), and a position to start from
+  bool calibrated() const { return calibrated_; }
+  bool has_position() const { return have_position_; }
   Utime time() const { return t_; }
   // position and velocity (m, m/s in U) and their covariance: what EKF_STATE carries
   Vec4 state() const { return x_.head<4>(); }
@@ -340,8 +344,9 @@ class EkfFilter {
   std::deque<Fix> applied_;                              // accepted fixes inside the history window
   Eigen::Vector2d r_running_ = Eigen::Vector2d::Zero();  // per axis, mean of y^2 - (H P H') (bounded terms)
   int64_t adapted_fixes_ = 0;
-  std::deque<bool> gate_log_;  // recent gate decisions (true = accepted)
-  int rejected_in_row_ = 0;    // gated fixes rejected since the last accepted one
+  std::deque<bool> gate_log_;                                  // recent gate decisions (true = accepted)
+  int rejected_in_row_ = 0;                                    // gated fixes rejected since the last accepted one
+  Eigen::Vector2d calibrated_bias_ = Eigen::Vector2d::Zero();  // m/s^2, body: the calibration's (or stored) bias
   TrackStarter starter_;
   // zero-velocity detection: sums over the last zupt_window samples of acceleration (U) and yaw rate
   Ring<Eigen::Vector3d> still_window_;

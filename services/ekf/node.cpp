@@ -126,7 +126,9 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
       c.integer("stale_memory", 1, 1000, {"fixes", "a fix repeating one of this many last coordinates is stale"}, 4));
   p.confirm_fixes = static_cast<int>(c.integer(
       "confirm_fixes", 0, 100,
-      {"fixes", "a start not borne out yet (start_position, < 3 still fixes) is RUNNING once this many in a row agree"},
+      {"fixes",
+       "a start not borne out yet (a line of fixes, start_position, < 3 still fixes) is RUNNING once this many in a "
+       "row agree"},
       2));
   p.confirm_m = c.number("confirm_m", 0.001, 1, {"m", "how closely the confirming fixes agree"}, 0.02);
   Config g = c.section("gate", "Outlier rejection of fixes (eq. 16-17).");
@@ -388,7 +390,10 @@ class EkfNode : public Node {
     st.set("yaw_correction_mrad", std::lround(filter_.yaw_correction() * 1e3));
     switch (filter_.phase()) {
       case Phase::Calibrating:
-        st.set_state(status_t::DEGRADED, "calibrating");
+        // which wait it is: the IMU's calibration, a line of fixes to start from, fixes that agree
+        st.set_state(status_t::DEGRADED, !filter_.calibrated()     ? "calibrating"
+                                         : !filter_.has_position() ? "calibrated; waiting for fixes on one line"
+                                                                   : "started; waiting for fixes that agree");
         break;
       case Phase::DeadReckoning:
         st.set_state(status_t::DEGRADED, "no accepted fix: dead reckoning");

@@ -165,9 +165,17 @@ RestartResult run_restart(const Scenario& sc, const ekf::EkfParams& ekf_params, 
   f.preset_calibration(*cal);
   for (; i < sc.imu.size(); ++i) {
     feed(f);
-    if (f.phase() != ekf::Phase::Running) continue;
+    const ekf::Phase phase = f.phase();
     const double since = to_seconds(sc.imu[i].utime - at), t = to_seconds(sc.imu[i].utime - sc.start);
-    if (r.to_running_s < 0) r.to_running_s = since;
+    if (r.to_running_s < 0) {
+      if (phase != ekf::Phase::Running) continue;
+      r.to_running_s = since;
+    }
+    if (phase == ekf::Phase::Calibrating) {
+      r.fell_back = true;
+      continue;
+    }
+    // RUNNING or dead reckoning: the position a reader takes
     if (since >= r.to_running_s + 2.0 && since < 20.0 && nominal(sc.spec, t))
       r.worst_error = std::max(r.worst_error, (f.state().head<2>() - sc.truth[i].p).norm());
   }
@@ -184,6 +192,7 @@ RestartSummary summarise(const std::vector<RestartResult>& rs) {
       ++s.never_running;
       continue;
     }
+    s.fell_back += r.fell_back;
     to_running.push_back(r.to_running_s);
     worst.push_back(r.worst_error);
   }
@@ -200,11 +209,11 @@ RestartSummary summarise(const std::vector<RestartResult>& rs) {
 std::string RestartSummary::table() const {
   char b[512];
   std::snprintf(b, sizeof b,
-                "restarts mid-run (stored calibration, robot driving) %d, never RUNNING %d\n"
+                "restarts mid-run (stored calibration, robot driving) %d, never RUNNING %d, CALIBRATING again %d\n"
                 "  to RUNNING                median %.2f s  p90 %.2f s  max %.2f s\n"
                 "  worst error from 2 s on   median %.1f mm  p90 %.1f mm  max %.1f mm\n",
-                restarts, never_running, to_running_median, to_running_p90, to_running_max, 1e3 * worst_median,
-                1e3 * worst_p90, 1e3 * worst_max);
+                restarts, never_running, fell_back, to_running_median, to_running_p90, to_running_max,
+                1e3 * worst_median, 1e3 * worst_p90, 1e3 * worst_max);
   return b;
 }
 

@@ -61,14 +61,15 @@ FamilySummary summarise(const std::vector<ScenarioResult>& r);
 struct RestartResult {
   bool restarted = false;    // the first filter had a calibration to hand over by at_s
   double to_running_s = -1;  // s from the restart to RUNNING (-1: never)
-  double worst_error = 0;    // m, nominal instants from 2 s after RUNNING to 20 s after the restart
+  double worst_error = 0;    // m, nominal instants with a position from 2 s after RUNNING to 20 s after the restart
+  bool fell_back = false;    // CALIBRATING again after it was RUNNING (a start given up)
 };
 RestartResult run_restart(const Scenario& sc, const ekf::EkfParams& ekf_params, double at_s);
 // the usual instant: 40 % of the way through the motion
 double restart_time(const ScenarioSpec& s);
 
 struct RestartSummary {
-  int restarts = 0, never_running = 0;
+  int restarts = 0, never_running = 0, fell_back = 0;
   double to_running_median = 0, to_running_p90 = 0, to_running_max = 0;  // s
   double worst_median = 0, worst_p90 = 0, worst_max = 0;                 // m
   std::string table() const;

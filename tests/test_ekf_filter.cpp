@@ -620,6 +620,35 @@ TEST_CASE("a start from fixes that rejects fix after fix starts over from the ca
   CHECK((f.state().head<2>() - Eigen::Vector2d(0.804, -0.8)).norm() < 0.01);
 }
 
+TEST_CASE("after a start from fixes, the fixes measured within its latency are applied, not late") {
+  // 10 Hz fixes delivered 0.25 s late (a hedgehog's rate): when the third starts the track, the
+  // next two were measured before the filter's time; the history begins at the line's stamp
+  EkfParams params;
+  StaticRun first(params, {0.8, -0.8}, 0.006);
+  first.run_for(3.0);
+  EkfFilter f(params);
+  f.preset_calibration(*first.f.calibration());
+  Rng rng(4);
+  const Utime t0 = first.t;
+  std::vector<FixVerdict> verdicts;
+  for (int i = 1; i <= 200 * 2; ++i) {
+    const Utime t = t0 + Utime{i} * kImuPeriod;
+    f.on_imu(still_sample(t, rng));
+    // the fix measured 0.25 s ago, one every 0.1 s (20 samples)
+    if (i >= 50 && i % 20 == 10) {
+      const Utime measured = t - 250000;
+      verdicts.push_back(f.on_fix(Fix{measured, {0.8 + rng.normal(0.004), -0.8 + rng.normal(0.004)}}));
+    }
+  }
+  REQUIRE(verdicts.size() > 10);
+  const auto start = std::find(verdicts.begin(), verdicts.end(), FixVerdict::Initialised);
+  REQUIRE(start != verdicts.end());
+  CHECK(std::count(start + 1, verdicts.end(), FixVerdict::Accepted) == verdicts.end() - start - 1);
+  CHECK(f.counters().rejected_late == 0);
+  CHECK(f.phase() == Phase::Running);
+  CHECK((f.state().head<2>() - Eigen::Vector2d(0.8, -0.8)).norm() < 0.01);
+}
+
 TEST_CASE("the track starter: a line through agreeing fixes, outliers left out, the newest must agree") {
   TrackStartParams tp;
   Rng rng(5);

@@ -692,6 +692,27 @@ FixVerdict EkfFilter::start_from_fixes(const Fix& f) {
   starter_.clear();
   history_.clear();
   applied_.clear();
+  if (p_.latency_compensation && since > 0) {
+    // the history begins at the line's newest member, so a fix measured between it and now
+    // (within the latency) is applied at its own time rather than turned away as late; the
+    // step to now is the line's carry (no IMU input: c = M = 0)
+    auto push = [&](Utime t, const VecN& x, const MatN& P) {
+      Entry& e = history_.emplace_back();
+      e.utime = t;
+      e.c.setZero();
+      e.M.setZero();
+      e.x = x;
+      e.P = P;
+      e.still = false;
+      e.widen = 0;
+    };
+    VecN x_line = x_;
+    x_line.head<2>() = line->p;
+    MatN P_at_line = P_;
+    P_at_line.topLeftCorner<4, 4>() = P_line;
+    push(line->utime, x_line, P_at_line);
+    push(t_, x_, P_);
+  }
   accept(f);
   return FixVerdict::Initialised;
 }

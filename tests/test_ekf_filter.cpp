@@ -54,6 +54,20 @@ struct StaticRun {
   }
 };
 
+// The start-up calibration of a 3 s stationary run at (0.8, -0.8) with 6 mm fixes, as a service
+// stores it, and the time that run ended (a restarted filter takes it up from there).
+struct StoredCalibration {
+  Calibration cal;
+  Utime end;
+};
+StoredCalibration stationary_calibration(const EkfParams& params) {
+  StaticRun first(params, {0.8, -0.8}, 0.006);
+  first.run_for(3.0);
+  const auto cal = first.f.calibration();
+  REQUIRE(cal);
+  return {*cal, first.t};
+}
+
 // RMSE of a filter over 20 s of a robot standing at (0.8, -0.8) with 6 mm fixes, after 3 s of
 // start-up; and its counters then.
 double standing_rmse(const EkfParams& params, Counters* counters = nullptr) {
@@ -79,12 +93,10 @@ struct Restarted {
   Restarted(const EkfParams& params, const Eigen::Vector2d& start, double speed_mps, uint64_t seed,
             double x_bias_error = 0)
       : f(params), rng(seed), p(start), speed(speed_mps) {
-    StaticRun first(params, {0.8, -0.8}, 0.006);
-    first.run_for(3.0);
-    Calibration c = *first.f.calibration();
-    c.accel_bias.x() += x_bias_error;
-    f.preset_calibration(c);
-    t = first.t;
+    StoredCalibration stored = stationary_calibration(params);
+    stored.cal.accel_bias.x() += x_bias_error;
+    f.preset_calibration(stored.cal);
+    t = stored.end;
   }
   // IMU sample i of the drive; a fix (6 mm noise) every 55 samples
   void step(int i) {
@@ -312,22 +324,19 @@ TEST_CASE("calibration waits while the robot cruises at constant speed (quiet ac
 
 TEST_CASE("a stored calibration is taken up again: three agreeing fixes start the filter, no stationary window") {
   EkfParams params;
-  StaticRun first(params, {0.8, -0.8}, 0.006);
-  first.run_for(3.0);
-  const auto cal = first.f.calibration();
-  REQUIRE(cal);
+  const auto [cal, end] = stationary_calibration(params);
   const std::string path = tandem::test::out_path("ekf_calibration.yaml");
-  REQUIRE(write_calibration(path, *cal));
+  REQUIRE(write_calibration(path, cal));
   std::string why;
   const auto back = read_calibration(path, &why);
   REQUIRE(back);
-  CHECK((back->accel_bias - cal->accel_bias).norm() < 1e-9);
-  CHECK((back->fix_sigma - cal->fix_sigma).norm() < 1e-9);
+  CHECK((back->accel_bias - cal.accel_bias).norm() < 1e-9);
+  CHECK((back->fix_sigma - cal.fix_sigma).norm() < 1e-9);
 
   EkfFilter restarted(params);
   restarted.preset_calibration(*back);
   Rng rng(3);
-  const Utime t = first.t + 5000;
+  const Utime t = end + 5000;
   // the start: once three fixes agree on one line (the robot may be driving; no stationary window),
   // RUNNING once two more agree with it
   for (int k = 0; k <= 5; ++k) {
@@ -337,7 +346,7 @@ TEST_CASE("a stored calibration is taken up again: three agreeing fixes start th
     CHECK(v == (k < 2 ? FixVerdict::Calibrating : k == 2 ? FixVerdict::Initialised : FixVerdict::Accepted));
     CHECK(restarted.phase() == (k < 4 ? Phase::Calibrating : Phase::Running));
   }
-  CHECK(restarted.bias().x() == Approx(cal->accel_bias.x()).margin(0.001));  // the fixes since refine it
+  CHECK(restarted.bias().x() == Approx(cal.accel_bias.x()).margin(0.001));  // the fixes since refine it
 
   CHECK_FALSE(read_calibration(tandem::test::out_path("missing_calibration.yaml"), &why));
   std::ofstream(tandem::test::out_path("bad_calibration.yaml")) << "utime: 1\naccel_bias: [1, 2]\n";
@@ -582,14 +591,11 @@ TEST_CASE("propagate_covariance: the structured F P F' equals the dense product 
 
 TEST_CASE("a start from fixes that rejects fix after fix starts over from the calibration and a new line") {
   EkfParams params;
-  StaticRun first(params, {0.8, -0.8}, 0.006);
-  first.run_for(3.0);
-  const auto cal = first.f.calibration();
-  REQUIRE(cal);
+  const auto [cal, end] = stationary_calibration(params);
   EkfFilter f(params);
-  f.preset_calibration(*cal);
+  f.preset_calibration(cal);
   Rng rng(9);
-  Utime t = first.t;
+  Utime t = end;
   auto step = [&](const Eigen::Vector2d& z) {
     for (int i = 0; i < 54; ++i) f.on_imu(still_sample(t += kImuPeriod, rng));
     return f.on_fix(Fix{t, z});
@@ -612,8 +618,8 @@ TEST_CASE("a start from fixes that rejects fix after fix starts over from the ca
   }
   CHECK(k == 2 * params.gate.reacquire_after + 1);
   CHECK_FALSE(f.has_position());
-  CHECK(f.bias().x() == Approx(cal->accel_bias.x()).margin(1e-9));  // back to the calibration's
-  CHECK(f.bias().y() == Approx(cal->accel_bias.y()).margin(1e-9));
+  CHECK(f.bias().x() == Approx(cal.accel_bias.x()).margin(1e-9));  // back to the calibration's
+  CHECK(f.bias().y() == Approx(cal.accel_bias.y()).margin(1e-9));
   // a new line, and two more agreeing: RUNNING where the fixes are
   for (int j = 0; j < 5; ++j) step({0.8 + 0.001 * j, -0.8});
   CHECK(f.phase() == Phase::Running);
@@ -624,12 +630,11 @@ TEST_CASE("after a start from fixes, the fixes measured within its latency are a
   // 10 Hz fixes delivered 0.25 s late (a hedgehog's rate): when the third starts the track, the
   // next two were measured before the filter's time; the history begins at the line's stamp
   EkfParams params;
-  StaticRun first(params, {0.8, -0.8}, 0.006);
-  first.run_for(3.0);
+  const auto stored = stationary_calibration(params);
   EkfFilter f(params);
-  f.preset_calibration(*first.f.calibration());
+  f.preset_calibration(stored.cal);
   Rng rng(4);
-  const Utime t0 = first.t;
+  const Utime t0 = stored.end;
   std::vector<FixVerdict> verdicts;
   for (int i = 1; i <= 200 * 2; ++i) {
     const Utime t = t0 + Utime{i} * kImuPeriod;

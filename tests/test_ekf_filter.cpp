@@ -723,6 +723,13 @@ TEST_CASE("the track starter: a line through agreeing fixes, outliers left out, 
   window.add(from_seconds(0), Eigen::Vector2d(0, 0), 0.004);
   window.add(from_seconds(5), Eigen::Vector2d(0, 0), 0.004);
   CHECK(window.size() == 1);
+  // a long window at a high rate keeps the newest kMaxFixes only (scattered: no line forms)
+  TrackStartParams long_window = tp;
+  long_window.window_s = 60;
+  TrackStarter many(long_window);
+  for (int j = 0; j < 200; ++j)
+    many.add(from_seconds(0.0625 * j), Eigen::Vector2d(0.5 * std::cos(2.4 * j), 0.5 * std::sin(2.4 * j)), 0.004);
+  CHECK(many.size() == TrackStartParams::kMaxFixes);
 }
 
 TEST_CASE("the reacquirer: an offset growing at a steady rate is a velocity error, outliers never form one") {

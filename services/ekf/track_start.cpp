@@ -11,11 +11,13 @@ std::optional<TrackStart> TrackStarter::add(Utime t, const Eigen::Vector2d& z, d
   const auto at = std::upper_bound(fixes_.begin(), fixes_.end(), t, [](Utime u, const Fix& f) { return u < f.t; });
   fixes_.insert(at, Fix{t, z});
   const Utime newest = fixes_.back().t;
-  while (!fixes_.empty() && to_seconds(newest - fixes_.front().t) > p_.window_s) fixes_.pop_front();
+  while (!fixes_.empty() &&
+         (to_seconds(newest - fixes_.front().t) > p_.window_s || fixes_.size() > TrackStartParams::kMaxFixes))
+    fixes_.pop_front();
   const int n = static_cast<int>(fixes_.size());
   if (n < p_.min_fixes) return std::nullopt;
 
-  // the line through two of the fixes with the most members (each pair's line: at most 28 for 8)
+  // the line through two of the fixes with the most members (each pair's line: 28 for 8 fixes)
   const double tol = p_.tolerance_m + 3 * sigma;
   auto residual = [&](int a, const Eigen::Vector2d& v, int k) {
     return (fixes_[k].z - (fixes_[a].z + v * to_seconds(fixes_[k].t - fixes_[a].t))).norm();

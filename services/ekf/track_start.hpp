@@ -20,6 +20,9 @@ struct TrackStartParams {
   double tolerance_m = 0.02;   // m: a member's distance from the line, on top of 3 sigma of the fix noise
   double max_speed_mps = 0.5;  // m/s: a faster line is no robot's
   double min_span_s = 0.2;     // s: the members' stamps span at least this (a velocity needs time)
+  // the newest this many of the window's fixes take part: the search is cubic in them (a 16 Hz
+  // hedgehog over a long configured window must not stall the filter's thread)
+  static constexpr size_t kMaxFixes = 32;
 };
 
 struct TrackStart {

@@ -32,7 +32,7 @@ add_custom_target(tandem_version_header
   BYPRODUCTS ${CMAKE_CURRENT_BINARY_DIR}/tandem_version.hpp)
 add_dependencies(tandem_common tandem_version_header)
 target_include_directories(tandem_common PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
-target_link_libraries(tandem_common PUBLIC tandem_lcmtypes Eigen3::Eigen yaml-cpp spdlog::spdlog CLI11::CLI11)
+target_link_libraries(tandem_common PUBLIC tandem_lcmtypes Eigen3::Eigen yaml-cpp spdlog::spdlog CLI11::CLI11 Threads::Threads)
 
 # camera model and calibration files, for the vision-stage services and tools
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d aruco)

@@ -3,6 +3,8 @@
 
 #include <tandem/log_io.hpp>
 
+#include <lcm/lcm-cpp.hpp>
+
 #include <catch2/catch.hpp>
 
 #include <filesystem>
@@ -137,4 +139,60 @@ TEST_CASE("log writer: replacing a file leaves a hard link to the old one as it 
   CHECK(written.back().channel == "NEW");
   CHECK(written.back().eventnum == 999);
   CHECK(written.back().data == new_data);
+}
+
+TEST_CASE(
+    "log writer: buffers handed to its writer thread reach the file whole and in order, as lcm::LogFile writes them") {
+  const std::string ours = test::out_path("writer_ours.lcm"), theirs = test::out_path("writer_lcm.lcm");
+  std::filesystem::remove(theirs);
+  {
+    std::ofstream old(ours, std::ios::binary);  // a file to replace, larger than what replaces it
+    old << std::string(6u << 20, 'x');
+  }
+  // ~4 MB in events of 1 byte to 300 kB (over a buffer), so many buffers go to the writer thread
+  // and events straddle their ends
+  std::vector<LogEvent> events;
+  uint32_t r = 12345;
+  for (int i = 0; i < 3000; ++i) {
+    r = r * 1103515245u + 12345u;
+    const size_t size = i % 500 == 7 ? 300000 : (r >> 8) % 1400 + 1;
+    LogEvent e{};
+    e.eventnum = i;
+    e.timestamp = 1'000'000 + Utime{i} * 5000;
+    e.channel = (r >> 4) % 3 == 0 ? "IMU" : (r >> 4) % 3 == 1 ? "EKF_STATE" : "CAMERA_IMAGE";
+    e.data.resize(size);
+    for (size_t k = 0; k < size; ++k) e.data[k] = static_cast<uint8_t>((k * 31 + static_cast<size_t>(i)) & 0xff);
+    events.push_back(std::move(e));
+  }
+  {
+    LogWriter w(ours);
+    for (const auto& e : events) w.write(e.channel, e.data, e.timestamp);
+    w.close();
+  }
+  {
+    lcm::LogFile f(theirs, "w");
+    REQUIRE(f.good());
+    for (const auto& e : events) {
+      lcm::LogEvent le{};
+      le.eventnum = e.eventnum;
+      le.timestamp = e.timestamp;
+      le.channel = e.channel;
+      le.datalen = static_cast<int32_t>(e.data.size());
+      le.data = const_cast<uint8_t*>(e.data.data());
+      REQUIRE(f.writeEvent(&le) == 0);
+    }
+  }
+  auto bytes = [](const std::string& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::vector<char>(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  };
+  const auto a = bytes(ours), b = bytes(theirs);
+  CHECK(a.size() == b.size());
+  CHECK(a == b);
+  // a writer destroyed without close() still writes everything (its destructor waits for the thread)
+  {
+    LogWriter w(ours);
+    for (const auto& e : events) w.write(e.channel, e.data, e.timestamp);
+  }
+  CHECK(bytes(ours) == b);
 }

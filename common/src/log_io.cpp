@@ -8,9 +8,15 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
+#include <chrono>
+#include <condition_variable>
 #include <cstring>
+#include <mutex>
 #include <stdexcept>
+#include <system_error>
+#include <thread>
 
 namespace tandem {
 
@@ -239,14 +245,113 @@ void read_log_with_lcm(const std::string& path, const std::function<void(const L
   }
 }
 
+namespace {
+
+void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+  __builtin_ia32_pause();
+#endif
+}
+
+// Waits until ready() holds: spins up to `spin`, then parks on cv (parked tells the other side to
+// notify). Waking a parked thread costs the thread that wakes it ~20 us on a VM (an IPI through
+// the hypervisor): a replay hands over a buffer every ~0.2 ms, and notifying each one cost it as
+// much as the write it moved away. The spin is bounded, so a slow writer costs no CPU for long.
+constexpr auto kSpin = std::chrono::microseconds(1000);
+
+template <class Ready>
+void spin_then_park(std::mutex& m, std::condition_variable& cv, std::atomic<bool>& parked, Ready ready) {
+  using Clock = std::chrono::steady_clock;
+  const auto until = Clock::now() + kSpin;
+  while (!ready()) {
+    if (Clock::now() >= until) {
+      std::unique_lock<std::mutex> lock(m);
+      parked.store(true);
+      cv.wait(lock, ready);
+      parked.store(false);
+      return;
+    }
+    cpu_relax();
+  }
+}
+
+// Wakes the other side if it parked. The flag is set before parked is read (both seq_cst): either
+// the parked side sees the flag before it sleeps, or this side sees it parked and notifies under
+// the mutex, after it has entered its wait.
+void wake(std::mutex& m, std::condition_variable& cv, const std::atomic<bool>& parked) {
+  if (parked.load()) {
+    std::lock_guard<std::mutex> lock(m);
+    cv.notify_all();
+  }
+}
+
+}  // namespace
+
+// The writer thread: closes the replaced file (the last reference to it: freeing its pages
+// happens here), then writes each buffer handed to it, in order.
+struct LogWriter::Background {
+  std::mutex m;
+  std::condition_variable cv;
+  std::vector<uint8_t> buf;  // the buffer being written (swapped with the caller's)
+  size_t used = 0;
+  std::atomic<bool> busy{false};  // buf holds `used` bytes still to write
+  std::atomic<bool> stop{false};
+  std::atomic<bool> writer_parked{false}, caller_parked{false};
+  int fd = -1, replaced_fd = -1;
+  std::string path, error;  // error: the first failure, for the caller to throw (under m)
+  std::thread thread;
+
+  void run() {
+    if (replaced_fd >= 0) ::close(replaced_fd);
+    for (;;) {
+      spin_then_park(m, cv, writer_parked, [&] { return busy.load() || stop.load(); });
+      if (!busy.load()) return;  // stopped, nothing left
+      std::string err;
+      for (size_t done = 0; done < used && err.empty();) {
+        const ssize_t w = ::write(fd, buf.data() + done, used - done);
+        if (w < 0 && errno == EINTR) continue;
+        if (w <= 0)
+          err = "writing log '" + path + "' failed: " + std::strerror(w < 0 ? errno : ENOSPC);
+        else
+          done += static_cast<size_t>(w);
+      }
+      if (!err.empty()) {
+        std::lock_guard<std::mutex> lock(m);
+        if (error.empty()) error = std::move(err);
+      }
+      busy.store(false);
+      wake(m, cv, caller_parked);
+    }
+  }
+};
+
 LogWriter::LogWriter(const std::string& path) : path_(path) {
   // An old file is removed, not truncated: ext4 flushes a file truncated to 0 and rewritten
-  // (auto_da_alloc) when it is closed, which made every replay wait for the disk.
+  // (auto_da_alloc) when it is closed, which made every replay wait for the disk. It is held
+  // open across the unlink, so the writer thread's close of it frees its pages, not this one.
   struct stat st {};
-  if (::lstat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode)) ::unlink(path.c_str());
+  int replaced = -1;
+  if (::lstat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode)) {
+    replaced = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    ::unlink(path.c_str());
+  }
   fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd_ < 0) throw std::runtime_error("cannot write log '" + path + "'");
+  if (fd_ < 0) {
+    if (replaced >= 0) ::close(replaced);
+    throw std::runtime_error("cannot write log '" + path + "'");
+  }
   buf_.resize(kWriteBuffer);
+  bg_ = std::make_unique<Background>();
+  bg_->fd = fd_;
+  bg_->replaced_fd = replaced;
+  bg_->path = path;
+  try {
+    bg_->thread = std::thread([b = bg_.get()] { b->run(); });
+  } catch (const std::system_error& e) {
+    ::close(fd_);
+    if (replaced >= 0) ::close(replaced);
+    throw std::runtime_error("cannot write log '" + path + "': no writer thread (" + e.what() + ")");
+  }
 }
 
 LogWriter::~LogWriter() {
@@ -280,31 +385,40 @@ void LogWriter::write(const std::string& channel, const uint8_t* data, size_t si
 }
 
 void LogWriter::flush() {
-  size_t done = 0;
-  while (done < used_) {
-    const ssize_t n = ::write(fd_, buf_.data() + done, used_ - done);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
+  if (used_ == 0) return;
+  spin_then_park(bg_->m, bg_->cv, bg_->caller_parked, [&] { return !bg_->busy.load(); });  // the last buffer written
+  {
+    std::lock_guard<std::mutex> lock(bg_->m);
+    if (!bg_->error.empty()) {
       used_ = 0;
-      throw std::runtime_error("writing log '" + path_ + "' failed: " + std::strerror(errno));
+      throw std::runtime_error(bg_->error);
     }
-    done += static_cast<size_t>(n);
   }
+  std::swap(buf_, bg_->buf);
+  bg_->used = used_;
   used_ = 0;
+  bg_->busy.store(true);
+  wake(bg_->m, bg_->cv, bg_->writer_parked);
+  if (buf_.size() < kWriteBuffer) buf_.resize(kWriteBuffer);  // the first swap hands back an empty one
 }
 
 void LogWriter::close() {
   if (fd_ < 0) return;
   const int fd = fd_;
+  std::string error;
   try {
     flush();
-  } catch (...) {
-    ::close(fd);
-    fd_ = -1;
-    throw;
+  } catch (const std::exception& e) {
+    error = e.what();
   }
+  bg_->stop.store(true);
+  wake(bg_->m, bg_->cv, bg_->writer_parked);
+  bg_->thread.join();
+  if (error.empty()) error = bg_->error;
   fd_ = -1;
-  if (::close(fd) != 0) throw std::runtime_error("closing log '" + path_ + "' failed");
+  const bool closed = ::close(fd) == 0;
+  if (!error.empty()) throw std::runtime_error(error);
+  if (!closed) throw std::runtime_error("closing log '" + path_ + "' failed");
 }
 
 }  // namespace tandem

@@ -21,6 +21,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <filesystem>
 #include <map>
 #include <string>
@@ -369,13 +370,21 @@ void replay_passes(benchmark::State& state, const std::string& nodes, const std:
   // the set-up (the profile's YAML, the nodes) and the run over the log timed apart: both are in
   // the benchmark's time, the side-by-side line shows the run beside the read-only pass
   int64_t out = 0;
-  double setup_s = 0, run_s = 0;
+  double setup_s = 0, run_s = 0, cpu_s = 0;
   using Clock = std::chrono::steady_clock;
+  // CPU of every thread of the process (the log's writer thread too), beside the wall clock
+  auto process_cpu = [] {
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+  };
   for (auto _ : state) {
     const auto t0 = Clock::now();
     Replayer r(o);
     const auto t1 = Clock::now();
+    const double c1 = process_cpu();
     out += r.run().events_out;
+    cpu_s += process_cpu() - c1;
     setup_s += std::chrono::duration<double>(t1 - t0).count();
     run_s += std::chrono::duration<double>(Clock::now() - t1).count();
   }
@@ -383,6 +392,7 @@ void replay_passes(benchmark::State& state, const std::string& nodes, const std:
   const auto n = static_cast<int64_t>(state.iterations());
   replay_rates()[key].push_back({n, run_s / static_cast<double>(n)});
   replay_rates()[key + "_setup"].push_back({n, setup_s / static_cast<double>(n)});
+  replay_rates()[key + "_cpu"].push_back({n, cpu_s / static_cast<double>(n)});
   state.counters["x_realtime"] =
       benchmark::Counter(secs * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
@@ -456,6 +466,10 @@ int main(int argc, char** argv) {
         std::filesystem::path(kLog).filename().c_str(), secs, repetitions, replay * 1e3, secs / replay, setup * 1e3,
         (replay + setup) * 1e3, secs / (replay + setup), read * 1e3, secs / read, 100 * read / replay,
         100 * read / (replay + setup));
+    std::fprintf(console ? stdout : stderr,
+                 "  CPU of all the replay's threads (its log writer's too): %.2f ms per pass beside the %.2f ms wall "
+                 "clock\n",
+                 rr.at("replay_cpu") * 1e3, replay * 1e3);
     if (rr.count("replay_wo"))
       std::fprintf(console ? stdout : stderr,
                    "replay through wheel_odometry alone (no EKF): %.2f ms (%.0fx real time): %.0f %% of the read "

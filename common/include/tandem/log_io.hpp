@@ -58,28 +58,36 @@ void read_log_bytes(const std::vector<uint8_t>& buf, const std::function<void(co
 // The same through lcm::LogFile (the reference reader; slower, see log_io.cpp).
 void read_log_with_lcm(const std::string& path, const std::function<void(const LogEvent&)>& fn);
 
-// Writes the lcm-logger format (byte for byte what lcm::LogFile writes) through a 256 KiB buffer:
-// one write() per 256 KiB, not stdio's one per 4 KiB. Replaces an existing file.
+// Writes the lcm-logger format (byte for byte what lcm::LogFile writes) through 256 KiB buffers:
+// one write() per 256 KiB, not stdio's one per 4 KiB. The caller fills one buffer while a writer
+// thread of this LogWriter writes the other, so the kernel's copy into the page cache (and
+// freeing the pages of a file it replaces) runs beside the caller, on another core when there is
+// one: a replay's output cost ~1.5 ms of its ~6 ms on its own thread. Replaces an existing file.
+// One thread writes to a LogWriter; the events reach the file in the order written.
 class LogWriter {
  public:
   explicit LogWriter(const std::string& path);  // throws std::runtime_error
   ~LogWriter();                                 // flushes (errors there are lost: call close())
   LogWriter(const LogWriter&) = delete;
   LogWriter& operator=(const LogWriter&) = delete;
+  // throws std::runtime_error if an earlier buffer's write() failed
   void write(const std::string& channel, const uint8_t* data, size_t size, Utime timestamp);
   void write(const std::string& channel, const std::vector<uint8_t>& data, Utime timestamp) {
     write(channel, data.data(), data.size(), timestamp);
   }
-  // Flushes and closes; throws std::runtime_error if a write failed.
+  // Writes what is buffered, waits for the writer thread and closes; throws std::runtime_error if
+  // a write failed.
   void close();
 
  private:
-  void flush();
+  struct Background;  // the writer thread and the buffer it writes
+  void flush();       // hands the filled buffer to the writer thread
   std::string path_;
   int fd_ = -1;
   std::vector<uint8_t> buf_;  // its size is the capacity; used_ bytes of it are filled
   size_t used_ = 0;
   int64_t eventnum_ = 0;
+  std::unique_ptr<Background> bg_;
 };
 
 }  // namespace tandem

@@ -573,16 +573,17 @@ TEST_CASE("propagate_covariance: the structured F P F' equals the dense product 
     Eigen::Matrix<double, 7, 7> L;
     for (int i = 0; i < 49; ++i) L(i) = u(rng);
     Eigen::Matrix<double, 7, 7> P = L * L.transpose();  // symmetric positive semi-definite, like a covariance
-    const double dt = 0.001 + 0.05 * std::fabs(u(rng));
-    Eigen::Matrix<double, 4, 3> G;
-    for (int i = 0; i < 12; ++i) G(i) = u(rng);
-    if (trial % 3 == 0) G.leftCols<2>().setZero();  // bias not estimated
-    if (trial % 5 == 0) G.col(2).setZero();         // yaw error not estimated
+    const double dt = 0.001 + 0.05 * std::fabs(u(rng)), h = 0.5 * dt * dt;
+    Eigen::Matrix<double, 2, 3> g;
+    for (int i = 0; i < 6; ++i) g(i) = u(rng);
+    if (trial % 3 == 0) g.leftCols<2>().setZero();  // bias not estimated
+    if (trial % 5 == 0) g.col(2).setZero();         // yaw error not estimated
     Eigen::Matrix<double, 7, 7> F = Eigen::Matrix<double, 7, 7>::Identity();
     F(0, 2) = F(1, 3) = dt;
-    F.block<4, 3>(0, 4) = G;
+    F.block<2, 3>(0, 4) = h * g;
+    F.block<2, 3>(2, 4) = dt * g;
     const Eigen::Matrix<double, 7, 7> dense = F * P * F.transpose();
-    propagate_covariance(P, dt, G);
+    propagate_covariance(P, dt, h, g);
     worst = std::max(worst, (P - dense).cwiseAbs().maxCoeff() / dense.cwiseAbs().maxCoeff());
   }
   INFO("largest difference, relative to the largest element: " << worst);

@@ -36,15 +36,23 @@ Eigen::Vector2d robust_sigma(const std::vector<Fix>& fixes) {
   return 1.4826 * Eigen::Vector2d(median(dx), median(dy));
 }
 
-void propagate_covariance(Eigen::Matrix<double, 7, 7>& P, double dt, const Eigen::Matrix<double, 4, 3>& G) {
-  // A = F P: rows 0-3 gain G times rows 4-6 and dt times rows 2-3 (of P as it was)
-  Eigen::Matrix<double, 7, 7> A = P;
-  A.topRows<4>().noalias() += G * P.bottomRows<3>();
-  A.topRows<2>() += dt * P.middleRows<2>(2);
-  // P = A F': the same on the columns
-  P = A;
-  P.leftCols<4>().noalias() += A.rightCols<3>() * G.transpose();
-  P.leftCols<2>() += dt * A.middleCols<2>(2);
+void propagate_covariance(Eigen::Matrix<double, 7, 7>& P, double dt, double h, const Eigen::Matrix<double, 2, 3>& g) {
+  // blocks p (0-1), v (2-3), e (4-6: bias, yaw error). F P first, row block by row block
+  // (F leaves the e rows alone), then (F P) F' (F' leaves the e columns alone).
+  const Eigen::Matrix<double, 2, 7> gPe = g * P.bottomRows<3>();  // g P_ep, g P_ev, g P_ee
+  const Eigen::Matrix2d App = P.block<2, 2>(0, 0) + dt * P.block<2, 2>(2, 0) + h * gPe.leftCols<2>();
+  const Eigen::Matrix2d Apv = P.block<2, 2>(0, 2) + dt * P.block<2, 2>(2, 2) + h * gPe.middleCols<2>(2);
+  const Eigen::Matrix<double, 2, 3> Ape = P.block<2, 3>(0, 4) + dt * P.block<2, 3>(2, 4) + h * gPe.rightCols<3>();
+  const Eigen::Matrix2d Avv = P.block<2, 2>(2, 2) + dt * gPe.middleCols<2>(2);
+  const Eigen::Matrix<double, 2, 3> Ave = P.block<2, 3>(2, 4) + dt * gPe.rightCols<3>();
+  const Eigen::Matrix2d Apeg = Ape * g.transpose(), Aveg = Ave * g.transpose();
+  P.block<2, 2>(0, 0) = App + dt * Apv + h * Apeg;
+  P.block<2, 2>(0, 2) = Apv + dt * Apeg;
+  P.block<2, 2>(2, 0) = P.block<2, 2>(0, 2).transpose();
+  P.block<2, 2>(2, 2) = Avv + dt * Aveg;
+  P.block<2, 3>(0, 4) = Ape;
+  P.block<2, 3>(2, 4) = Ave;
+  P.block<3, 4>(4, 0) = P.block<4, 3>(0, 4).transpose();
 }
 
 EkfFilter::EkfFilter(const EkfParams& p) : p_(p), reacq_(p.gate), starter_(p.track_start) {
@@ -74,7 +82,12 @@ Eigen::Vector2d EkfFilter::predict(VecN& x, MatN& P, double dt, const Eigen::Vec
   // eq. 10 (constant acceleration over dt) with a = Rz(dpsi) (c - M b), and eq. 14 with
   // Q = G diag(sigma_a^2) G' plus the random walks of bias and yaw error
   const double h = 0.5 * dt * dt;
-  const double cs = std::cos(x[6]), sn = std::sin(x[6]);
+  if (x[6] != rz_angle_) {
+    rz_angle_ = x[6];
+    rz_cos_ = std::cos(x[6]);
+    rz_sin_ = std::sin(x[6]);
+  }
+  const double cs = rz_cos_, sn = rz_sin_;
   Eigen::Matrix2d Rz;
   Rz << cs, -sn, sn, cs;
   const Eigen::Vector2d a = Rz * (c - M * x.segment<2>(4));
@@ -82,18 +95,11 @@ Eigen::Vector2d EkfFilter::predict(VecN& x, MatN& P, double dt, const Eigen::Vec
   x[1] += x[3] * dt + h * a.y();
   x[2] += a.x() * dt;
   x[3] += a.y() * dt;
-  Eigen::Matrix<double, 4, 3> G = Eigen::Matrix<double, 4, 3>::Zero();  // F's rows 0-3, columns 4-6
-  if (p_.estimate_bias) {
-    const Eigen::Matrix2d RM = Rz * M;
-    G.block<2, 2>(0, 0) = -h * RM;
-    G.block<2, 2>(2, 0) = -dt * RM;
-  }
-  if (p_.estimate_yaw) {
-    const Eigen::Vector2d da(-a.y(), a.x());  // d a / d dpsi
-    G.block<2, 1>(0, 2) = h * da;
-    G.block<2, 1>(2, 2) = dt * da;
-  }
-  propagate_covariance(P, dt, G);
+  // F's rows 0-3, columns 4-6 are [h g; dt g]: a bias or yaw error acts as an acceleration
+  Eigen::Matrix<double, 2, 3> g = Eigen::Matrix<double, 2, 3>::Zero();
+  if (p_.estimate_bias) g.leftCols<2>() = -(Rz * M);
+  if (p_.estimate_yaw) g.col(2) = Eigen::Vector2d(-a.y(), a.x());  // d a / d dpsi
+  propagate_covariance(P, dt, h, g);
   P.block<2, 2>(0, 0) += h * h * Q_;
   P.block<2, 2>(0, 2) += h * dt * Q_;
   P.block<2, 2>(2, 0) += h * dt * Q_;

@@ -66,10 +66,12 @@ class Ring {
   size_t head_ = 0, size_ = 0;
 };
 
-// P <- F P F' for the EKF's transition F = I + dt at (0,2) and (1,3) + G in rows 0-3, columns
-// 4-6 (bias and yaw error into position and velocity). Rows and columns that F leaves alone are
-// not multiplied: a quarter of the dense product's work, the same result to rounding.
-void propagate_covariance(Eigen::Matrix<double, 7, 7>& P, double dt, const Eigen::Matrix<double, 4, 3>& G);
+// P <- F P F' for the EKF's transition over dt: F = I + dt at (0,2) and (1,3) + G in rows 0-3,
+// columns 4-6 (bias and yaw error into position and velocity), where G = [h g; dt g] with
+// h = dt^2/2 (constant acceleration over dt: the error's effect on position is h/dt of that on
+// velocity). Worked out block by block, with only the blocks F changes: ~70 multiply-adds where
+// the dense product takes ~700, the same result to rounding.
+void propagate_covariance(Eigen::Matrix<double, 7, 7>& P, double dt, double h, const Eigen::Matrix<double, 2, 3>& g);
 
 struct EkfParams {
   // start-up calibration (eq. 7, 9)
@@ -320,6 +322,9 @@ class EkfFilter {
   Eigen::Vector2d sigma_a_{0.05, 0.05};
   Eigen::Matrix2d Q_ = Eigen::Matrix2d::Identity(), R_ = Eigen::Matrix2d::Identity(), R0_ = Eigen::Matrix2d::Identity();
   double yaw_ = 0;  // integrated from the gyro when the IMU has no orientation
+  // cos and sin of the yaw error state last predicted with: it changes only when a fix corrects
+  // it, so most samples reuse them (the same values, so the same results)
+  mutable double rz_angle_ = 0, rz_cos_ = 1, rz_sin_ = 0;
   // calibration: the accepted stationary window and the block being checked
   int n_ = 0, block_n_ = 0;
   Eigen::Vector3d sum_f_ = Eigen::Vector3d::Zero(), sum_f2_ = Eigen::Vector3d::Zero(), sum_g_ = Eigen::Vector3d::Zero();

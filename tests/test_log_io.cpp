@@ -196,3 +196,18 @@ TEST_CASE(
   }
   CHECK(bytes(ours) == b);
 }
+
+TEST_CASE("log writer: a failed write() of the last, partly filled buffer is thrown by close()") {
+  REQUIRE(std::filesystem::exists("/dev/full"));
+  LogWriter w("/dev/full");
+  const std::vector<uint8_t> data(1000, 7);
+  w.write("X", data, 1);  // ~1 kB: nothing is written before close()
+  bool threw = false;
+  try {
+    w.close();
+  } catch (const std::runtime_error& e) {
+    threw = std::string(e.what()).find("failed") != std::string::npos;
+  }
+  CHECK(threw);
+  CHECK_NOTHROW(w.close());  // closed: a second close() has nothing to do
+}

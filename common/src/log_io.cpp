@@ -4,6 +4,7 @@
 
 #include <endian.h>
 #include <fcntl.h>
+#include <sched.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -253,16 +254,18 @@ void cpu_relax() {
 #endif
 }
 
+// A spin for the other side longer than this costs more CPU than a wake (below) costs time.
+constexpr auto kSpin = std::chrono::microseconds(1000);
+
 // Waits until ready() holds: spins up to `spin`, then parks on cv (parked tells the other side to
 // notify). Waking a parked thread costs the thread that wakes it ~20 us on a VM (an IPI through
 // the hypervisor): a replay hands over a buffer every ~0.2 ms, and notifying each one cost it as
-// much as the write it moved away. The spin is bounded, so a slow writer costs no CPU for long.
-constexpr auto kSpin = std::chrono::microseconds(1000);
-
+// much as the write it moved away.
 template <class Ready>
-void spin_then_park(std::mutex& m, std::condition_variable& cv, std::atomic<bool>& parked, Ready ready) {
+void spin_then_park(std::mutex& m, std::condition_variable& cv, std::atomic<bool>& parked,
+                    std::chrono::steady_clock::duration spin, Ready ready) {
   using Clock = std::chrono::steady_clock;
-  const auto until = Clock::now() + kSpin;
+  const auto until = Clock::now() + spin;
   while (!ready()) {
     if (Clock::now() >= until) {
       std::unique_lock<std::mutex> lock(m);
@@ -273,6 +276,13 @@ void spin_then_park(std::mutex& m, std::condition_variable& cv, std::atomic<bool
     }
     cpu_relax();
   }
+}
+
+// Spinning only helps when the other side runs on another CPU at the same time.
+bool several_cpus() {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  return ::sched_getaffinity(0, sizeof set, &set) == 0 ? CPU_COUNT(&set) > 1 : std::thread::hardware_concurrency() > 1;
 }
 
 // Wakes the other side if it parked. The flag is set before parked is read (both seq_cst): either
@@ -303,15 +313,30 @@ struct LogWriter::Background {
 
   void run() {
     if (replaced_fd >= 0) ::close(replaced_fd);
+    using Clock = std::chrono::steady_clock;
+    // The thread spins for the next buffer only while buffers come steadily faster than kSpin
+    // apart (a replay: every ~0.2 ms). A writer whose buffers come in bursts or every few ms
+    // (the simulated cell logging 300 kB images, two hand-overs a frame) parks at once: a spin
+    // would take the renderer's second core, for a wake that costs its caller ~1 %.
+    const bool may_spin = several_cpus();
+    Clock::time_point last{};
+    Clock::duration mean{};  // running mean of the time between hand-overs
     for (;;) {
-      spin_then_park(m, cv, writer_parked, [&] { return busy.load() || stop.load(); });
+      const bool steady = mean > Clock::duration::zero() && mean < kSpin / 2;
+      spin_then_park(m, cv, writer_parked, may_spin && steady ? kSpin : Clock::duration::zero(),
+                     [&] { return busy.load() || stop.load(); });
       if (!busy.load()) return;  // stopped, nothing left
+      const auto now = Clock::now();
+      if (last != Clock::time_point{})
+        mean = mean == Clock::duration::zero() ? now - last : (3 * mean + (now - last)) / 4;
+      last = now;
       std::string err;
       for (size_t done = 0; done < used && err.empty();) {
         const ssize_t w = ::write(fd, buf.data() + done, used - done);
-        if (w < 0 && errno == EINTR) continue;
+        const int e = w < 0 ? errno : ENOSPC;  // write() returning 0: no room
+        if (w < 0 && e == EINTR) continue;
         if (w <= 0)
-          err = "writing log '" + path + "' failed: " + std::strerror(w < 0 ? errno : ENOSPC);
+          err = "writing log '" + path + "' failed: " + std::generic_category().message(e);
         else
           done += static_cast<size_t>(w);
       }
@@ -340,17 +365,17 @@ LogWriter::LogWriter(const std::string& path) : path_(path) {
     if (replaced >= 0) ::close(replaced);
     throw std::runtime_error("cannot write log '" + path + "'");
   }
-  buf_.resize(kWriteBuffer);
-  bg_ = std::make_unique<Background>();
-  bg_->fd = fd_;
-  bg_->replaced_fd = replaced;
-  bg_->path = path;
   try {
+    buf_.resize(kWriteBuffer);
+    bg_ = std::make_unique<Background>();
+    bg_->fd = fd_;
+    bg_->replaced_fd = replaced;
+    bg_->path = path;
     bg_->thread = std::thread([b = bg_.get()] { b->run(); });
-  } catch (const std::system_error& e) {
+  } catch (const std::exception& e) {  // no memory, no thread: nothing left open
     ::close(fd_);
     if (replaced >= 0) ::close(replaced);
-    throw std::runtime_error("cannot write log '" + path + "': no writer thread (" + e.what() + ")");
+    throw std::runtime_error("cannot write log '" + path + "': " + e.what());
   }
 }
 
@@ -386,7 +411,8 @@ void LogWriter::write(const std::string& channel, const uint8_t* data, size_t si
 
 void LogWriter::flush() {
   if (used_ == 0) return;
-  spin_then_park(bg_->m, bg_->cv, bg_->caller_parked, [&] { return !bg_->busy.load(); });  // the last buffer written
+  // the last buffer written (the thread is writing it: worth a spin)
+  spin_then_park(bg_->m, bg_->cv, bg_->caller_parked, kSpin, [&] { return !bg_->busy.load(); });
   {
     std::lock_guard<std::mutex> lock(bg_->m);
     if (!bg_->error.empty()) {

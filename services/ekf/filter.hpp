@@ -69,8 +69,9 @@ class Ring {
 // P <- F P F' for the EKF's transition over dt: F = I + dt at (0,2) and (1,3) + G in rows 0-3,
 // columns 4-6 (bias and yaw error into position and velocity), where G = [h g; dt g] with
 // h = dt^2/2 (constant acceleration over dt: the error's effect on position is h/dt of that on
-// velocity). Worked out block by block, with only the blocks F changes: ~70 multiply-adds where
-// the dense product takes ~700, the same result to rounding.
+// velocity). Worked out block by block, with only the blocks F changes: ~120 multiply-adds where
+// the dense product takes ~700, the same result to rounding. P must be symmetric (the lower
+// blocks are mirrored from the upper ones), as every covariance the filter keeps is.
 void propagate_covariance(Eigen::Matrix<double, 7, 7>& P, double dt, double h, const Eigen::Matrix<double, 2, 3>& g);
 
 struct EkfParams {

@@ -63,7 +63,9 @@ void read_log_with_lcm(const std::string& path, const std::function<void(const L
 // thread of this LogWriter writes the other, so the kernel's copy into the page cache (and
 // freeing the pages of a file it replaces) runs beside the caller, on another core when there is
 // one: a replay's output cost ~1.5 ms of its ~6 ms on its own thread. Replaces an existing file.
-// One thread writes to a LogWriter; the events reach the file in the order written.
+// One thread writes to a LogWriter; the events reach the file in the order written, all of them
+// by the time close() (or the destructor) returns. Before that the file lags by up to two buffers
+// (512 KiB), which a crash loses. Not for use across fork(): a child has no writer thread.
 class LogWriter {
  public:
   explicit LogWriter(const std::string& path);  // throws std::runtime_error

@@ -9,6 +9,7 @@
 #include <CLI/CLI.hpp>
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <iostream>
 
@@ -54,7 +55,9 @@ int main(int argc, char** argv) {
     if (!quiet)
       std::cout << "replayed " << s.events_in << " events (" << s.log_seconds << " s of log) through " << o.nodes
                 << ": " << s.events_passed << " passed, " << s.events_replaced << " replaced, " << s.events_out
-                << " written to " << o.out << " in " << wall << " s\n";
+                << " written to " << o.out << " in " << wall << " s ("
+                << static_cast<long long>(std::llround(wall > 0 ? s.log_seconds / wall : 0))
+                << "x real time, the profile's set-up included)\n";
   } catch (const tandem::ConfigError& e) {
     std::cerr << "config error: " << e.what() << "\n";
     return 2;

@@ -482,20 +482,25 @@ bool EkfFilter::on_imu(const ImuSample& s) {
     }
   }
   if (!p_.latency_compensation) return true;
-  // filled in its slot: an entry is ~500 bytes, built and copied 200 times a second otherwise
-  Entry& e = history_.emplace_back();
-  e.utime = s.utime;
-  e.c = c;
-  e.M = M;
-  e.x = x_;
-  e.P = P_;
-  e.still = still;
-  e.widen = 0;
+  remember(s.utime, c, M, x_, P_, still);
   const Utime horizon = s.utime - from_seconds(p_.history_s);
   // keep the newest entry at or before the horizon: a fix measured there can still be applied
   while (history_.size() > 1 && history_[1].utime <= horizon) history_.pop_front();
   while (!applied_.empty() && applied_.front().utime < horizon) applied_.pop_front();
   return true;
+}
+
+void EkfFilter::remember(Utime t, const Eigen::Vector2d& c, const Eigen::Matrix2d& M, const VecN& x, const MatN& P,
+                         bool still) {
+  // filled in its slot: an entry is ~500 bytes, built and copied 200 times a second otherwise
+  Entry& e = history_.emplace_back();
+  e.utime = t;
+  e.c = c;
+  e.M = M;
+  e.x = x;
+  e.P = P;
+  e.still = still;
+  e.widen = 0;
 }
 
 void EkfFilter::accept(const Fix& f) {
@@ -702,22 +707,12 @@ FixVerdict EkfFilter::start_from_fixes(const Fix& f) {
     // the history begins at the line's newest member, so a fix measured between it and now
     // (within the latency) is applied at its own time rather than turned away as late; the
     // step to now is the line's carry (no IMU input: c = M = 0)
-    auto push = [&](Utime t, const VecN& x, const MatN& P) {
-      Entry& e = history_.emplace_back();
-      e.utime = t;
-      e.c.setZero();
-      e.M.setZero();
-      e.x = x;
-      e.P = P;
-      e.still = false;
-      e.widen = 0;
-    };
     VecN x_line = x_;
     x_line.head<2>() = line->p;
     MatN P_at_line = P_;
     P_at_line.topLeftCorner<4, 4>() = P_line;
-    push(line->utime, x_line, P_at_line);
-    push(t_, x_, P_);
+    remember(line->utime, Eigen::Vector2d::Zero(), Eigen::Matrix2d::Zero(), x_line, P_at_line, false);
+    remember(t_, Eigen::Vector2d::Zero(), Eigen::Matrix2d::Zero(), x_, P_, false);
   }
   accept(f);
   return FixVerdict::Initialised;

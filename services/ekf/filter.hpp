@@ -296,6 +296,8 @@ class EkfFilter {
   void correct(VecN& x, MatN& P, const Eigen::Vector2d& z) const;
   void correct_still(VecN& x, MatN& P) const;  // velocity measured zero
   bool standing(const Eigen::Vector2d& a, double yaw_rate);
+  // appends a history entry (the state after the control c, M over (previous entry, t])
+  void remember(Utime t, const Eigen::Vector2d& c, const Eigen::Matrix2d& M, const VecN& x, const MatN& P, bool still);
   // the IMU's yaw reference -> U, fixed by the configured offset; and the newest orientation with
   // its rotation into U, reused while the IMU reports the same orientation
   Eigen::Quaterniond yaw_offset_q_ = Eigen::Quaterniond::Identity();

@@ -10,6 +10,9 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <thread>
+
+#include <sys/stat.h>
 
 using namespace tandem;
 
@@ -210,4 +213,73 @@ TEST_CASE("log writer: a failed write() of the last, partly filled buffer is thr
   }
   CHECK(threw);
   CHECK_NOTHROW(w.close());  // closed: a second close() has nothing to do
+}
+
+namespace {
+// lcm::LogFile's bytes for the events (the reference writer)
+std::vector<char> lcm_bytes(const std::vector<LogEvent>& events, const std::string& path) {
+  std::filesystem::remove(path);
+  {
+    lcm::LogFile f(path, "w");
+    for (const auto& e : events) {
+      lcm::LogEvent le{};
+      le.eventnum = e.eventnum;
+      le.timestamp = e.timestamp;
+      le.channel = e.channel;
+      le.datalen = static_cast<int32_t>(e.data.size());
+      le.data = const_cast<uint8_t*>(e.data.data());
+      f.writeEvent(&le);
+    }
+  }
+  std::ifstream in(path, std::ios::binary);
+  return std::vector<char>(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+std::vector<LogEvent> numbered(int n, size_t size) {
+  std::vector<LogEvent> events;
+  for (int i = 0; i < n; ++i) {
+    LogEvent e{};
+    e.eventnum = i;
+    e.timestamp = 1000 + i;
+    e.channel = i % 2 ? "CAMERA_IMAGE" : "IMU";
+    e.data.assign(i % 2 ? size : 40, static_cast<uint8_t>(i));
+    events.push_back(std::move(e));
+  }
+  return events;
+}
+}  // namespace
+
+TEST_CASE(
+    "log writer: buffers filled faster than the thread writes them (the caller writes those itself) land in place") {
+  // 1 MB events fill a buffer in a memcpy, far faster than write() takes: most buffers find the
+  // thread still busy and are written by the caller at their offset, around the thread's
+  const auto events = numbered(60, 1u << 20);
+  const std::string ours = test::out_path("writer_fast.lcm");
+  {
+    LogWriter w(ours);
+    for (const auto& e : events) w.write(e.channel, e.data, e.timestamp);
+    w.close();
+  }
+  std::ifstream in(ours, std::ios::binary);
+  const std::vector<char> a((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  CHECK(a == lcm_bytes(events, test::out_path("writer_fast_lcm.lcm")));
+}
+
+TEST_CASE("log writer: to a pipe the events go in order (written on the caller's thread)") {
+  const std::string fifo = test::out_path("writer_fifo");
+  std::filesystem::remove(fifo);
+  REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
+  const auto events = numbered(200, 50000);
+  std::vector<char> got;
+  std::thread reader([&] {
+    std::ifstream in(fifo, std::ios::binary);
+    got.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  });
+  {
+    LogWriter w(fifo);
+    for (const auto& e : events) w.write(e.channel, e.data, e.timestamp);
+    w.close();
+  }
+  reader.join();
+  CHECK(got == lcm_bytes(events, test::out_path("writer_fifo_lcm.lcm")));
+  std::filesystem::remove(fifo);
 }

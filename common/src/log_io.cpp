@@ -248,11 +248,9 @@ void read_log_with_lcm(const std::string& path, const std::function<void(const L
 
 namespace {
 
-void cpu_relax() {
-#if defined(__x86_64__) || defined(__i386__)
-  __builtin_ia32_pause();
-#endif
-}
+// Gives the CPU to another runnable thread, if there is one (on a loaded machine a pure spin
+// would hold it from the thread that is to hand over); with none, returns at once.
+void spin_pause() { std::this_thread::yield(); }
 
 // A spin for the other side longer than this costs more CPU than a wake (below) costs time.
 constexpr auto kSpin = std::chrono::microseconds(1000);
@@ -274,7 +272,7 @@ void spin_then_park(std::mutex& m, std::condition_variable& cv, std::atomic<bool
       parked.store(false);
       return;
     }
-    cpu_relax();
+    spin_pause();
   }
 }
 
@@ -295,6 +293,21 @@ void wake(std::mutex& m, std::condition_variable& cv, const std::atomic<bool>& p
   }
 }
 
+// Writes n bytes at `off` (pwrite: the caller and the writer thread may each write a buffer at
+// once, each at its own place in the file), or where the file stands if off < 0 (a pipe or a
+// device, which has no places). Returns "" or why it failed.
+std::string write_at(int fd, const uint8_t* p, size_t n, int64_t off, const std::string& path) {
+  for (size_t done = 0; done < n;) {
+    const ssize_t w = off < 0 ? ::write(fd, p + done, n - done)
+                              : ::pwrite(fd, p + done, n - done, static_cast<off_t>(off + static_cast<int64_t>(done)));
+    const int e = w < 0 ? errno : ENOSPC;  // write() returning 0: no room
+    if (w < 0 && e == EINTR) continue;
+    if (w <= 0) return "writing log '" + path + "' failed: " + std::generic_category().message(e);
+    done += static_cast<size_t>(w);
+  }
+  return {};
+}
+
 }  // namespace
 
 // The writer thread: closes the replaced file (the last reference to it: freeing its pages
@@ -304,9 +317,10 @@ struct LogWriter::Background {
   std::condition_variable cv;
   std::vector<uint8_t> buf;  // the buffer being written (swapped with the caller's)
   size_t used = 0;
+  int64_t off = 0;                // where in the file they go
   std::atomic<bool> busy{false};  // buf holds `used` bytes still to write
   std::atomic<bool> stop{false};
-  std::atomic<bool> writer_parked{false}, caller_parked{false};
+  std::atomic<bool> writer_parked{false};
   int fd = -1, replaced_fd = -1;
   std::string path, error;  // error: the first failure, for the caller to throw (under m)
   std::thread thread;
@@ -330,22 +344,12 @@ struct LogWriter::Background {
       if (last != Clock::time_point{})
         mean = mean == Clock::duration::zero() ? now - last : (3 * mean + (now - last)) / 4;
       last = now;
-      std::string err;
-      for (size_t done = 0; done < used && err.empty();) {
-        const ssize_t w = ::write(fd, buf.data() + done, used - done);
-        const int e = w < 0 ? errno : ENOSPC;  // write() returning 0: no room
-        if (w < 0 && e == EINTR) continue;
-        if (w <= 0)
-          err = "writing log '" + path + "' failed: " + std::generic_category().message(e);
-        else
-          done += static_cast<size_t>(w);
-      }
+      std::string err = write_at(fd, buf.data(), used, off, path);
       if (!err.empty()) {
         std::lock_guard<std::mutex> lock(m);
         if (error.empty()) error = std::move(err);
       }
       busy.store(false);
-      wake(m, cv, caller_parked);
     }
   }
 };
@@ -365,8 +369,15 @@ LogWriter::LogWriter(const std::string& path) : path_(path) {
     if (replaced >= 0) ::close(replaced);
     throw std::runtime_error("cannot write log '" + path + "'");
   }
+  // a regular file gets the writer thread; a pipe or a device (no places to pwrite at) is written
+  // on the caller's thread, in order
+  const bool regular = ::fstat(fd_, &st) == 0 && S_ISREG(st.st_mode);
   try {
     buf_.resize(kWriteBuffer);
+    if (!regular) {
+      if (replaced >= 0) ::close(replaced);
+      return;
+    }
     bg_ = std::make_unique<Background>();
     bg_->fd = fd_;
     bg_->replaced_fd = replaced;
@@ -411,8 +422,12 @@ void LogWriter::write(const std::string& channel, const uint8_t* data, size_t si
 
 void LogWriter::flush() {
   if (used_ == 0) return;
-  // the last buffer written (the thread is writing it: worth a spin)
-  spin_then_park(bg_->m, bg_->cv, bg_->caller_parked, kSpin, [&] { return !bg_->busy.load(); });
+  if (!bg_) {
+    const std::string err = write_at(fd_, buf_.data(), used_, -1, path_);
+    used_ = 0;
+    if (!err.empty()) throw std::runtime_error(err);
+    return;
+  }
   {
     std::lock_guard<std::mutex> lock(bg_->m);
     if (!bg_->error.empty()) {
@@ -420,8 +435,19 @@ void LogWriter::flush() {
       throw std::runtime_error(bg_->error);
     }
   }
+  if (bg_->busy.load()) {
+    // the thread is still writing the last buffer: this one is written here, at its place in the
+    // file, rather than waited for (on a loaded machine the thread may not get a CPU for ms)
+    const std::string err = write_at(fd_, buf_.data(), used_, static_cast<int64_t>(offset_), path_);
+    offset_ += used_;
+    used_ = 0;
+    if (!err.empty()) throw std::runtime_error(err);
+    return;
+  }
   std::swap(buf_, bg_->buf);
   bg_->used = used_;
+  bg_->off = static_cast<int64_t>(offset_);
+  offset_ += used_;
   used_ = 0;
   bg_->busy.store(true);
   wake(bg_->m, bg_->cv, bg_->writer_parked);
@@ -437,10 +463,12 @@ void LogWriter::close() {
   } catch (const std::exception& e) {
     error = e.what();
   }
-  bg_->stop.store(true);
-  wake(bg_->m, bg_->cv, bg_->writer_parked);
-  bg_->thread.join();
-  if (error.empty()) error = bg_->error;
+  if (bg_) {
+    bg_->stop.store(true);
+    wake(bg_->m, bg_->cv, bg_->writer_parked);
+    bg_->thread.join();
+    if (error.empty()) error = bg_->error;
+  }
   fd_ = -1;
   const bool closed = ::close(fd) == 0;
   if (!error.empty()) throw std::runtime_error(error);

@@ -59,13 +59,17 @@ void read_log_bytes(const std::vector<uint8_t>& buf, const std::function<void(co
 void read_log_with_lcm(const std::string& path, const std::function<void(const LogEvent&)>& fn);
 
 // Writes the lcm-logger format (byte for byte what lcm::LogFile writes) through 256 KiB buffers:
-// one write() per 256 KiB, not stdio's one per 4 KiB. The caller fills one buffer while a writer
-// thread of this LogWriter writes the other, so the kernel's copy into the page cache (and
-// freeing the pages of a file it replaces) runs beside the caller, on another core when there is
-// one: a replay's output cost ~1.5 ms of its ~6 ms on its own thread. Replaces an existing file.
-// One thread writes to a LogWriter; the events reach the file in the order written, all of them
-// by the time close() (or the destructor) returns. Before that the file lags by up to two buffers
-// (512 KiB), which a crash loses. Not for use across fork(): a child has no writer thread.
+// one write() per 256 KiB, not stdio's one per 4 KiB. To a regular file, a writer thread of this
+// LogWriter writes one buffer while the caller fills the next, so the kernel's copy into the page
+// cache (and freeing the pages of a file it replaces) runs beside the caller, on another core
+// when there is one: a replay's output cost ~1.5 ms of its ~6 ms on its own thread. A buffer full
+// while the thread is still busy (a loaded machine, where the thread may wait for a CPU) is
+// written by the caller itself, at its place in the file, rather than waited for. A pipe or a
+// device is written on the caller's thread. Replaces an existing file.
+// One thread writes to a LogWriter; every event is in the file, in the order written, by the
+// time close() (or the destructor) returns. Before that the file lags by up to two buffers
+// (512 KiB, which a crash loses) and may have a gap where the thread's buffer is not yet
+// written. Not for use across fork(): a child has no writer thread.
 class LogWriter {
  public:
   explicit LogWriter(const std::string& path);  // throws std::runtime_error
@@ -89,7 +93,8 @@ class LogWriter {
   std::vector<uint8_t> buf_;  // its size is the capacity; used_ bytes of it are filled
   size_t used_ = 0;
   int64_t eventnum_ = 0;
-  std::unique_ptr<Background> bg_;
+  uint64_t offset_ = 0;             // bytes handed on: where the next buffer goes in the file
+  std::unique_ptr<Background> bg_;  // the writer thread (none for a pipe or a device)
 };
 
 }  // namespace tandem

@@ -31,6 +31,40 @@ bool same(const std::vector<LogEvent>& a, const std::vector<LogEvent>& b) {
       return false;
   return true;
 }
+std::vector<char> file_bytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::vector<char>(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+// lcm::LogFile's bytes for the events (the reference writer)
+std::vector<char> lcm_bytes(const std::vector<LogEvent>& events, const std::string& path) {
+  std::filesystem::remove(path);
+  {
+    lcm::LogFile f(path, "w");
+    REQUIRE(f.good());
+    for (const auto& e : events) {
+      lcm::LogEvent le{};
+      le.eventnum = e.eventnum;
+      le.timestamp = e.timestamp;
+      le.channel = e.channel;
+      le.datalen = static_cast<int32_t>(e.data.size());
+      le.data = const_cast<uint8_t*>(e.data.data());
+      REQUIRE(f.writeEvent(&le) == 0);
+    }
+  }
+  return file_bytes(path);
+}
+std::vector<LogEvent> numbered(int n, size_t size) {
+  std::vector<LogEvent> events;
+  for (int i = 0; i < n; ++i) {
+    LogEvent e{};
+    e.eventnum = i;
+    e.timestamp = 1000 + i;
+    e.channel = i % 2 ? "CAMERA_IMAGE" : "IMU";
+    e.data.assign(i % 2 ? size : 40, static_cast<uint8_t>(i));
+    events.push_back(std::move(e));
+  }
+  return events;
+}
 }  // namespace
 
 TEST_CASE("log reader: same events as lcm::LogFile on the committed recording") {
@@ -147,7 +181,6 @@ TEST_CASE("log writer: replacing a file leaves a hard link to the old one as it 
 TEST_CASE(
     "log writer: buffers handed to its writer thread reach the file whole and in order, as lcm::LogFile writes them") {
   const std::string ours = test::out_path("writer_ours.lcm"), theirs = test::out_path("writer_lcm.lcm");
-  std::filesystem::remove(theirs);
   {
     std::ofstream old(ours, std::ios::binary);  // a file to replace, larger than what replaces it
     old << std::string(6u << 20, 'x');
@@ -172,24 +205,7 @@ TEST_CASE(
     for (const auto& e : events) w.write(e.channel, e.data, e.timestamp);
     w.close();
   }
-  {
-    lcm::LogFile f(theirs, "w");
-    REQUIRE(f.good());
-    for (const auto& e : events) {
-      lcm::LogEvent le{};
-      le.eventnum = e.eventnum;
-      le.timestamp = e.timestamp;
-      le.channel = e.channel;
-      le.datalen = static_cast<int32_t>(e.data.size());
-      le.data = const_cast<uint8_t*>(e.data.data());
-      REQUIRE(f.writeEvent(&le) == 0);
-    }
-  }
-  auto bytes = [](const std::string& p) {
-    std::ifstream in(p, std::ios::binary);
-    return std::vector<char>(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-  };
-  const auto a = bytes(ours), b = bytes(theirs);
+  const auto a = file_bytes(ours), b = lcm_bytes(events, theirs);
   CHECK(a.size() == b.size());
   CHECK(a == b);
   // a writer destroyed without close() still writes everything (its destructor waits for the thread)
@@ -197,7 +213,7 @@ TEST_CASE(
     LogWriter w(ours);
     for (const auto& e : events) w.write(e.channel, e.data, e.timestamp);
   }
-  CHECK(bytes(ours) == b);
+  CHECK(file_bytes(ours) == b);
 }
 
 TEST_CASE("log writer: a failed write() of the last, partly filled buffer is thrown by close()") {
@@ -215,39 +231,6 @@ TEST_CASE("log writer: a failed write() of the last, partly filled buffer is thr
   CHECK_NOTHROW(w.close());  // closed: a second close() has nothing to do
 }
 
-namespace {
-// lcm::LogFile's bytes for the events (the reference writer)
-std::vector<char> lcm_bytes(const std::vector<LogEvent>& events, const std::string& path) {
-  std::filesystem::remove(path);
-  {
-    lcm::LogFile f(path, "w");
-    for (const auto& e : events) {
-      lcm::LogEvent le{};
-      le.eventnum = e.eventnum;
-      le.timestamp = e.timestamp;
-      le.channel = e.channel;
-      le.datalen = static_cast<int32_t>(e.data.size());
-      le.data = const_cast<uint8_t*>(e.data.data());
-      f.writeEvent(&le);
-    }
-  }
-  std::ifstream in(path, std::ios::binary);
-  return std::vector<char>(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-}
-std::vector<LogEvent> numbered(int n, size_t size) {
-  std::vector<LogEvent> events;
-  for (int i = 0; i < n; ++i) {
-    LogEvent e{};
-    e.eventnum = i;
-    e.timestamp = 1000 + i;
-    e.channel = i % 2 ? "CAMERA_IMAGE" : "IMU";
-    e.data.assign(i % 2 ? size : 40, static_cast<uint8_t>(i));
-    events.push_back(std::move(e));
-  }
-  return events;
-}
-}  // namespace
-
 TEST_CASE(
     "log writer: buffers filled faster than the thread writes them (the caller writes those itself) land in place") {
   // 1 MB events fill a buffer in a memcpy, far faster than write() takes: most buffers find the
@@ -259,9 +242,7 @@ TEST_CASE(
     for (const auto& e : events) w.write(e.channel, e.data, e.timestamp);
     w.close();
   }
-  std::ifstream in(ours, std::ios::binary);
-  const std::vector<char> a((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  CHECK(a == lcm_bytes(events, test::out_path("writer_fast_lcm.lcm")));
+  CHECK(file_bytes(ours) == lcm_bytes(events, test::out_path("writer_fast_lcm.lcm")));
 }
 
 TEST_CASE("log writer: to a pipe the events go in order (written on the caller's thread)") {

@@ -315,7 +315,7 @@ std::string write_at(int fd, const uint8_t* p, size_t n, int64_t off, const std:
 struct LogWriter::Background {
   std::mutex m;
   std::condition_variable cv;
-  std::vector<uint8_t> buf;  // the buffer being written (swapped with the caller's)
+  Buffer buf;  // the buffer being written (swapped with the caller's)
   size_t used = 0;
   int64_t off = 0;                // where in the file they go
   std::atomic<bool> busy{false};  // buf holds `used` bytes still to write
@@ -344,7 +344,7 @@ struct LogWriter::Background {
       if (last != Clock::time_point{})
         mean = mean == Clock::duration::zero() ? now - last : (3 * mean + (now - last)) / 4;
       last = now;
-      std::string err = write_at(fd, buf.data(), used, off, path);
+      std::string err = write_at(fd, buf.data.get(), used, off, path);
       if (!err.empty()) {
         std::lock_guard<std::mutex> lock(m);
         if (error.empty()) error = std::move(err);
@@ -353,6 +353,12 @@ struct LogWriter::Background {
     }
   }
 };
+
+void LogWriter::Buffer::grow(size_t n) {
+  if (n <= size) return;
+  data.reset(new uint8_t[n]);  // default-initialised: not zeroed
+  size = n;
+}
 
 LogWriter::LogWriter(const std::string& path) : path_(path) {
   // An old file is removed, not truncated: ext4 flushes a file truncated to 0 and rewritten
@@ -373,7 +379,7 @@ LogWriter::LogWriter(const std::string& path) : path_(path) {
   // on the caller's thread, in order
   const bool regular = ::fstat(fd_, &st) == 0 && S_ISREG(st.st_mode);
   try {
-    buf_.resize(kWriteBuffer);
+    buf_.grow(kWriteBuffer);
     if (!regular) {
       if (replaced >= 0) ::close(replaced);
       return;
@@ -400,12 +406,12 @@ LogWriter::~LogWriter() {
 void LogWriter::write(const std::string& channel, const uint8_t* data, size_t size, Utime timestamp) {
   if (fd_ < 0) throw std::runtime_error("log '" + path_ + "' written after close");
   const size_t n = kHeader + channel.size() + size;
-  if (used_ + n > buf_.size()) {
+  if (used_ + n > buf_.size) {
     flush();
-    if (n > buf_.size()) buf_.resize(n);  // an event larger than the buffer
+    buf_.grow(n);  // an event larger than the buffer
   }
   // the header straight into the buffer, big-endian, one store per field
-  uint8_t* p = buf_.data() + used_;
+  uint8_t* p = buf_.data.get() + used_;
   const uint32_t magic = htobe32(kMagic), chlen = htobe32(static_cast<uint32_t>(channel.size())),
                  datalen = htobe32(static_cast<uint32_t>(size));
   const uint64_t num = htobe64(static_cast<uint64_t>(eventnum_++)), stamp = htobe64(static_cast<uint64_t>(timestamp));
@@ -423,7 +429,7 @@ void LogWriter::write(const std::string& channel, const uint8_t* data, size_t si
 void LogWriter::flush() {
   if (used_ == 0) return;
   if (!bg_) {
-    const std::string err = write_at(fd_, buf_.data(), used_, -1, path_);
+    const std::string err = write_at(fd_, buf_.data.get(), used_, -1, path_);
     used_ = 0;
     if (!err.empty()) throw std::runtime_error(err);
     return;
@@ -438,7 +444,7 @@ void LogWriter::flush() {
   if (bg_->busy.load()) {
     // the thread is still writing the last buffer: this one is written here, at its place in the
     // file, rather than waited for (on a loaded machine the thread may not get a CPU for ms)
-    const std::string err = write_at(fd_, buf_.data(), used_, static_cast<int64_t>(offset_), path_);
+    const std::string err = write_at(fd_, buf_.data.get(), used_, static_cast<int64_t>(offset_), path_);
     offset_ += used_;
     used_ = 0;
     if (!err.empty()) throw std::runtime_error(err);
@@ -451,7 +457,7 @@ void LogWriter::flush() {
   used_ = 0;
   bg_->busy.store(true);
   wake(bg_->m, bg_->cv, bg_->writer_parked);
-  if (buf_.size() < kWriteBuffer) buf_.resize(kWriteBuffer);  // the first swap hands back an empty one
+  buf_.grow(kWriteBuffer);  // the first swap hands back an empty one
 }
 
 void LogWriter::close() {

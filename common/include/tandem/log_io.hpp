@@ -90,7 +90,14 @@ class LogWriter {
   void flush();       // hands the filled buffer to the writer thread
   std::string path_;
   int fd_ = -1;
-  std::vector<uint8_t> buf_;  // its size is the capacity; used_ bytes of it are filled
+  // a buffer not zero-filled (it is written before it is read): zeroing the two 256 KiB buffers
+  // was ~2 % of a replay
+  struct Buffer {
+    std::unique_ptr<uint8_t[]> data;
+    size_t size = 0;  // the capacity
+    void grow(size_t n);
+  };
+  Buffer buf_;  // used_ bytes of it are filled
   size_t used_ = 0;
   int64_t eventnum_ = 0;
   uint64_t offset_ = 0;             // bytes handed on: where the next buffer goes in the file

@@ -55,7 +55,8 @@ bool nominal(const ScenarioSpec& s, double t) {
   return true;
 }
 
-ScenarioResult run_scenario(const Scenario& sc, const ekf::EkfParams& ekf_params, const ReferenceParams& ref_params) {
+ScenarioResult run_scenario(const Scenario& sc, const ekf::EkfParams& ekf_params, const ReferenceParams& ref_params,
+                            const NeesOptions& nees_options) {
   ScenarioResult r;
   r.spec = sc.spec;
   ekf::EkfFilter ekf(ekf_params);
@@ -118,7 +119,9 @@ ScenarioResult run_scenario(const Scenario& sc, const ekf::EkfParams& ekf_params
     if (has) {
       e_ekf.push_back(err.norm());
       if (t >= next_nees_t) {
-        const Eigen::Matrix2d P = ekf.covariance().topLeftCorner<2, 2>();
+        const double known = nees_options.oracle_colour_bias ? sc.spec.bias_sigma : 0.0;
+        const Eigen::Matrix2d P =
+            Eigen::Matrix2d(ekf.covariance().topLeftCorner<2, 2>()) + known * known * Eigen::Matrix2d::Identity();
         nees_sum += err.dot(P.ldlt().solve(err));
         ++r.nees_n;
         // the error whitened by the filter's own covariance, for its autocorrelation at the spacing

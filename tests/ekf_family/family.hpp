@@ -38,8 +38,16 @@ struct ScenarioResult {
 // Ends of the nominal part: after the stationary start, outside blackouts (+3 s) and kidnaps (+5 s).
 bool nominal(const ScenarioSpec& s, double t);
 
+// Diagnostics of the consistency check itself, not of the filter.
+struct NeesOptions {
+  // NEES against the filter's position covariance plus the scenario's drawn coloured-bias
+  // variance (bias_sigma^2 per axis): what a filter told the size of the bias no fix shows would
+  // report. It bounds what any filter without that knowledge can score.
+  bool oracle_colour_bias = false;
+};
+
 ScenarioResult run_scenario(const Scenario& sc, const ekf::EkfParams& ekf_params,
-                            const ReferenceParams& ref_params = {});
+                            const ReferenceParams& ref_params = {}, const NeesOptions& nees_options = {});
 
 struct FamilySummary {
   int scenarios = 0;

@@ -88,6 +88,7 @@ int main(int argc, char** argv) {
   std::string config = std::string(TANDEM_SOURCE_DIR) + "/deploy/profiles/sim.yaml", csv_path, log_path;
   std::vector<std::string> sets;
   bool verbose = false, white_only = false, ideal_imu = false;
+  NeesOptions nees_options;
   app.add_option("--first-seed", first, "seed of the first scenario")->capture_default_str();
   app.add_option("--count", count, "number of scenarios (seeds first-seed, first-seed+1, ...)")
       ->check(tandem::cli::positive_number())
@@ -104,6 +105,9 @@ int main(int argc, char** argv) {
                "drop the ultrasonic errors no filter can see (per-beacon bias, scale drift, coloured bias): what is "
                "left is white range noise, outliers, repeats and latency");
   app.add_flag("--ideal-imu", ideal_imu, "an IMU without noise, bias drift, tilt or yaw error (a diagnostic)");
+  app.add_flag("--oracle-colour-bias", nees_options.oracle_colour_bias,
+               "NEES against the filter's covariance plus each scenario's drawn coloured-bias variance: what knowing "
+               "the size of the bias no fix shows would give (a diagnostic of the check, not of the filter)");
   tandem::cli::parse(app, argc, argv);
 
   try {
@@ -130,7 +134,7 @@ int main(int argc, char** argv) {
         spec.gyro_noise = 0;
       }
       const Scenario sc = generate(spec);
-      results.push_back(run_scenario(sc, params));
+      results.push_back(run_scenario(sc, params, {}, nees_options));
       restarts.push_back(run_restart(sc, params, restart_time(spec)));
       const ScenarioResult& r = results.back();
       if (verbose)

@@ -1,6 +1,7 @@
 # What `cmake --install` puts where, relative to the prefix (GNUInstallDirs; the .deb uses /usr):
 #   bin/tandem                                  the launcher, its layout line filled in
-#   libexec/tandem/tandem_*, plot_*.sh          every service and tool, the plot scripts
+#   libexec/tandem/tandem_*, plot_*.sh          every service and tool, the plot scripts, and
+#                                               tandem_media.so (OpenCV's videoio, imgcodecs)
 #   share/tandem/profiles/, supervisord.conf    what `tandem up`/`sim`/`replay` read
 #   share/tandem/lcmtypes/*.lcm                 the message definitions
 #   share/tandem/examples/load_log.py           a log into plain Python lists
@@ -42,6 +43,8 @@ endfunction()
 tandem_executables_in(${CMAKE_SOURCE_DIR}/services service_programs)
 tandem_executables_in(${CMAKE_SOURCE_DIR}/tools tool_programs)
 install(TARGETS ${service_programs} ${tool_programs} RUNTIME DESTINATION ${TANDEM_INSTALL_LIBEXECDIR})
+# the camera's video and image module goes beside them: media() looks in the executable's folder
+install(TARGETS tandem_media LIBRARY DESTINATION ${TANDEM_INSTALL_LIBEXECDIR})
 install(PROGRAMS tools/plot_log.sh tools/plot_interaction.sh DESTINATION ${TANDEM_INSTALL_LIBEXECDIR})
 
 install(DIRECTORY deploy/profiles/ DESTINATION ${TANDEM_INSTALL_DATADIR}/profiles FILES_MATCHING PATTERN "*.yaml")

@@ -38,5 +38,7 @@ target_link_libraries(tandem_common PUBLIC tandem_lcmtypes Eigen3::Eigen yaml-cp
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d aruco)
 add_library(tandem_camera_model src/camera_model.cpp src/cell_geometry.cpp)
 target_include_directories(tandem_camera_model PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(tandem_camera_model PUBLIC tandem_common ${OpenCV_LIBS})
+# not imgcodecs and videoio: with their ~240 libraries they cost ~0.1 s at every start; the
+# camera loads them in a module on first use (services/camera/media.hpp)
+target_link_libraries(tandem_camera_model PUBLIC tandem_common opencv_core opencv_imgproc opencv_calib3d opencv_aruco)
 target_include_directories(tandem_camera_model SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})

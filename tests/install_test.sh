@@ -16,7 +16,7 @@ fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
 cmake --install "$BUILD" --prefix "$prefix" >"$work/install.log"
 echo "installed $(find "$prefix" -type f | wc -l) files into $prefix ($(du -sh "$prefix" | cut -f1))"
 
-for f in bin/tandem libexec/tandem/tandem_ekf libexec/tandem/tandem_sim libexec/tandem/tandem_eval \
+for f in bin/tandem libexec/tandem/tandem_ekf libexec/tandem/tandem_sim libexec/tandem/tandem_eval libexec/tandem/tandem_media.so \
   libexec/tandem/tandem_info libexec/tandem/plot_log.sh share/tandem/profiles/sim.yaml share/tandem/supervisord.conf \
   share/tandem/lcmtypes/ekf_state_t.lcm include/tandem/ekf_state_t.hpp lib/cmake/tandem/tandemConfig.cmake \
   lib/cmake/tandem/tandemTargets.cmake lib/python3/dist-packages/tandem/imu_t.py \

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # installed_use.sh WORK PREFIX [HIDE...] — use an installed tandem the way a user of the install
 # would, in WORK (a scratch folder outside the checkout) with PATH holding only PREFIX/bin and
-# the system's: `tandem --version`, `tandem sim` (5 simulated seconds without camera), `eval` and
+# the system's: `tandem --version`, `tandem sim` (5 simulated seconds without camera; 2 with JPEG frames
+# through the installed video and image module), `eval` and
 # `info` of its log, `info` of the committed live log, the Python example, the Python types and
 # reader, the installed bash completion, `tandem build` refused, and tests/find_package (another
 # project: find_package(tandem), encode and decode a message) built against PREFIX.
@@ -41,6 +42,9 @@ command -v tandem
 env -u HOME tandem --version
 tandem sim --out sim.lcm --duration 5 --nodes sim_world,imu,ultrasonic,wheel_odometry,ekf
 tandem eval sim.lcm | tee eval.txt
+# JPEG frames: the camera encodes and vision decodes them through the installed tandem_media.so
+tandem sim --out jpeg.lcm --duration 2 --nodes sim_world,arm,arm_control,camera,vision --set camera.encoding=mjpeg
+tandem info jpeg.lcm | tee jpeg.txt
 tandem info sim.lcm | tee info.txt
 tandem info live.lcm
 /usr/bin/python3 "$prefix/share/tandem/examples/load_log.py" sim.lcm | tee example.txt
@@ -49,6 +53,7 @@ tandem info live.lcm
 { set +x; } 2>/dev/null
 grep -Eq '^EKF_STATE +[0-9]+ +200' eval.txt || { echo "eval of the sim log has no EKF_STATE"; exit 1; }
 grep -Eq '^EKF_STATE +ekf_state_t +1000 ' info.txt || { echo "info of the sim log has not 1000 EKF_STATE"; exit 1; }
+grep -Eq '^MARKER_DETECTION +marker_detection_t +[1-9]' jpeg.txt || { echo "no MARKER_DETECTION from JPEG frames"; exit 1; }
 grep -Eq '^EKF_STATE +1000 events' example.txt || { echo "the example did not load 1000 EKF_STATE"; exit 1; }
 if tandem build 2>err.txt; then echo "tandem build ran in an installed tandem"; exit 1; fi
 grep -q 'needs the source checkout' err.txt || { echo "tandem build: $(cat err.txt)"; exit 1; }

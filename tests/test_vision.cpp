@@ -1,5 +1,6 @@
 // Vision-stage cores without rendering: image codec, calibration files, the real photograph.
 #include "camera/image_codec.hpp"
+#include "camera/media.hpp"
 #include "test_support.hpp"
 #include "vision/marker_pose.hpp"
 #include "vision/marker_tracker.hpp"
@@ -12,6 +13,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 
 using namespace tandem;
@@ -40,6 +42,30 @@ TEST_CASE("image codec: GRAY8 and MJPEG round trip") {
   const cv::Mat jpg = camera::decode_image(camera::encode_image(img, 1, image_t::MJPEG, 95), &err);
   REQUIRE(err.empty());
   CHECK(jpg.size() == img.size());
+}
+
+TEST_CASE("media module: found beside the executable and used for JPEG, a missing one an error naming it") {
+  // the programs do not load OpenCV's videoio and imgcodecs at start (ctest startup_libraries
+  // checks that); this module brings them when a video or a JPEG is first needed
+  const std::string path = camera::media_module_path();
+  if (!std::getenv("TANDEM_MEDIA_MODULE")) {
+    CHECK_THAT(path, Catch::Matchers::EndsWith("/tandem_media.so"));
+    CHECK(std::ifstream(path).good());
+  }
+  const camera::Media& m = camera::load_media_module(path);
+  cv::Mat img(32, 48, CV_8U, cv::Scalar(90));
+  std::vector<uint8_t> jpeg;
+  REQUIRE(m.encode(".jpg", img, jpeg, {cv::IMWRITE_JPEG_QUALITY, 90}));
+  CHECK(jpeg.size() > 4);
+  CHECK(m.decode(jpeg, cv::IMREAD_GRAYSCALE).size() == img.size());
+  CHECK(&camera::media() == &m);  // one instance, whichever way it was reached
+  CHECK_FALSE(m.video_input()->is_opened());
+  try {
+    camera::load_media_module("/nonexistent/tandem_media.so");
+    FAIL("a missing module loaded");
+  } catch (const std::runtime_error& e) {
+    CHECK_THAT(e.what(), Contains("/nonexistent/tandem_media.so") && Contains("TANDEM_MEDIA_MODULE"));
+  }
 }
 
 TEST_CASE("image codec: truncated MJPEG and size fields that disagree are rejected with a reason") {

@@ -1,7 +1,7 @@
 #include "frame_grabber.hpp"
 
 #include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
+#include <opencv2/videoio.hpp>  // the CAP_ constants only: the capture is media()'s
 
 #include <sys/eventfd.h>
 #include <sys/stat.h>
@@ -62,17 +62,17 @@ void FrameGrabber::set_error(const std::string& why, bool lost) {
   signal();
 }
 
-bool FrameGrabber::open_device(cv::VideoCapture& cap) {
+bool FrameGrabber::open_device(VideoInput& cap) {
   // a device path goes to V4L2 directly (OpenCV would try GStreamer first); a file to any backend
   const bool v4l2 = s_.device.rfind("/dev/", 0) == 0;
   // a path that is not there is not handed to OpenCV: for a file it would probe every backend on
   // every retry (GStreamer among them, which leaks a little each time)
   struct stat st {};
   if (::stat(s_.device.c_str(), &st) != 0) return false;
-  if (!(v4l2 ? cap.open(s_.device, cv::CAP_V4L2) : cap.open(s_.device))) return false;
+  if (!cap.open(s_.device, v4l2 ? cv::CAP_V4L2 : cv::CAP_ANY)) return false;
   if (!s_.fourcc.empty()) {
     const std::string f = s_.fourcc + "    ";
-    cap.set(cv::CAP_PROP_FOURCC, cv::VideoWriter::fourcc(f[0], f[1], f[2], f[3]));
+    cap.set(cv::CAP_PROP_FOURCC, fourcc(f[0], f[1], f[2], f[3]));
   }
   if (s_.width > 0) cap.set(cv::CAP_PROP_FRAME_WIDTH, s_.width);
   if (s_.height > 0) cap.set(cv::CAP_PROP_FRAME_HEIGHT, s_.height);
@@ -96,10 +96,17 @@ bool FrameGrabber::open_device(cv::VideoCapture& cap) {
 }
 
 void FrameGrabber::run() {
-  cv::VideoCapture cap;
+  std::unique_ptr<VideoInput> input;
+  try {
+    input = media().video_input();
+  } catch (const std::exception& e) {
+    set_error(e.what(), false);  // STATUS says why; nothing to retry until the module is there
+    return;
+  }
+  VideoInput& cap = *input;
   cv::Mat frame, gray;
   while (!stop_) {
-    if (!cap.isOpened()) {
+    if (!cap.is_opened()) {
       if (!open_device(cap)) {
         set_error("cannot open " + s_.device, false);
         std::unique_lock<std::mutex> lock(mu_);

@@ -6,8 +6,9 @@
 // again every `reopen_s`, so a camera plugged back in resumes by itself.
 #include <tandem/time.hpp>
 
+#include "media.hpp"
+
 #include <opencv2/core.hpp>
-#include <opencv2/videoio.hpp>
 
 #include <atomic>
 #include <condition_variable>
@@ -56,7 +57,7 @@ class FrameGrabber {
 
  private:
   void run();
-  bool open_device(cv::VideoCapture& cap);
+  bool open_device(VideoInput& cap);
   void signal();
   void set_error(const std::string& why, bool lost);
 

@@ -1,6 +1,8 @@
 #include "image_codec.hpp"
 
-#include <opencv2/imgcodecs.hpp>
+#include "media.hpp"
+
+#include <opencv2/imgcodecs.hpp>  // the flags only: the codecs are media()'s
 #include <opencv2/imgproc.hpp>
 
 namespace tandem::camera {
@@ -32,7 +34,7 @@ image_t encode_image(const cv::Mat& gray, int64_t utime, int pixelformat, int jp
   m.width = gray.cols;
   m.height = gray.rows;
   m.pixelformat = pixelformat;
-  cv::imencode(".jpg", gray, m.data, {cv::IMWRITE_JPEG_QUALITY, jpeg_quality});
+  media().encode(".jpg", gray, m.data, {cv::IMWRITE_JPEG_QUALITY, jpeg_quality});
   m.row_stride = 0;
   m.size = static_cast<int32_t>(m.data.size());
   return m;
@@ -68,7 +70,7 @@ cv::Mat decode_image(const image_t& m, std::string* error) {
     if (m.data[m.size - 2] != 0xFF || m.data[m.size - 1] != 0xD9) return fail("CAMERA_IMAGE: truncated JPEG");
     cv::Mat gray;
     try {
-      gray = cv::imdecode(m.data, cv::IMREAD_GRAYSCALE);
+      gray = media().decode(m.data, cv::IMREAD_GRAYSCALE);
     } catch (const cv::Exception&) {
       return fail("CAMERA_IMAGE: undecodable JPEG");
     }

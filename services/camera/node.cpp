@@ -13,7 +13,7 @@
 #include <tandem/pose_history.hpp>
 
 #include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
+#include <opencv2/videoio.hpp>  // the CAP_ constants only: the capture is media()'s
 
 #include <optional>
 
@@ -98,8 +98,14 @@ class CameraNode : public Node {
       return;
     }
     if (source_ == "file") {
-      capture_.open(device_);  // a video file: read frame by frame (a read returns at once)
-      if (!capture_.isOpened()) ctx.status().set_state(status_t::ERROR, "cannot open " + device_);
+      // a video file: read frame by frame (a read returns at once)
+      try {
+        capture_ = media().video_input();
+        if (!capture_->open(device_, cv::CAP_ANY)) ctx.status().set_state(status_t::ERROR, "cannot open " + device_);
+      } catch (const std::exception& e) {
+        capture_.reset();
+        ctx.status().set_state(status_t::ERROR, e.what());
+      }
       ctx.every(period_, [this, &ctx](Utime t) { grab(ctx, t); });
       return;
     }
@@ -209,7 +215,8 @@ class CameraNode : public Node {
 
   void grab(NodeContext& ctx, Utime t) {
     cv::Mat frame, gray;
-    if (!capture_.isOpened() || !capture_.read(frame) || frame.empty()) return ctx.status().count("grab_failed");
+    if (!capture_ || !capture_->is_opened() || !capture_->read(frame) || frame.empty())
+      return ctx.status().count("grab_failed");
     if (frame.channels() == 3)
       cv::cvtColor(frame, gray, cv::COLOR_BGR2GRAY);
     else
@@ -224,8 +231,8 @@ class CameraNode : public Node {
   std::vector<Occlusion> occlusions_;
   std::vector<Window> freezes_;
   std::optional<MarkerRenderer> renderer_;
-  cv::VideoCapture capture_;  // source: file
-  GrabberSettings grab_;      // source: device
+  std::unique_ptr<VideoInput> capture_;  // source: file
+  GrabberSettings grab_;                 // source: device
   std::optional<FrameGrabber> grabber_;
   PoseStreamCheck gt_check_{channel::kGroundTruth};
   std::optional<pose_t> gt_;

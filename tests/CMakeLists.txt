@@ -169,7 +169,9 @@ add_test(NAME cli_bash_completion
   ${CMAKE_SOURCE_DIR}/tools/tandem)
 set_tests_properties(cli_bash_completion PROPERTIES ENVIRONMENT "TANDEM_BUILD=${CMAKE_BINARY_DIR}")
 # the programs start without OpenCV's videoio and imgcodecs (the camera loads them on first use)
-add_test(NAME startup_libraries COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/startup_libraries_check.sh ${CMAKE_BINARY_DIR})
+# (every installed program: cmake/Install.cmake lists them)
+add_test(NAME startup_libraries
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/startup_libraries_check.sh ${CMAKE_BINARY_DIR} ${service_programs} ${tool_programs})
 # cmake --install into a scratch prefix, used from outside the checkout, find_package(tandem)
 add_test(NAME install_prefix_used_outside_checkout COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/install_test.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(install_prefix_used_outside_checkout PROPERTIES TIMEOUT 300 LABELS install)

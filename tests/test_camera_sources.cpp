@@ -10,6 +10,7 @@
 #include <tandem/channels.hpp>
 #include <tandem/image_t.hpp>
 #include <tandem/live_host.hpp>
+#include <tandem/log_io.hpp>
 #include <tandem/loop_host.hpp>
 #include <tandem/rng.hpp>
 #include <tandem/status_t.hpp>
@@ -19,6 +20,8 @@
 #include <opencv2/videoio.hpp>
 
 #include <cstdio>
+#include <cstdlib>
+#include <map>
 
 using namespace tandem;
 
@@ -70,6 +73,46 @@ TEST_CASE("camera service, file source: frames of a video are published as CAMER
   host.run_until(1000000 + from_seconds(1.0));
   CHECK(frames == 12);  // every frame of the file, then grab failures are counted
   CHECK(host.status_of("camera")->counter("grab_failed") > 0);
+}
+
+namespace {
+// Runs tools/tandem_sim (a program that links neither videoio nor imgcodecs: ctest
+// startup_libraries) and counts each channel of its log.
+std::map<std::string, int> sim_counts(const std::string& name, const std::string& nodes, const std::string& sets) {
+  const std::string out = test::out_path(name + ".lcm");
+  std::remove(out.c_str());
+  const std::string cmd = std::string(TANDEM_BIN_DIR) + "/tandem_sim --config " + test::sim_profile() +
+                          " --duration 2 --nodes " + nodes + " " + sets + " --out " + out + " > " +
+                          test::out_path(name + ".txt") + " 2>&1";
+  REQUIRE(std::system(cmd.c_str()) == 0);
+  std::map<std::string, int> n;
+  read_log(out, [&](const LogEvent& e) {
+    if (e.channel != channel::kCameraImage) {
+      ++n[e.channel];
+      return;
+    }
+    image_t m;
+    REQUIRE(m.decode(e.data.data(), 0, static_cast<int>(e.data.size())) > 0);
+    ++n[m.pixelformat == image_t::MJPEG ? "CAMERA_IMAGE MJPEG" : "CAMERA_IMAGE other"];
+  });
+  return n;
+}
+}  // namespace
+
+TEST_CASE("video and image module: a program without videoio and imgcodecs reads a video file and JPEG frames") {
+  // the module's own libraries resolve its symbols (-Wl,--no-undefined); here a program that does
+  // not have them loaded uses it for both: the camera's file source, and JPEG encoded by the
+  // camera and decoded by vision
+  CalibrationTarget t;
+  t.dictionary = cv::aruco::DICT_5X5_250;
+  const std::string video = board_video(t, 12, "module_file_source");
+  auto file = sim_counts("module_file_source", "camera",
+                         "--set camera.source=file --set camera.device=" + video + " --set camera.encoding=gray8");
+  CHECK(file["CAMERA_IMAGE other"] == 12);  // every frame of the file
+  auto jpeg = sim_counts("module_jpeg", "sim_world,arm,arm_control,camera,vision", "--set camera.encoding=mjpeg");
+  CHECK(jpeg["CAMERA_IMAGE MJPEG"] == 60);       // 2 s at 30 Hz
+  CHECK(jpeg[channel::kMarkerDetection] == 60);  // every one decoded by vision
+  CHECK(jpeg["CAMERA_IMAGE other"] == 0);
 }
 
 namespace {

@@ -96,19 +96,20 @@ bool FrameGrabber::open_device(VideoInput& cap) {
 }
 
 void FrameGrabber::run() {
-  std::unique_ptr<VideoInput> input;
-  try {
-    input = media().video_input();
-  } catch (const std::exception& e) {
-    set_error(e.what(), false);  // STATUS says why; nothing to retry until the module is there
-    return;
-  }
-  VideoInput& cap = *input;
+  std::unique_ptr<VideoInput> input;  // from the video and image module, once it is loaded
   cv::Mat frame, gray;
   while (!stop_) {
-    if (!cap.is_opened()) {
-      if (!open_device(cap)) {
-        set_error("cannot open " + s_.device, false);
+    if (!input || !input->is_opened()) {
+      std::string why = "cannot open " + s_.device;
+      bool opened = false;
+      try {
+        if (!input) input = media().video_input();
+        opened = open_device(*input);
+      } catch (const std::exception& e) {
+        why = e.what();  // no module: said on STATUS, tried again like a device that is not there
+      }
+      if (!opened) {
+        set_error(why, false);
         std::unique_lock<std::mutex> lock(mu_);
         wake_.wait_for(lock, std::chrono::duration<double>(s_.reopen_s), [this] { return stop_.load(); });
         continue;
@@ -118,6 +119,7 @@ void FrameGrabber::run() {
       health_.error.clear();
       ++health_.opened;
     }
+    VideoInput& cap = *input;
     if (!cap.read(frame) || frame.empty()) {
       // unplugged, a driver error, or a video file at its end: closed, opened again later
       cap.release();

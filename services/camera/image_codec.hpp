@@ -8,14 +8,17 @@
 
 namespace tandem::camera {
 
-// GRAY8 (raw rows) or MJPEG (JPEG stream, quality 1-100).
+// GRAY8 (raw rows) or MJPEG (JPEG stream, quality 1-100). MJPEG needs the video and image module
+// (media.hpp): without it, std::runtime_error saying why (a fault of the installation, not of
+// the image; the hosts report it on STATUS).
 image_t encode_image(const cv::Mat& gray, int64_t utime, int pixelformat, int jpeg_quality);
 // A GRAY8 message of width x height whose pixels are to be written: gray8_pixels() of it.
 image_t gray8_image(int64_t utime, int width, int height);
 // The pixels of a GRAY8 message as an image (shared: no copy).
 cv::Mat gray8_pixels(image_t& m);
 // An 8-bit grey image, or empty with `error` set (sizes that disagree, truncated JPEG, …). A
-// GRAY8 message's image shares its pixels (valid while m is, and unchanged); the others are decoded.
+// GRAY8 message's image shares its pixels (valid while m is, and unchanged); the others are decoded
+// (MJPEG: throws std::runtime_error without the video and image module, as encode_image).
 cv::Mat decode_image(const image_t& m, std::string* error);
 
 }  // namespace tandem::camera

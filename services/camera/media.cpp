@@ -3,6 +3,7 @@
 #include <dlfcn.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <climits>
 #include <cstdlib>
 #include <mutex>
@@ -32,16 +33,34 @@ const Media& load_media_module(const std::string& path) {
                              " (TANDEM_MEDIA_MODULE names another file)");
   }
   using Entry = const Media* (*)();
-  const auto entry = reinterpret_cast<Entry>(::dlsym(handle, "tandem_media_instance"));
-  if (!entry) throw std::runtime_error(path + " is not tandem's video and image module (no tandem_media_instance)");
+  // the interface's version is in the name: a module of another build of tandem is refused, not
+  // called through a different vtable
+  const auto entry = reinterpret_cast<Entry>(::dlsym(handle, "tandem_media_instance_v1"));
+  if (!entry)
+    throw std::runtime_error(path + " is not this tandem's video and image module (no tandem_media_instance_v1)");
   return *entry();
 }
 
 const Media& media() {
+  // A failure is remembered and told again; the module is looked for anew at most every
+  // kRetry (installed meanwhile), not at every frame: a module whose libraries are missing
+  // would otherwise map part of them again 30 times a second on the host's thread.
+  constexpr auto kRetry = std::chrono::seconds(5);
   static std::mutex mu;
-  static const Media* loaded = nullptr;  // set once loaded; a failure is tried again next call
+  static const Media* loaded = nullptr;
+  static std::string failure;
+  static std::chrono::steady_clock::time_point retry_at;
   std::lock_guard<std::mutex> lock(mu);
-  if (!loaded) loaded = &load_media_module(media_module_path());
+  if (loaded) return *loaded;
+  const auto now = std::chrono::steady_clock::now();
+  if (!failure.empty() && now < retry_at) throw std::runtime_error(failure);
+  try {
+    loaded = &load_media_module(media_module_path());
+  } catch (const std::exception& e) {
+    failure = e.what();
+    retry_at = now + kRetry;
+    throw;
+  }
   return *loaded;
 }
 

@@ -37,11 +37,14 @@ class Media {
 };
 
 // The module, loaded by the first call (thread-safe; it stays loaded). Throws std::runtime_error
-// naming the file and the loader's reason when it cannot be loaded.
+// naming the file and the loader's reason when it cannot be loaded; calls within 5 s of a failure
+// throw the same, later ones look for the module again.
 const Media& media();
-// Where media() looks: $TANDEM_MEDIA_MODULE, else tandem_media.so in the executable's folder.
+// Where media() looks: $TANDEM_MEDIA_MODULE (a path: a bare name would be searched for on the
+// library path), else tandem_media.so in the executable's folder.
 std::string media_module_path();
-// The module at `path` (what media() does, without keeping it); throws as media() does.
+// The module at `path` (what media() does, without keeping it or a failure); throws as media() does.
+// Changing the interface above means renaming the module's entry (tandem_media_instance_v1).
 const Media& load_media_module(const std::string& path);
 
 // The four characters of a video format as OpenCV's int (cv::VideoWriter::fourcc, without videoio).

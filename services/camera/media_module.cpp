@@ -35,7 +35,8 @@ class CvMedia final : public Media {
 }  // namespace
 }  // namespace tandem::camera
 
-extern "C" __attribute__((visibility("default"))) const tandem::camera::Media* tandem_media_instance() {
+// _v1: media.hpp's interface; a change to it changes the name (media.cpp looks for this one)
+extern "C" __attribute__((visibility("default"))) const tandem::camera::Media* tandem_media_instance_v1() {
   static const tandem::camera::CvMedia instance;
   return &instance;
 }

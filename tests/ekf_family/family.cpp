@@ -119,10 +119,10 @@ ScenarioResult run_scenario(const Scenario& sc, const ekf::EkfParams& ekf_params
     if (has) {
       e_ekf.push_back(err.norm());
       if (t >= next_nees_t) {
+        const Eigen::Matrix2d P = ekf.covariance().topLeftCorner<2, 2>();
         const double known = nees_options.oracle_colour_bias ? sc.spec.bias_sigma : 0.0;
-        const Eigen::Matrix2d P =
-            Eigen::Matrix2d(ekf.covariance().topLeftCorner<2, 2>()) + known * known * Eigen::Matrix2d::Identity();
-        nees_sum += err.dot(P.ldlt().solve(err));
+        const Eigen::Matrix2d P_nees = P + known * known * Eigen::Matrix2d::Identity();
+        nees_sum += err.dot(P_nees.ldlt().solve(err));
         ++r.nees_n;
         // the error whitened by the filter's own covariance, for its autocorrelation at the spacing
         const Eigen::Vector2d w = Eigen::Matrix2d(P.llt().matrixL()).triangularView<Eigen::Lower>().solve(err);

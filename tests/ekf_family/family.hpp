@@ -42,7 +42,8 @@ bool nominal(const ScenarioSpec& s, double t);
 struct NeesOptions {
   // NEES against the filter's position covariance plus the scenario's drawn coloured-bias
   // variance (bias_sigma^2 per axis): what a filter told the size of the bias no fix shows would
-  // report. It bounds what any filter without that knowledge can score.
+  // report: how much of the NEES misses that bias accounts for. (The autocorrelation printed
+  // beside stays that of the error whitened by the filter's own covariance.)
   bool oracle_colour_bias = false;
 };
 

@@ -90,6 +90,15 @@ class CameraNode : public Node {
 
   void start(NodeContext& ctx) override {
     ctx.advertise(channel::kCameraImage);
+    if (format_ == image_t::MJPEG) {
+      // the JPEG encoder is the video and image module's: loaded now, so that its ~0.1 s is not
+      // the first frame's (a missing module: ERROR now, then each frame's failure on STATUS)
+      try {
+        media();
+      } catch (const std::exception& e) {
+        ctx.status().set_state(status_t::ERROR, e.what());
+      }
+    }
     if (source_ == "device") {
       // the reader thread blocks on the camera, never the host: frames come in through the fd seam
       grabber_.emplace(grab_);

@@ -12,6 +12,7 @@
 #include <opencv2/aruco.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -66,6 +67,38 @@ TEST_CASE("media module: found beside the executable and used for JPEG, a missin
   } catch (const std::runtime_error& e) {
     CHECK_THAT(e.what(), Contains("/nonexistent/tandem_media.so") && Contains("TANDEM_MEDIA_MODULE"));
   }
+}
+
+TEST_CASE("image codec: a JPEG's declared size is read from its frame header before it is decoded") {
+  cv::Mat img(48, 64, CV_8U, cv::Scalar(100));
+  const image_t jpg = camera::encode_image(img, 1, image_t::MJPEG, 90);
+  const auto size = camera::jpeg_frame_size(jpg.data.data(), jpg.data.size());
+  REQUIRE(size);
+  CHECK(size->first == 64);
+  CHECK(size->second == 48);
+  // the header claims 16000 x 16000 px: refused on the header, nothing decoded (no 256 MB frame)
+  image_t huge = jpg;
+  size_t at = 0;  // the baseline or extended frame header OpenCV's encoder writes (FF C0 / FF C1)
+  for (size_t k = 2; k + 1 < huge.data.size() && !at; ++k)
+    if (huge.data[k] == 0xFF && (huge.data[k + 1] == 0xC0 || huge.data[k + 1] == 0xC1)) at = k;
+  REQUIRE(at > 0);
+  for (size_t k : {at + 5, at + 7}) {
+    huge.data[k] = 16000 >> 8;
+    huge.data[k + 1] = 16000 & 255;
+  }
+  std::string err;
+  CHECK(camera::decode_image(huge, &err).empty());
+  CHECK_THAT(err, Contains("disagrees"));
+  CHECK(camera::jpeg_frame_size(huge.data.data(), huge.data.size())->first == 16000);  // what the header says
+  // no frame header before the scan, a cut segment, not a JPEG at all
+  image_t no_sof = jpg;
+  no_sof.data[at + 1] = 0xC4;  // now a (broken) table segment: the scan comes first
+  CHECK_FALSE(camera::jpeg_frame_size(no_sof.data.data(), no_sof.data.size()));
+  CHECK(camera::decode_image(no_sof, &err).empty());
+  CHECK_THAT(err, Contains("frame header"));
+  CHECK_FALSE(camera::jpeg_frame_size(jpg.data.data(), at + 6));
+  const uint8_t not_jpeg[] = {0x89, 'P', 'N', 'G', 0, 0, 0, 0};
+  CHECK_FALSE(camera::jpeg_frame_size(not_jpeg, sizeof not_jpeg));
 }
 
 TEST_CASE("image codec: truncated MJPEG and size fields that disagree are rejected with a reason") {

@@ -5,7 +5,38 @@
 #include <opencv2/imgcodecs.hpp>  // the flags only: the codecs are media()'s
 #include <opencv2/imgproc.hpp>
 
+#include <optional>
+#include <utility>
+
 namespace tandem::camera {
+
+std::optional<std::pair<int, int>> jpeg_frame_size(const uint8_t* d, size_t n) {
+  if (n < 4 || d[0] != 0xFF || d[1] != 0xD8) return std::nullopt;
+  size_t i = 2;  // after SOI: segments FF <marker> [length, 2 bytes, including itself] <payload>
+  while (i + 4 <= n) {
+    if (d[i] != 0xFF) return std::nullopt;
+    const uint8_t marker = d[i + 1];
+    if (marker == 0xFF) {  // a fill byte
+      ++i;
+      continue;
+    }
+    if (marker == 0x01 || (marker >= 0xD0 && marker <= 0xD8)) {  // TEM, RSTn, SOI: no length
+      i += 2;
+      continue;
+    }
+    if (marker == 0xDA || marker == 0xD9) return std::nullopt;  // a scan or the end before any frame header
+    const size_t len = (static_cast<size_t>(d[i + 2]) << 8) | d[i + 3];
+    if (len < 2 || i + 2 + len > n) return std::nullopt;
+    // SOF0-15 but DHT (C4), JPG (C8) and DAC (CC): precision, height, width, components
+    if (marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 && marker != 0xCC) {
+      if (len < 8) return std::nullopt;
+      const int height = (d[i + 5] << 8) | d[i + 6], width = (d[i + 7] << 8) | d[i + 8];
+      return std::make_pair(width, height);
+    }
+    i += 2 + len;
+  }
+  return std::nullopt;
+}
 
 image_t gray8_image(int64_t utime, int width, int height) {
   image_t m{};
@@ -68,6 +99,12 @@ cv::Mat decode_image(const image_t& m, std::string* error) {
     // a JPEG stream starts with SOI (FFD8) and ends with EOI (FFD9); a truncated one does not
     if (m.size < 4 || m.data[0] != 0xFF || m.data[1] != 0xD8) return fail("CAMERA_IMAGE: not a JPEG stream");
     if (m.data[m.size - 2] != 0xFF || m.data[m.size - 1] != 0xD9) return fail("CAMERA_IMAGE: truncated JPEG");
+    // the size the stream declares, before OpenCV allocates for it: a few bytes claiming 16000 x
+    // 16000 px would otherwise cost 256 MB a frame
+    const auto declared = jpeg_frame_size(m.data.data(), m.data.size());
+    if (!declared) return fail("CAMERA_IMAGE: JPEG without a frame header");
+    if (declared->first != m.width || declared->second != m.height)
+      return fail("CAMERA_IMAGE: JPEG size disagrees with width/height");
     cv::Mat gray;
     try {
       gray = media().decode(m.data, cv::IMREAD_GRAYSCALE);

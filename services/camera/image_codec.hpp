@@ -4,7 +4,11 @@
 
 #include <opencv2/core.hpp>
 
+#include <cstddef>
+#include <cstdint>
+#include <optional>
 #include <string>
+#include <utility>
 
 namespace tandem::camera {
 
@@ -20,5 +24,8 @@ cv::Mat gray8_pixels(image_t& m);
 // GRAY8 message's image shares its pixels (valid while m is, and unchanged); the others are decoded
 // (MJPEG: throws std::runtime_error without the video and image module, as encode_image).
 cv::Mat decode_image(const image_t& m, std::string* error);
+// The width and height a JPEG stream's frame header (SOFn) declares, read from its segments
+// before any decoding; nullopt if there is none before the first scan, or the stream is cut.
+std::optional<std::pair<int, int>> jpeg_frame_size(const uint8_t* data, size_t size);
 
 }  // namespace tandem::camera

@@ -2,14 +2,14 @@
 # run_fuzzers.sh BUILD_DIR SECONDS [TARGET...] — builds the libFuzzer targets with clang (address and
 # undefined sanitizers) into BUILD_DIR/fuzz and runs each for SECONDS, seeded from the committed
 # log and profile and Marvelmind frames of every decoded code (the issue's test vector among them).
-# TARGETs (decode, log_reader, config, marvelmind, ur_rtde) run only those, e.g. a long run of one:
+# TARGETs (decode, log_reader, config, marvelmind, ur_rtde, image) run only those, e.g. a long run of one:
 #   tests/fuzz/run_fuzzers.sh build 400 marvelmind
 # Exit non-zero on a finding. Prints the executions per target.
 set -euo pipefail
 BUILD="$(cd "$1" && pwd)" SECS="$2"
 shift 2
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(decode log_reader config marvelmind ur_rtde)
+[ ${#targets[@]} -gt 0 ] || targets=(decode log_reader config marvelmind ur_rtde image)
 ROOT="$(cd "$(dirname "$0")/../.." && pwd)"
 CXX="$(command -v clang++-14 || command -v clang++ || true)"
 [ -n "$CXX" ] || { echo "run_fuzzers: clang++ not found (Debian: clang-14)"; exit 1; }
@@ -17,12 +17,15 @@ OUT="$BUILD/fuzz"
 mkdir -p "$OUT"
 flags=(-std=c++17 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -fno-strict-aliasing
   -I"$ROOT/common/include" -I"$ROOT/services" -I"$BUILD/lcmtypes/cpp" -I/usr/include/eigen3 $(pkg-config --cflags lcm))
-build() {  # name sources... (links lcm and yaml-cpp)
+build() {  # name sources... [-- more compiler and linker arguments] (links lcm and yaml-cpp)
   local name="$1"; shift
-  local deps=("$@" "$ROOT/common/include") s
-  for s in "$@"; do [ -f "${s%.cpp}.hpp" ] && deps+=("${s%.cpp}.hpp"); done  # a source's own header
+  local sources=() extra=() s
+  while [ $# -gt 0 ] && [ "$1" != -- ]; do sources+=("$1"); shift; done
+  [ $# -gt 0 ] && shift && extra=("$@")
+  local deps=("${sources[@]}" "$ROOT/common/include")
+  for s in "${sources[@]}"; do [ -f "${s%.cpp}.hpp" ] && deps+=("${s%.cpp}.hpp"); done  # a source's own header
   if [ ! -x "$OUT/$name" ] || [ -n "$(find "${deps[@]}" -newer "$OUT/$name" -print -quit)" ]; then
-    "$CXX" "${flags[@]}" "$@" -o "$OUT/$name" $(pkg-config --libs lcm) -lyaml-cpp
+    "$CXX" "${flags[@]}" "${sources[@]}" -o "$OUT/$name" "${extra[@]}" $(pkg-config --libs lcm) -lyaml-cpp
   fi
 }
 build fuzz_decode "$ROOT/tests/fuzz/fuzz_decode.cpp"
@@ -32,10 +35,14 @@ build fuzz_marvelmind "$ROOT/tests/fuzz/fuzz_marvelmind.cpp" "$ROOT/services/ult
   "$ROOT/services/ultrasonic/marvelmind_source.cpp"
 build fuzz_ur_rtde "$ROOT/tests/fuzz/fuzz_ur_rtde.cpp" "$ROOT/services/arm/ur_rtde_protocol.cpp" \
   "$ROOT/services/arm/ur_rtde_client.cpp"
+build fuzz_image "$ROOT/tests/fuzz/fuzz_image.cpp" "$ROOT/services/camera/image_codec.cpp" \
+  "$ROOT/services/camera/media.cpp" -- $(pkg-config --cflags opencv4) -lopencv_core -lopencv_imgproc -ldl
+# JPEG through OpenCV's decoder: the build's video and image module (not sanitized itself)
+export TANDEM_MEDIA_MODULE="$BUILD/bin/tandem_media.so"
 
 # seeds: a few events of the live log (each message as a decode input), the log's head, the profile
 seeds="$OUT/seeds"
-rm -rf "$seeds" && mkdir -p "$seeds/decode" "$seeds/log" "$seeds/config" "$seeds/marvelmind" "$seeds/ur_rtde"
+rm -rf "$seeds" && mkdir -p "$seeds/decode" "$seeds/log" "$seeds/config" "$seeds/marvelmind" "$seeds/ur_rtde" "$seeds/image"
 head -c 20000 "$ROOT/logs/dynamic_live.lcm" >"$seeds/log/head.lcm"
 cp "$ROOT/deploy/profiles/sim.yaml" "$seeds/config/"
 # the issue's 0x0011 test vector (after the fuzzer's chunking byte), alone and twice with noise
@@ -77,6 +84,30 @@ for name, f in frames.items():
     open(f'{sys.argv[1]}/{name}', 'wb').write(b'\x05' + f)
 open(f'{sys.argv[1]}/all_codes', 'wb').write(b'\x11' + b''.join(frames.values()))
 PY
+# CAMERA_IMAGE: GRAY8 and RGB8 from fields (the odd first byte), and a simulated camera's JPEG
+# frame as it comes off the bus (a 1 s simulation with camera.encoding=mjpeg)
+python3 - "$seeds/image" <<'PY'
+import struct, sys
+def fields(fmt_index, w, h, stride, data):
+    return bytes([1 | fmt_index << 1]) + struct.pack('<HHH', w, h, stride) + b'\x00' + data
+open(f'{sys.argv[1]}/gray8', 'wb').write(fields(0, 8, 4, 8, bytes(range(32))))
+open(f'{sys.argv[1]}/rgb8', 'wb').write(fields(1, 4, 2, 12, bytes(range(24))))
+PY
+if "$BUILD/bin/tandem_sim" --config "$ROOT/deploy/profiles/sim.yaml" --duration 0.2 --nodes sim_world,arm,camera \
+  --set camera.encoding=mjpeg --out "$seeds/jpeg.lcm" >/dev/null 2>&1; then
+  python3 - "$seeds/jpeg.lcm" "$seeds/image" <<'PY'
+import struct, sys
+data = open(sys.argv[1], 'rb').read()
+pos = 0
+while pos + 28 <= len(data):
+    magic, num, ts, chlen, dlen = struct.unpack('>IqqII', data[pos:pos + 28])
+    if data[pos + 28:pos + 28 + chlen] == b'CAMERA_IMAGE':
+        open(f'{sys.argv[2]}/mjpeg', 'wb').write(b'\x00' + data[pos + 28 + chlen:pos + 28 + chlen + dlen])
+        break
+    pos += 28 + chlen + dlen
+PY
+  rm -f "$seeds/jpeg.lcm"
+fi
 python3 - "$ROOT/logs/dynamic_live.lcm" "$seeds/decode" <<'PY'
 import struct, sys
 data = open(sys.argv[1], 'rb').read()

@@ -86,10 +86,15 @@ TEST_CASE("image codec: a JPEG's declared size is read from its frame header bef
     huge.data[k] = 16000 >> 8;
     huge.data[k + 1] = 16000 & 255;
   }
+  const auto declared = camera::jpeg_frame_size(huge.data.data(), huge.data.size());
+  REQUIRE(declared);
+  CHECK(declared->first == 16000);
   std::string err;
   CHECK(camera::decode_image(huge, &err).empty());
-  CHECK_THAT(err, Contains("disagrees"));
-  CHECK(camera::jpeg_frame_size(huge.data.data(), huge.data.size())->first == 16000);  // what the header says
+  CHECK_THAT(err, Contains("frame header declares 16000x16000, the message 64x48"));  // before decoding
+  huge.width = huge.height = 16000;  // the message agreeing does not make it decodable
+  CHECK(camera::decode_image(huge, &err).empty());
+  CHECK_THAT(err, Contains("JPEG larger than 16777216 px"));
   // no frame header before the scan, a cut segment, not a JPEG at all
   image_t no_sof = jpg;
   no_sof.data[at + 1] = 0xC4;  // now a (broken) table segment: the scan comes first
@@ -124,7 +129,7 @@ TEST_CASE("image codec: truncated MJPEG and size fields that disagree are reject
   image_t wrong = camera::encode_image(img, 1, image_t::MJPEG, 90);
   wrong.width = 32;
   CHECK(camera::decode_image(wrong, &err).empty());
-  CHECK_THAT(err, Contains("disagrees"));
+  CHECK_THAT(err, Contains("frame header declares 64x48, the message 32x48"));
 }
 
 TEST_CASE("calibration files: ROS ost.yaml and OpenCV YAML read the same, bad files are named errors") {

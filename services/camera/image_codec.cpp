@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <optional>
+#include <string>
 #include <utility>
 
 namespace tandem::camera {
@@ -99,12 +100,17 @@ cv::Mat decode_image(const image_t& m, std::string* error) {
     // a JPEG stream starts with SOI (FFD8) and ends with EOI (FFD9); a truncated one does not
     if (m.size < 4 || m.data[0] != 0xFF || m.data[1] != 0xD8) return fail("CAMERA_IMAGE: not a JPEG stream");
     if (m.data[m.size - 2] != 0xFF || m.data[m.size - 1] != 0xD9) return fail("CAMERA_IMAGE: truncated JPEG");
-    // the size the stream declares, before OpenCV allocates for it: a few bytes claiming 16000 x
-    // 16000 px would otherwise cost 256 MB a frame
+    // OpenCV allocates the frame its header declares before it reads any scan data: a 3 KB
+    // stream claiming 16000 x 16000 px would cost 256 MB a frame. So the header is read first and
+    // must agree with the message, and the frame be at most kMaxJpegPixels.
     const auto declared = jpeg_frame_size(m.data.data(), m.data.size());
     if (!declared) return fail("CAMERA_IMAGE: JPEG without a frame header");
     if (declared->first != m.width || declared->second != m.height)
-      return fail("CAMERA_IMAGE: JPEG size disagrees with width/height");
+      return fail("CAMERA_IMAGE: JPEG frame header declares " + std::to_string(declared->first) + "x" +
+                  std::to_string(declared->second) + ", the message " + std::to_string(m.width) + "x" +
+                  std::to_string(m.height));
+    if (static_cast<int64_t>(m.width) * m.height > kMaxJpegPixels)
+      return fail("CAMERA_IMAGE: JPEG larger than " + std::to_string(kMaxJpegPixels) + " px");
     cv::Mat gray;
     try {
       gray = media().decode(m.data, cv::IMREAD_GRAYSCALE);

@@ -24,6 +24,9 @@ cv::Mat gray8_pixels(image_t& m);
 // GRAY8 message's image shares its pixels (valid while m is, and unchanged); the others are decoded
 // (MJPEG: throws std::runtime_error without the video and image module, as encode_image).
 cv::Mat decode_image(const image_t& m, std::string* error);
+// The largest JPEG frame decode_image decodes (4096 x 4096 px, 16 MB grey; a 4K camera is 8.3 M):
+// its pixels are allocated before the stream is read, so a few bytes can ask for any size.
+inline constexpr int64_t kMaxJpegPixels = int64_t{4096} * 4096;
 // The width and height a JPEG stream's frame header (SOFn) declares, read from its segments
 // before any decoding; nullopt if there is none before the first scan, or the stream is cut.
 std::optional<std::pair<int, int>> jpeg_frame_size(const uint8_t* data, size_t size);

@@ -4,8 +4,8 @@
 //   odd:  fields from the next 7 bytes (width, height, row_stride, pixel format from the first
 //         byte's other bits) and the remainder as the data, so the fuzzer reaches the GRAY8, RGB8
 //         and JPEG checks without having to build an LCM message.
-// An image that comes out is read whole (a GRAY8 one shares the message's bytes: a stride or
-// height beyond them is an ASan finding). JPEG goes through OpenCV's decoder when
+// An image that comes out is read whole, row by row with memcpy (a GRAY8 one shares the
+// message's bytes: a stride or height beyond them is an ASan finding). JPEG goes through OpenCV's decoder when
 // TANDEM_MEDIA_MODULE names the video and image module (run_fuzzers.sh sets it), else its load
 // failure is the expected exception. A crash, a sanitizer report or a huge allocation (a header
 // that declares a giant frame) is a finding.
@@ -16,8 +16,10 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size < 1) return 0;
@@ -38,10 +40,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   std::string error;
   try {
     const cv::Mat img = tandem::camera::decode_image(m, &error);
-    if (!img.empty()) {
-      volatile double s = cv::sum(img)[0];  // every pixel read
-      (void)s;
-    }
+    // every pixel read here, in instrumented code (OpenCV's own loops are not): a row beyond the
+    // message's bytes is ASan's finding in the memcpy
+    std::vector<uint8_t> row(static_cast<size_t>(img.cols) * img.elemSize());
+    for (int r = 0; r < img.rows; ++r) std::memcpy(row.data(), img.ptr(r), row.size());
   } catch (const std::runtime_error&) {  // no video and image module: JPEG not decodable here
   }
   return 0;

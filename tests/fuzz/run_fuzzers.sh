@@ -39,6 +39,7 @@ build fuzz_image "$ROOT/tests/fuzz/fuzz_image.cpp" "$ROOT/services/camera/image_
   "$ROOT/services/camera/media.cpp" -- $(pkg-config --cflags opencv4) -lopencv_core -lopencv_imgproc -ldl
 # JPEG through OpenCV's decoder: the build's video and image module (not sanitized itself)
 export TANDEM_MEDIA_MODULE="$BUILD/bin/tandem_media.so"
+[ -f "$TANDEM_MEDIA_MODULE" ] || { echo "run_fuzzers: $TANDEM_MEDIA_MODULE missing (build the project first)"; exit 1; }
 
 # seeds: a few events of the live log (each message as a decode input), the log's head, the profile
 seeds="$OUT/seeds"
@@ -85,7 +86,7 @@ for name, f in frames.items():
 open(f'{sys.argv[1]}/all_codes', 'wb').write(b'\x11' + b''.join(frames.values()))
 PY
 # CAMERA_IMAGE: GRAY8 and RGB8 from fields (the odd first byte), and a simulated camera's JPEG
-# frame as it comes off the bus (a 1 s simulation with camera.encoding=mjpeg)
+# frame as it comes off the bus (0.2 s simulated with camera.encoding=mjpeg)
 python3 - "$seeds/image" <<'PY'
 import struct, sys
 def fields(fmt_index, w, h, stride, data):
@@ -102,7 +103,15 @@ pos = 0
 while pos + 28 <= len(data):
     magic, num, ts, chlen, dlen = struct.unpack('>IqqII', data[pos:pos + 28])
     if data[pos + 28:pos + 28 + chlen] == b'CAMERA_IMAGE':
-        open(f'{sys.argv[2]}/mjpeg', 'wb').write(b'\x00' + data[pos + 28 + chlen:pos + 28 + chlen + dlen])
+        msg = bytearray(data[pos + 28 + chlen:pos + 28 + chlen + dlen])
+        open(f'{sys.argv[2]}/mjpeg', 'wb').write(b'\x00' + msg)
+        # the same frame with its header and the message's width and height claiming 16000 x 16000
+        # (hash 8, utime 8, then width and height; the header's size at FF C0 + 5)
+        msg[16:24] = struct.pack('>ii', 16000, 16000)
+        sof = msg.find(b'\xff\xc0', 44)
+        if sof > 0:
+            msg[sof + 5:sof + 9] = struct.pack('>HH', 16000, 16000)
+            open(f'{sys.argv[2]}/mjpeg_huge', 'wb').write(b'\x00' + msg)
         break
     pos += 28 + chlen + dlen
 PY
@@ -129,8 +138,12 @@ total=0
 for t in "${targets[@]}"; do
   dir="$seeds/${t%_reader}"
   log="$OUT/fuzz_$t.log"
-  # a fixed seed: the smoke run in ctest is the same every time (FUZZ_SEED=0 explores at random)
-  if ! "$OUT/fuzz_$t" -seed="${FUZZ_SEED:-1}" -max_total_time="$SECS" -rss_limit_mb=512 -malloc_limit_mb=256 -print_final_stats=1 \
+  # a fixed seed: the smoke run in ctest is the same every time (FUZZ_SEED=0 explores at random).
+  # image: ASan's quarantine of freed frames (300 kB each) would hold 256 MB; 32 MB keeps its
+  # peak well under the RSS limit (446 MB before, against 512)
+  asan="${ASAN_OPTIONS:-}"
+  [ "$t" != image ] || asan="quarantine_size_mb=32${asan:+:$asan}"
+  if ! ASAN_OPTIONS="$asan" "$OUT/fuzz_$t" -seed="${FUZZ_SEED:-1}" -max_total_time="$SECS" -rss_limit_mb=512 -malloc_limit_mb=256 -print_final_stats=1 \
     -artifact_prefix="$OUT/crash_${t}_" "$dir" >"$log" 2>&1; then
     echo "run_fuzzers: fuzz_$t found a problem:"; tail -30 "$log"; exit 1
   fi

@@ -107,14 +107,7 @@ class CameraNode : public Node {
       return;
     }
     if (source_ == "file") {
-      // a video file: read frame by frame (a read returns at once)
-      try {
-        capture_ = media().video_input();
-        if (!capture_->open(device_, cv::CAP_ANY)) ctx.status().set_state(status_t::ERROR, "cannot open " + device_);
-      } catch (const std::exception& e) {
-        capture_.reset();
-        ctx.status().set_state(status_t::ERROR, e.what());
-      }
+      open_file(ctx);
       ctx.every(period_, [this, &ctx](Utime t) { grab(ctx, t); });
       return;
     }
@@ -222,8 +215,22 @@ class CameraNode : public Node {
     ctx.status().set_state(fault.empty() ? status_t::OK : state, fault);
   }
 
+  // The video file, read frame by frame (a read returns at once). Without the video and image
+  // module there is no capture: grab() asks again (media() looks for the module at most every
+  // 5 s), so a module installed meanwhile starts the frames.
+  void open_file(NodeContext& ctx) {
+    try {
+      capture_ = media().video_input();
+      if (!capture_->open(device_, cv::CAP_ANY)) ctx.status().set_state(status_t::ERROR, "cannot open " + device_);
+    } catch (const std::exception& e) {
+      capture_.reset();
+      ctx.status().set_state(status_t::ERROR, e.what());
+    }
+  }
+
   void grab(NodeContext& ctx, Utime t) {
     cv::Mat frame, gray;
+    if (!capture_) open_file(ctx);
     if (!capture_ || !capture_->is_opened() || !capture_->read(frame) || frame.empty())
       return ctx.status().count("grab_failed");
     if (frame.channels() == 3)

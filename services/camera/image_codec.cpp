@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <utility>
 
@@ -66,7 +67,10 @@ image_t encode_image(const cv::Mat& gray, int64_t utime, int pixelformat, int jp
   m.width = gray.cols;
   m.height = gray.rows;
   m.pixelformat = pixelformat;
-  media().encode(".jpg", gray, m.data, {cv::IMWRITE_JPEG_QUALITY, jpeg_quality});
+  // a failed encoding is not published as an empty stream: the caller's host reports it
+  if (!media().encode(".jpg", gray, m.data, {cv::IMWRITE_JPEG_QUALITY, jpeg_quality}) || m.data.empty())
+    throw std::runtime_error("JPEG encoding of a " + std::to_string(gray.cols) + "x" + std::to_string(gray.rows) +
+                             " frame failed");
   m.row_stride = 0;
   m.size = static_cast<int32_t>(m.data.size());
   return m;

@@ -13,8 +13,8 @@
 namespace tandem::camera {
 
 // GRAY8 (raw rows) or MJPEG (JPEG stream, quality 1-100). MJPEG needs the video and image module
-// (media.hpp): without it, std::runtime_error saying why (a fault of the installation, not of
-// the image; the hosts report it on STATUS).
+// (media.hpp): without it, or if the encoder fails, std::runtime_error saying why (a fault of the
+// installation, not of the image; the hosts report it on STATUS).
 image_t encode_image(const cv::Mat& gray, int64_t utime, int pixelformat, int jpeg_quality);
 // A GRAY8 message of width x height whose pixels are to be written: gray8_pixels() of it.
 image_t gray8_image(int64_t utime, int width, int height);

@@ -196,3 +196,38 @@ TEST_CASE("scenario family: a restart mid-run (stored calibration, the robot dri
   CHECK(s.worst_median < 0.02);
   CHECK(s.worst_max < 0.06);
 }
+
+TEST_CASE(
+    "scenario family: the no-side-slip constraint is learned from the fixes, with the IMU mounted turned or not") {
+  // off by default; switched on, it must help a differential-drive robot whatever the IMU's
+  // mounting, and never be applied to a robot whose IMU's forward axis is not its direction of
+  // travel (an IMU turned by 90 degrees: the fit's slope is out of range)
+  const auto on = profile_params({"ekf.no_side_slip.enabled=true"});
+  auto with_mount = [&](const ekf::EkfParams& p, double mount_yaw, int* verified) {
+    std::vector<ScenarioResult> out;
+    for (uint64_t seed = 1; seed <= 30; ++seed) {
+      ScenarioSpec spec = draw_spec(seed);
+      spec.mount_yaw = mount_yaw;
+      out.push_back(run_scenario(generate(spec), p));
+      if (verified && out.back().side_slip_verified) ++*verified;
+    }
+    return summarise(out);
+  };
+  const auto off = with_mount(profile_params(), 0, nullptr);
+  int v0 = 0, v03 = 0, v90 = 0;
+  const auto straight = with_mount(on, 0, &v0);
+  const auto turned = with_mount(on, 0.3, &v03);
+  const auto sideways = with_mount(on, M_PI / 2, &v90);
+  const auto sideways_off = with_mount(profile_params(), M_PI / 2, nullptr);
+  std::printf(
+      "no side slip, 30 scenarios, median EKF/raw: off %.3f; on, IMU mounted straight %.3f (verified in %d), turned "
+      "0.3 rad %.3f (%d), turned 90 deg %.3f (%d; off %.3f)\n",
+      off.ratio_raw_median, straight.ratio_raw_median, v0, turned.ratio_raw_median, v03, sideways.ratio_raw_median, v90,
+      sideways_off.ratio_raw_median);
+  CHECK(v0 >= 20);
+  CHECK(v03 >= 20);
+  CHECK(v90 == 0);
+  CHECK(straight.ratio_raw_median < off.ratio_raw_median);
+  CHECK(turned.ratio_raw_median < off.ratio_raw_median);
+  CHECK(sideways.ratio_raw_median == Approx(sideways_off.ratio_raw_median).margin(1e-12));  // never applied
+}

@@ -879,3 +879,60 @@ TEST_CASE("a gentle start below the stillness test's acceleration ends the stand
   CHECK(c.still_releases >= 1);
   CHECK(worst < 0.02);
 }
+
+namespace {
+// Fixes (5 mm noise, 4 Hz) of a robot driving at 0.1 m/s: arcs of radius 0.4 m for 12 s, then
+// 8 s straight, again and again. Its direction of travel is `travel_minus_imu` left of the
+// IMU's forward axis; a holonomic base's IMU heading turns on its own instead.
+struct SlipDrive {
+  double travel_minus_imu = 0;
+  bool holonomic = false;
+};
+void drive(ekf::SideSlipCheck& check, const SlipDrive& d, double from_s, double to_s) {
+  Rng rng(7 + static_cast<uint64_t>(from_s));
+  const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * 0.005 * 0.005;
+  Eigen::Vector2d p(0, 0);
+  double psi = 0;
+  const double dt = 0.25;
+  for (double t = 0; t < to_s; t += dt) {
+    const double w = std::fmod(t, 20.0) < 12.0 ? 0.25 : 0.0;  // rad/s
+    p += 0.1 * dt * Eigen::Vector2d(std::cos(psi + 0.5 * w * dt), std::sin(psi + 0.5 * w * dt));
+    psi += w * dt;
+    if (t < from_s) continue;
+    const Eigen::Vector2d z = p + Eigen::Vector2d(rng.normal(0.005), rng.normal(0.005));
+    const double imu_psi = d.holonomic ? 0.7 * std::sin(0.3 * t) : psi - d.travel_minus_imu;
+    const Eigen::Vector2d fwd(std::cos(imu_psi), std::sin(imu_psi)), lat(-fwd.y(), fwd.x());
+    check.add(from_seconds(1 + t), z, R, fwd, lat, d.holonomic ? 0.21 * std::cos(0.3 * t) : w);
+  }
+}
+ekf::SideSlipCheck driven(const SlipDrive& d, double seconds) {
+  ekf::SideSlipCheck check({});
+  drive(check, d, 0, seconds);
+  return check;
+}
+}  // namespace
+
+TEST_CASE("no-side-slip check: learns the IMU's mounting from the fixes, refuses a robot that slides") {
+  const auto straight = driven({}, 60);
+  CHECK(straight.verified());
+  CHECK(straight.model().slope == Approx(0).margin(0.03));
+  CHECK(straight.pairs() > 100);
+
+  // the IMU turned by 0.2 rad on the robot: the travel is 0.2 rad left of its forward axis
+  const auto turned = driven({0.2, false}, 60);
+  CHECK(turned.verified());
+  CHECK(turned.model().slope == Approx(std::tan(0.2)).margin(0.03));
+
+  // turned by 90 degrees: no mounting of |slope| <= 0.5 explains it
+  CHECK_FALSE(driven({M_PI / 2, false}, 60).verified());
+  // a holonomic base whose heading turns on its own
+  CHECK_FALSE(driven({0, true}, 60).verified());
+
+  // verified, then the robot is pushed sideways (its heading turned away from its travel): withdrawn
+  ekf::SideSlipCheck later({});
+  drive(later, {}, 0, 40);
+  REQUIRE(later.verified());
+  drive(later, {0.6, false}, 40, 60);
+  CHECK_FALSE(later.verified());
+  CHECK(later.withdrawals() == 1);
+}

@@ -55,7 +55,7 @@ void propagate_covariance(Eigen::Matrix<double, 7, 7>& P, double dt, double h, c
   P.block<3, 4>(4, 0) = P.block<4, 3>(0, 4).transpose();
 }
 
-EkfFilter::EkfFilter(const EkfParams& p) : p_(p), reacq_(p.gate), starter_(p.track_start) {
+EkfFilter::EkfFilter(const EkfParams& p) : p_(p), reacq_(p.gate), slip_(p.side_slip), starter_(p.track_start) {
   yaw_offset_q_ = quat_from_yaw(-p_.yaw_offset);
   R_ = R0_ = Eigen::Matrix2d::Identity() * p_.r_sigma * p_.r_sigma;
   bias_var0_ = p_.bias_sigma_fallback * p_.bias_sigma_fallback;
@@ -128,6 +128,47 @@ void EkfFilter::correct_still(VecN& x, MatN& P) const {
   MatN IKH = MatN::Identity();
   IKH.middleCols<2>(2) -= K;
   P = IKH * P * IKH.transpose() + K * Rv * K.transpose();
+}
+
+namespace {
+// the IMU's forward and lateral axes in U: M's columns turned by the yaw error (cos, sin)
+struct ImuAxes {
+  Eigen::Vector2d fwd, lat;
+};
+ImuAxes imu_axes(const Eigen::Matrix2d& M, double cs, double sn) {
+  Eigen::Matrix2d Rz;
+  Rz << cs, -sn, sn, cs;
+  return {(Rz * M.col(0)).normalized(), (Rz * M.col(1)).normalized()};
+}
+}  // namespace
+
+double EkfFilter::lateral_variance(const VecN& x, const Eigen::Matrix2d& M, double rate, const SideSlipModel& m) const {
+  const ImuAxes ax = imu_axes(M, std::cos(x[6]), std::sin(x[6]));
+  const Eigen::Vector2d phi(ax.fwd.dot(x.segment<2>(2)), rate);
+  // the mounting's error is the same in every update, not white: counted once per second's
+  // worth of updates (the correlation of a fit that moves slowly), not once per update
+  const double per_second = 1.0 / std::max(1e-3, p_.lateral_every * dt_imu_);
+  return p_.side_slip.sigma * p_.side_slip.sigma + per_second * phi.dot(m.cov * phi);
+}
+
+void EkfFilter::correct_lateral(VecN& x, MatN& P, const Eigen::Matrix2d& M, double rate, const SideSlipModel& m,
+                                double var) const {
+  // h = (lat - slope fwd)' v - lever rate; d/ddpsi turns both axes: (J lat - slope J fwd)' v
+  if (M.col(1).norm() < 0.5) return;  // no orientation to constrain with (a bridged gap)
+  const ImuAxes ax = imu_axes(M, std::cos(x[6]), std::sin(x[6]));
+  const Eigen::Vector2d n = ax.lat - m.slope * ax.fwd;
+  const Eigen::Vector2d dn(-n.y(), n.x());
+  Eigen::Matrix<double, 1, N> H = Eigen::Matrix<double, 1, N>::Zero();
+  H(2) = n.x();
+  H(3) = n.y();
+  if (p_.estimate_yaw) H(6) = dn.dot(x.segment<2>(2));
+  const double u = n.dot(x.segment<2>(2)) - m.lever * rate;
+  const Eigen::Matrix<double, N, 1> PHt = P * H.transpose();
+  const double S = H.dot(PHt) + var;
+  const Eigen::Matrix<double, N, 1> K = PHt / S;
+  x -= K * u;
+  MatN IKH = MatN::Identity() - K * H;
+  P = IKH * P * IKH.transpose() + K * var * K.transpose();
 }
 
 void EkfFilter::release_still() {
@@ -481,8 +522,22 @@ bool EkfFilter::on_imu(const ImuSample& s) {
       last_still_ = s.utime;
     }
   }
+  const double rate = s.gyro_body.z() - gyro_bias_.z();
+  if (dt > 0 && dt <= p_.max_imu_gap_s) dt_imu_ += 0.01 * (dt - dt_imu_);  // the IMU's period, smoothed
+  last_M_ = M;
+  last_rate_ = rate;
+  double lateral_var = 0;
+  if (p_.lateral && slip_.verified() && !still && ++lateral_count_ >= p_.lateral_every && M.col(1).norm() > 0.5) {
+    lateral_count_ = 0;
+    lateral_var = lateral_variance(x_, M, rate, slip_.model());
+    correct_lateral(x_, P_, M, rate, slip_.model(), lateral_var);
+    ++c_.side_slip_updates;
+  }
   if (!p_.latency_compensation) return true;
   remember(s.utime, c, M, x_, P_, still);
+  history_.back().lateral_var = lateral_var;
+  history_.back().lateral_model = slip_.model();
+  history_.back().rate = rate;
   const Utime horizon = s.utime - from_seconds(p_.history_s);
   // keep the newest entry at or before the horizon: a fix measured there can still be applied
   while (history_.size() > 1 && history_[1].utime <= horizon) history_.pop_front();
@@ -500,11 +555,30 @@ void EkfFilter::remember(Utime t, const Eigen::Vector2d& c, const Eigen::Matrix2
   e.x = x;
   e.P = P;
   e.still = still;
+  e.lateral_var = 0;
+  e.rate = 0;
   e.widen = 0;
 }
 
-void EkfFilter::accept(const Fix& f) {
+void EkfFilter::accept(const Fix& f, const Eigen::Matrix2d& M, double rate) {
   ++c_.accepted;
+  if (p_.lateral && M.col(1).norm() > 0.5) {
+    {
+      const ImuAxes ax = imu_axes(M, std::cos(x_[6]), std::sin(x_[6]));
+      const bool was = slip_.verified();
+      slip_.add(f.utime, f.z, R_, ax.fwd, ax.lat, rate);
+      if (was && !slip_.verified()) {
+        // the constraint held the velocity to the body's axis: it gets room again (as on a re-run)
+        const double w = p_.initial_velocity_sigma * p_.initial_velocity_sigma;
+        P_.block<2, 2>(2, 2) += Eigen::Matrix2d::Identity() * w;
+        if (!history_.empty()) {
+          history_.back().widen += w;
+          history_.back().P = P_;
+        }
+        ++c_.side_slip_withdrawals;
+      }
+    }
+  }
   rejected_in_row_ = 0;
   reacq_.clear();
   last_accepted_ = LastAccepted{f.utime, f.z};
@@ -574,6 +648,7 @@ FixVerdict EkfFilter::rejected(const Fix& f) {
     gate_log_.clear();
     ++c_.reacquisitions;
     reacq_.clear();
+    slip_.break_track();
     last_accepted_ = LastAccepted{f.utime, f.z};
     return FixVerdict::Reacquired;
   }
@@ -611,7 +686,7 @@ FixVerdict EkfFilter::apply_now(const Fix& f) {
     history_.back().P = P_;
   }
   applied_.push_back(f);
-  accept(f);
+  accept(f, last_M_, last_rate_);
   return FixVerdict::Accepted;
 }
 
@@ -630,6 +705,8 @@ FixVerdict EkfFilter::apply_late(const Fix& f) {
   MatN P = history_[k].P;
   Utime t = history_[k].utime;
   const Entry& next = k + 1 < history_.size() ? history_[k + 1] : history_[k];
+  const Eigen::Matrix2d next_M = next.M;  // the orientation at the fix's time
+  const double next_rate = next.rate;
   predict(x, P, to_seconds(f.utime - t), next.c, next.M);
   if (!gate(x, P, f)) return rejected(f);
   correct(x, P, f.z);
@@ -651,6 +728,7 @@ FixVerdict EkfFilter::apply_late(const Fix& f) {
     }
     predict(x, P, to_seconds(e.utime - t), e.c, e.M);
     if (e.still) correct_still(x, P);
+    if (e.lateral_var > 0) correct_lateral(x, P, e.M, e.rate, e.lateral_model, e.lateral_var);
     if (e.widen > 0) P.block<2, 2>(2, 2) += Eigen::Matrix2d::Identity() * e.widen;
     t = e.utime;
     e.x = x;
@@ -661,7 +739,7 @@ FixVerdict EkfFilter::apply_late(const Fix& f) {
   auto pos =
       std::upper_bound(applied_.begin(), applied_.end(), f.utime, [](Utime u, const Fix& g) { return u < g.utime; });
   applied_.insert(pos, f);
-  accept(f);
+  accept(f, next_M, next_rate);
   return FixVerdict::Accepted;
 }
 
@@ -714,7 +792,8 @@ FixVerdict EkfFilter::start_from_fixes(const Fix& f) {
     remember(line->utime, Eigen::Vector2d::Zero(), Eigen::Matrix2d::Zero(), x_line, P_at_line, false);
     remember(t_, Eigen::Vector2d::Zero(), Eigen::Matrix2d::Zero(), x_, P_, false);
   }
-  accept(f);
+  slip_.break_track();
+  accept(f, Eigen::Matrix2d::Zero(), 0);
   return FixVerdict::Initialised;
 }
 

@@ -13,6 +13,7 @@
 // compensation by re-propagating a short history. Pure and deterministic: every input carries
 // its utime.
 #include "outlier_gate.hpp"
+#include "side_slip.hpp"
 #include "track_start.hpp"
 
 #include <tandem/time.hpp>
@@ -161,6 +162,13 @@ struct EkfParams {
   double zupt_release_nis = 9.21;  // chi^2, 2 dof, p = 0.99
   double zupt_release_s = 1.0;
   double zupt_hold_s = 2.0;
+  // no side slip: a wheeled robot does not slide sideways, so the IMU's lateral velocity (its
+  // orientation turned by the yaw error state) less what its mounting on the robot gives is a
+  // measurement of zero every `lateral_every` IMU samples — once the fixes have shown that the
+  // robot moves so and how the IMU sits (SideSlipCheck), and only while they keep showing it
+  bool lateral = false;    // off by default: see the README (EKF, no side slip) for what it gives and where it does not
+  int lateral_every = 10;  // IMU samples
+  SideSlipParams side_slip;
   GateParams gate;
   // a start from fixes alone (a restart while the robot drives): a few agreeing on one line
   TrackStartParams track_start;
@@ -189,8 +197,10 @@ enum class Phase { Calibrating, Running, DeadReckoning };
 struct Counters {
   int32_t accepted = 0, rejected_outlier = 0, rejected_stale = 0, rejected_late = 0, reacquisitions = 0;
   int64_t imu_gaps = 0, calibration_restarts = 0, calibrations_restored = 0, inflations = 0, model_resets = 0;
-  int64_t still_updates = 0;   // zero-velocity updates (IMU samples)
-  int64_t still_releases = 0;  // stands the fixes contradicted
+  int64_t still_updates = 0;          // zero-velocity updates (IMU samples)
+  int64_t still_releases = 0;         // stands the fixes contradicted
+  int64_t side_slip_updates = 0;      // no-side-slip measurements applied
+  int64_t side_slip_withdrawals = 0;  // times the fixes stopped bearing the constraint out
   bool calibration_fallback = false;
 };
 
@@ -241,6 +251,9 @@ class EkfFilter {
   const VecN& full_state() const { return x_; }
   const MatN& full_covariance() const { return P_; }
   const Counters& counters() const { return c_; }
+  // the no-side-slip constraint: whether the fixes bear it out (and it is applied), and their mean chi^2
+  bool side_slip_verified() const { return p_.lateral && slip_.verified(); }
+  double side_slip_nis() const { return slip_.mean_nis(); }
   // accelerometer bias, body frame (m/s^2): x, y as estimated now, z from calibration
   Eigen::Vector3d bias() const { return Eigen::Vector3d(x_[4], x_[5], bias_z_); }
   // rad, estimated error of the IMU's yaw: U's yaw of the body = IMU yaw + this
@@ -274,7 +287,11 @@ class EkfFilter {
     VecN x;
     MatN P;
     bool still = false;  // a zero-velocity update was applied here (again on a re-run)
-    double widen = 0;    // (m/s)^2 added to the velocity's variance here (again on a re-run)
+    // a no-side-slip update was applied here with this variance ((m/s)^2) and mounting (again on a re-run)
+    double lateral_var = 0;
+    SideSlipModel lateral_model;
+    double rate = 0;   // rad/s, the IMU's yaw rate (gyro bias removed)
+    double widen = 0;  // (m/s)^2 added to the velocity's variance here (again on a re-run)
   };
   void calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g);
   // still: the window ran up to now, so the robot stands (its velocity is known to still_velocity_sigma)
@@ -295,6 +312,12 @@ class EkfFilter {
   Eigen::Vector2d predict(VecN& x, MatN& P, double dt, const Eigen::Vector2d& c, const Eigen::Matrix2d& M) const;
   void correct(VecN& x, MatN& P, const Eigen::Vector2d& z) const;
   void correct_still(VecN& x, MatN& P) const;  // velocity measured zero
+  // the IMU's lateral velocity, less what the mounting gives (m.slope * forward + m.lever * rate),
+  // measured zero with variance var; axes from M (body -> U, horizontal) turned by the yaw error
+  void correct_lateral(VecN& x, MatN& P, const Eigen::Matrix2d& M, double rate, const SideSlipModel& m,
+                       double var) const;
+  // the variance of that measurement now: the constraint's own and the mounting's uncertainty
+  double lateral_variance(const VecN& x, const Eigen::Matrix2d& M, double rate, const SideSlipModel& m) const;
   bool standing(const Eigen::Vector2d& a, double yaw_rate);
   // appends a history entry (the state after the control c, M over (previous entry, t])
   void remember(Utime t, const Eigen::Vector2d& c, const Eigen::Matrix2d& M, const VecN& x, const MatN& P, bool still);
@@ -309,7 +332,8 @@ class EkfFilter {
   FixVerdict apply_now(const Fix& f);
   FixVerdict apply_late(const Fix& f);
   FixVerdict rejected(const Fix& f);
-  void accept(const Fix& f);
+  // M: the body -> U rotation's horizontal block at the fix's time, rate its yaw rate
+  void accept(const Fix& f, const Eigen::Matrix2d& M, double rate);
   bool is_repeat(const Fix& f) const;
 
   EkfParams p_;
@@ -352,8 +376,13 @@ class EkfFilter {
   std::deque<Fix> applied_;                              // accepted fixes inside the history window
   Eigen::Vector2d r_running_ = Eigen::Vector2d::Zero();  // per axis, mean of y^2 - (H P H') (bounded terms)
   int64_t adapted_fixes_ = 0;
-  std::deque<bool> gate_log_;                                  // recent gate decisions (true = accepted)
-  int rejected_in_row_ = 0;                                    // gated fixes rejected since the last accepted one
+  std::deque<bool> gate_log_;  // recent gate decisions (true = accepted)
+  int rejected_in_row_ = 0;    // gated fixes rejected since the last accepted one
+  int lateral_count_ = 0;      // IMU samples since the last lateral update
+  SideSlipCheck slip_;
+  Eigen::Matrix2d last_M_ = Eigen::Matrix2d::Identity();       // of the newest IMU sample
+  double last_rate_ = 0;                                       // rad/s, of the newest IMU sample
+  double dt_imu_ = 0.005;                                      // s, the IMU's sample period (smoothed)
   Eigen::Vector2d calibrated_bias_ = Eigen::Vector2d::Zero();  // m/s^2, body: the calibration's (or stored) bias
   TrackStarter starter_;
   // zero-velocity detection: sums over the last zupt_window samples of acceleration (U) and yaw rate

@@ -200,6 +200,22 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
       zv.number("release_s", 0, 60, {"s", "how soon after the last update such a fix ends the stand"}, 1.0);
   p.zupt_hold_s = zv.number("hold_s", 0, 600, {"s", "no zero-velocity update for this long after a release"}, 2.0);
   zv.finish();
+  Config ls = c.section("no_side_slip",
+                        "A wheeled robot does not slide sideways: once the fixes show that it moves so, and how the "
+                        "IMU is mounted on it (turned, ahead of the wheels' axis), its lateral velocity is a "
+                        "measurement.");
+  p.lateral = ls.boolean("enabled", "apply the no-side-slip measurement once the fixes bear it out", false);
+  p.lateral_every =
+      static_cast<int>(ls.integer("every", 1, 10000, {"samples", "IMU samples between two such measurements"}, 10));
+  p.side_slip.sigma =
+      ls.number("sigma_mps", 0.0001, 1, {"m/s", "what the constraint leaves: wheel slip, a bumpy floor"}, 0.005);
+  p.side_slip.windows = static_cast<int>(ls.integer(
+      "check_pairs", 2, 1000, {"pairs", "fix pairs ~1 s apart whose lateral motion the check averages"}, 30));
+  p.side_slip.on_nis =
+      ls.number("on_nis", 0.1, 100, {"1", "their mean chi^2 (1 dof) at or below this: the constraint is applied"}, 2.0);
+  p.side_slip.off_nis = ls.number("off_nis", 0.1, 100, {"1", "above this: the constraint is withdrawn"}, 4.0);
+  ls.finish();
+  ls.check(p.side_slip.on_nis < p.side_slip.off_nis, "on_nis", "must be below off_nis");
   p.latency_compensation =
       c.boolean("latency_compensation", "apply a late fix at its own time and re-predict to now", true);
   p.history_s = c.number("history_s", 0.01, 10, {"s", "IMU history kept for late fixes"}, 1.0);
@@ -386,6 +402,9 @@ class EkfNode : public Node {
     st.set("covariance_inflations", c.inflations);
     st.set("zero_velocity_updates", c.still_updates);
     st.set("zero_velocity_releases", c.still_releases);
+    st.set("side_slip_updates", c.side_slip_updates);
+    st.set("side_slip_withdrawals", c.side_slip_withdrawals);
+    st.set("side_slip_verified", filter_.side_slip_verified() ? 1 : 0);
     const Eigen::Vector3d b = filter_.bias();
     st.set("bias_x_um_s2", std::lround(b.x() * 1e6));
     st.set("bias_y_um_s2", std::lround(b.y() * 1e6));

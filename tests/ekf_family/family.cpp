@@ -146,6 +146,7 @@ ScenarioResult run_scenario(const Scenario& sc, const ekf::EkfParams& ekf_params
   r.nis = r.nis_n ? nis_sum / r.nis_n : std::nan("");
   r.nees_bounds = chi2_mean_bounds(2, r.nees_n);
   r.nis_bounds = chi2_mean_bounds(2, r.nis_n);
+  r.side_slip_verified = ekf.side_slip_verified();
   return r;
 }
 

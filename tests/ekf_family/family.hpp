@@ -31,6 +31,7 @@ struct ScenarioResult {
   // sums for the autocorrelation of the whitened error w = L^-1 e (P = L L') between
   // consecutive NEES samples: sum w_k . w_k-1 and sum (|w_k|^2 + |w_k-1|^2) / 2
   double acf_num = 0, acf_den = 0;
+  bool side_slip_verified = false;  // at the end: the no-side-slip constraint borne out by the fixes (and applied)
   double good_acceptance() const { return good_fixes ? static_cast<double>(good_accepted) / good_fixes : 1.0; }
   bool consistent() const { return nees_bounds.holds(nees) && nis_bounds.holds(nis); }
 };

@@ -88,6 +88,7 @@ int main(int argc, char** argv) {
   std::string config = std::string(TANDEM_SOURCE_DIR) + "/deploy/profiles/sim.yaml", csv_path, log_path;
   std::vector<std::string> sets;
   bool verbose = false, white_only = false, ideal_imu = false;
+  double lever_m = 0, mount_yaw = 0;
   NeesOptions nees_options;
   app.add_option("--first-seed", first, "seed of the first scenario")->capture_default_str();
   app.add_option("--count", count, "number of scenarios (seeds first-seed, first-seed+1, ...)")
@@ -108,6 +109,13 @@ int main(int argc, char** argv) {
   app.add_flag("--oracle-colour-bias", nees_options.oracle_colour_bias,
                "NEES against the filter's covariance plus each scenario's drawn coloured-bias variance: what knowing "
                "the size of the bias no fix shows would give (a diagnostic of the check, not of the filter)");
+  app.add_option("--lever", lever_m,
+                 "m: the IMU and the hedgehog this far ahead of the wheels' axis in every scenario (they slide "
+                 "sideways in turns)")
+      ->check(CLI::Range(-1.0, 1.0));
+  app.add_option("--mount-yaw", mount_yaw,
+                 "rad: the IMU's x axis turned this far from the robot's forward direction in every scenario")
+      ->check(CLI::Range(-M_PI, M_PI));
   tandem::cli::parse(app, argc, argv);
 
   try {
@@ -129,6 +137,8 @@ int main(int argc, char** argv) {
       const uint64_t seed = first + static_cast<uint64_t>(i);
       ScenarioSpec spec = draw_spec(seed);
       if (white_only) spec = spec.without_invisible_errors();
+      spec.lever_m = lever_m;
+      spec.mount_yaw = mount_yaw;
       if (ideal_imu) {
         spec.accel_noise = spec.accel_bias_walk = spec.tilt_rad = spec.yaw_noise = spec.yaw_drift = 0;
         spec.gyro_noise = 0;

@@ -254,6 +254,11 @@ Scenario generate(const ScenarioSpec& sp) {
     const double k = curvature.at(st);
     const Eigen::Vector2d tan(std::cos(st.psi), std::sin(st.psi)), nor(-tan.y(), tan.x());
     g[static_cast<size_t>(i)] = {st.p, v * tan, dv * tan + v * v * k * nor, st.psi, v * k};
+    if (sp.lever_m != 0) {  // the tracked point ahead of the axis: it slides sideways in a turn
+      Grid& x = g[static_cast<size_t>(i)];
+      x.p += sp.lever_m * tan;
+      x.v += sp.lever_m * x.rate * nor;
+    }
     // exact arc over the step at constant speed and curvature
     const double dpsi = v * k * kStep, mid = st.psi + 0.5 * dpsi;
     st.p += v * kStep * Eigen::Vector2d(std::cos(mid), std::sin(mid));
@@ -262,6 +267,15 @@ Scenario generate(const ScenarioSpec& sp) {
     if (next_kidnap < sp.kidnaps.size() && t + kStep > sp.kidnaps[next_kidnap].time_s)
       st.p += sp.kidnaps[next_kidnap++].jump;  // picked up and put down elsewhere
   }
+  if (sp.lever_m != 0)  // the point's acceleration, from its velocity (centripetal and turn-rate terms)
+    for (int i = 1; i < steps; ++i) {
+      auto& x = g[static_cast<size_t>(i)];
+      const double v = speed_at(sp, i * kStep),
+                   dv = (speed_at(sp, i * kStep + 1e-4) - speed_at(sp, i * kStep - 1e-4)) / 2e-4;
+      const Eigen::Vector2d tan(std::cos(x.psi), std::sin(x.psi)), nor(-tan.y(), tan.x());
+      const double alpha = (g[static_cast<size_t>(i) + 1].rate - g[static_cast<size_t>(i) - 1].rate) / (2 * kStep);
+      x.a = dv * tan + v * x.rate * nor + sp.lever_m * (alpha * nor - x.rate * x.rate * tan);
+    }
   auto truth_at = [&](double t) {  // linear between grid points
     const double u = std::clamp(t / kStep, 0.0, static_cast<double>(steps));
     const size_t i = std::min(static_cast<size_t>(u), static_cast<size_t>(steps - 1));
@@ -282,7 +296,7 @@ Scenario generate(const ScenarioSpec& sp) {
   for (int i = 0; i <= steps; i += per) {
     const Grid& x = g[static_cast<size_t>(i)];
     const double t = i * kStep;
-    const Eigen::Matrix3d Rz = Eigen::AngleAxisd(x.psi, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    const Eigen::Matrix3d Rz = Eigen::AngleAxisd(x.psi + sp.mount_yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     const Eigen::Vector3d f_body =
         tilt.transpose() * (Rz.transpose() * Eigen::Vector3d(x.a.x(), x.a.y(), 0) + Eigen::Vector3d(0, 0, gravity));
     for (int k = 0; k < 3; ++k) bias[k] += sp.accel_bias_walk * std::sqrt(dt_imu) * rng.normal(1.0);
@@ -292,7 +306,8 @@ Scenario generate(const ScenarioSpec& sp) {
                    Eigen::Vector3d(rng.normal(sp.accel_noise), rng.normal(sp.accel_noise), rng.normal(sp.accel_noise));
     s.gyro_body = Eigen::Vector3d(rng.normal(sp.gyro_noise), rng.normal(sp.gyro_noise),
                                   x.rate + sp.gyro_bias + rng.normal(sp.gyro_noise));
-    if (sp.has_orientation) s.orientation = quat_from_yaw(x.psi + sp.yaw_drift * t + rng.normal(sp.yaw_noise));
+    if (sp.has_orientation)
+      s.orientation = quat_from_yaw(x.psi + sp.mount_yaw + sp.yaw_drift * t + rng.normal(sp.yaw_noise));
     sc.imu.push_back(s);
     sc.truth.push_back({s.utime, x.p, x.v});
   }

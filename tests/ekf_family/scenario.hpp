@@ -52,6 +52,11 @@ struct ScenarioSpec {
   double tilt_axis = 0;                          // rad
   double gyro_bias = 0.002, gyro_noise = 0.002;  // rad/s
   bool has_orientation = true;
+  // where the IMU and the hedgehog sit on the robot (not drawn: 0 unless a test sets them):
+  // this far ahead of the wheels' axis, where a differential-drive robot does not slide
+  // sideways, and the IMU's x axis turned by mount_yaw from the robot's forward direction
+  double lever_m = 0;                            // m
+  double mount_yaw = 0;                          // rad
   double yaw_noise = 0.002, yaw_drift = 0.0005;  // rad per sample, rad/s
   // ultrasonic
   double fix_rate_hz = 3.65;

@@ -203,6 +203,7 @@ TEST_CASE(
   // mounting, and never be applied to a robot whose IMU's forward axis is not its direction of
   // travel (an IMU turned by 90 degrees: the fit's slope is out of range)
   const auto on = profile_params({"ekf.no_side_slip.enabled=true"});
+  const auto off = [] { return profile_params(); };
   auto with_mount = [&](const ekf::EkfParams& p, double mount_yaw, int* verified) {
     std::vector<ScenarioResult> out;
     for (uint64_t seed = 1; seed <= 30; ++seed) {
@@ -213,21 +214,50 @@ TEST_CASE(
     }
     return summarise(out);
   };
-  const auto off = with_mount(profile_params(), 0, nullptr);
+  const auto without = with_mount(off(), 0, nullptr);
   int v0 = 0, v03 = 0, v90 = 0;
   const auto straight = with_mount(on, 0, &v0);
   const auto turned = with_mount(on, 0.3, &v03);
   const auto sideways = with_mount(on, M_PI / 2, &v90);
-  const auto sideways_off = with_mount(profile_params(), M_PI / 2, nullptr);
+  const auto sideways_off = with_mount(off(), M_PI / 2, nullptr);
   std::printf(
       "no side slip, 30 scenarios, median EKF/raw: off %.3f; on, IMU mounted straight %.3f (verified in %d), turned "
       "0.3 rad %.3f (%d), turned 90 deg %.3f (%d; off %.3f)\n",
-      off.ratio_raw_median, straight.ratio_raw_median, v0, turned.ratio_raw_median, v03, sideways.ratio_raw_median, v90,
-      sideways_off.ratio_raw_median);
+      without.ratio_raw_median, straight.ratio_raw_median, v0, turned.ratio_raw_median, v03, sideways.ratio_raw_median,
+      v90, sideways_off.ratio_raw_median);
   CHECK(v0 >= 20);
   CHECK(v03 >= 20);
   CHECK(v90 == 0);
-  CHECK(straight.ratio_raw_median < off.ratio_raw_median);
-  CHECK(turned.ratio_raw_median < off.ratio_raw_median);
+  CHECK(straight.ratio_raw_median < without.ratio_raw_median);
+  CHECK(turned.ratio_raw_median < without.ratio_raw_median);
   CHECK(sideways.ratio_raw_median == Approx(sideways_off.ratio_raw_median).margin(1e-12));  // never applied
+}
+
+TEST_CASE("scenario family: an IMU knocked askew mid-run suspends the no-side-slip constraint at a bounded cost") {
+  // verified while the IMU sat straight, then turned by 0.4 rad halfway (the robot now moves 0.4
+  // rad off the IMU's axis). The check and the filter's suspensions must stop relying on the old
+  // mounting; the error until they do is the constraint's price (why it is off by default): it
+  // must stay bounded — a version that let adapted R and the yaw error state swallow the slide
+  // ran 8.5x raw ultrasonic here
+  auto run = [](const ekf::EkfParams& p, int* not_applied) {
+    std::vector<ScenarioResult> out;
+    for (uint64_t seed = 1; seed <= 30; ++seed) {
+      ScenarioSpec spec = draw_spec(seed);
+      spec.remount_s = 0.5 * spec.duration_s;
+      spec.remount_yaw = 0.4;
+      out.push_back(run_scenario(generate(spec), p));
+      if (not_applied && !out.back().side_slip_verified) ++*not_applied;
+    }
+    return summarise(out);
+  };
+  int not_applied = 0;
+  const auto on = run(profile_params({"ekf.no_side_slip.enabled=true"}), &not_applied);
+  const auto off = run(profile_params(), nullptr);
+  std::printf(
+      "IMU turned 0.4 rad halfway, 30 scenarios: not applied at the end in %d; median EKF/raw %.3f (off %.3f), worst "
+      "decile %.3f (off %.3f)\n",
+      not_applied, on.ratio_raw_median, off.ratio_raw_median, on.ratio_raw_worst_decile, off.ratio_raw_worst_decile);
+  CHECK(not_applied >= 20);
+  CHECK(on.ratio_raw_median <= 1.15 * off.ratio_raw_median);
+  CHECK(on.ratio_raw_worst_decile <= 1.5 * off.ratio_raw_worst_decile);
 }

@@ -891,18 +891,20 @@ struct SlipDrive {
 void drive(ekf::SideSlipCheck& check, const SlipDrive& d, double from_s, double to_s) {
   Rng rng(7 + static_cast<uint64_t>(from_s));
   const Eigen::Matrix2d R = Eigen::Matrix2d::Identity() * 0.005 * 0.005;
-  Eigen::Vector2d p(0, 0);
-  double psi = 0;
-  const double dt = 0.25;
-  for (double t = 0; t < to_s; t += dt) {
+  Eigen::Vector2d p(0, 0), forward_integral(0, 0);
+  double psi = 0, yaw_integral = 0;
+  const double h = 0.005;  // integration step, s (the IMU's 200 Hz)
+  int n = 0;
+  for (double t = 0; t < to_s; t += h, ++n) {
     const double w = std::fmod(t, 20.0) < 12.0 ? 0.25 : 0.0;  // rad/s
-    p += 0.1 * dt * Eigen::Vector2d(std::cos(psi + 0.5 * w * dt), std::sin(psi + 0.5 * w * dt));
-    psi += w * dt;
-    if (t < from_s) continue;
-    const Eigen::Vector2d z = p + Eigen::Vector2d(rng.normal(0.005), rng.normal(0.005));
+    p += 0.1 * h * Eigen::Vector2d(std::cos(psi + 0.5 * w * h), std::sin(psi + 0.5 * w * h));
+    psi += w * h;
     const double imu_psi = d.holonomic ? 0.7 * std::sin(0.3 * t) : psi - d.travel_minus_imu;
-    const Eigen::Vector2d fwd(std::cos(imu_psi), std::sin(imu_psi)), lat(-fwd.y(), fwd.x());
-    check.add(from_seconds(1 + t), z, R, fwd, lat, d.holonomic ? 0.21 * std::cos(0.3 * t) : w);
+    forward_integral += h * Eigen::Vector2d(std::cos(imu_psi), std::sin(imu_psi));
+    yaw_integral += h * (d.holonomic ? 0.21 * std::cos(0.3 * t) : w);
+    if (t < from_s || n % 50 != 0) continue;  // a fix every 0.25 s
+    const Eigen::Vector2d z = p + Eigen::Vector2d(rng.normal(0.005), rng.normal(0.005));
+    check.add(from_seconds(1 + t), z, R, forward_integral, yaw_integral);
   }
 }
 ekf::SideSlipCheck driven(const SlipDrive& d, double seconds) {

@@ -161,6 +161,13 @@ ekf:
     release_nis: 9.21               # a fix this far off (not an outlier) ends a stand: a start the IMU missed
     release_s: 1.0                  # s after the last update
     hold_s: 2.0                     # s without updates after a release
+  no_side_slip:                     # a wheeled robot does not slide sideways: learned from the fixes, then a measurement
+    enabled: false                  # off: an IMU knocked askew mid-run is caught too late (README, EKF)
+    every: 20                       # IMU samples between two measurements
+    sigma_mps: 0.005                # m/s, what the constraint leaves (wheel slip, a bumpy floor)
+    check_pairs: 30                 # fix pairs ~1 s apart the check averages
+    on_nis: 2.0                     # their mean chi^2 at or below this: applied
+    off_nis: 4.0                    # above this: withdrawn for good
   latency_compensation: true
   history_s: 1.0
   max_imu_gap_s: 0.1

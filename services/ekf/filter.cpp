@@ -131,19 +131,22 @@ void EkfFilter::correct_still(VecN& x, MatN& P) const {
 }
 
 namespace {
-// the IMU's forward and lateral axes in U: M's columns turned by the yaw error (cos, sin)
+// the IMU's forward and lateral axes in U: its orientation (M's columns) turned by the yaw error
+// state. The no-side-slip measurement never moves that state (its H has no yaw column): else a
+// base sliding sideways could be explained by turning the axes the check resolves pairs on.
 struct ImuAxes {
   Eigen::Vector2d fwd, lat;
 };
-ImuAxes imu_axes(const Eigen::Matrix2d& M, double cs, double sn) {
+ImuAxes imu_axes(const Eigen::Matrix2d& M, double yaw_error) {
   Eigen::Matrix2d Rz;
+  const double cs = std::cos(yaw_error), sn = std::sin(yaw_error);
   Rz << cs, -sn, sn, cs;
   return {(Rz * M.col(0)).normalized(), (Rz * M.col(1)).normalized()};
 }
 }  // namespace
 
 double EkfFilter::lateral_variance(const VecN& x, const Eigen::Matrix2d& M, double rate, const SideSlipModel& m) const {
-  const ImuAxes ax = imu_axes(M, std::cos(x[6]), std::sin(x[6]));
+  const ImuAxes ax = imu_axes(M, x[6]);
   const Eigen::Vector2d phi(ax.fwd.dot(x.segment<2>(2)), rate);
   // the mounting's error is the same in every update, not white: counted once per second's
   // worth of updates (the correlation of a fit that moves slowly), not once per update
@@ -153,35 +156,53 @@ double EkfFilter::lateral_variance(const VecN& x, const Eigen::Matrix2d& M, doub
 
 void EkfFilter::correct_lateral(VecN& x, MatN& P, const Eigen::Matrix2d& M, double rate, const SideSlipModel& m,
                                 double var) const {
-  // h = (lat - slope fwd)' v - lever rate; d/ddpsi turns both axes: (J lat - slope J fwd)' v
+  // h = (lat - slope fwd)' v - lever rate: H touches the velocity only
   if (M.col(1).norm() < 0.5) return;  // no orientation to constrain with (a bridged gap)
-  const ImuAxes ax = imu_axes(M, std::cos(x[6]), std::sin(x[6]));
+  const ImuAxes ax = imu_axes(M, x[6]);
   const Eigen::Vector2d n = ax.lat - m.slope * ax.fwd;
-  const Eigen::Vector2d dn(-n.y(), n.x());
-  Eigen::Matrix<double, 1, N> H = Eigen::Matrix<double, 1, N>::Zero();
-  H(2) = n.x();
-  H(3) = n.y();
-  if (p_.estimate_yaw) H(6) = dn.dot(x.segment<2>(2));
   const double u = n.dot(x.segment<2>(2)) - m.lever * rate;
-  const Eigen::Matrix<double, N, 1> PHt = P * H.transpose();
-  const double S = H.dot(PHt) + var;
-  const Eigen::Matrix<double, N, 1> K = PHt / S;
+  const Eigen::Matrix<double, N, 1> PHt = P.middleCols<2>(2) * n;
+  // bounded influence (Huber): a velocity the fixes have pulled far off the constraint is not
+  // pulled back with full weight — the variance grows with the innovation beyond huber_k sigmas
+  const double S0 = n.dot(PHt.segment<2>(2)) + var;
+  const double r = std::abs(u) / std::sqrt(S0);
+  if (r > p_.lateral_huber_k) var *= r / p_.lateral_huber_k;
+  const double S = n.dot(PHt.segment<2>(2)) + var;
+  Eigen::Matrix<double, N, 1> K = PHt / S;
+  // nor the IMU's error states, through their correlation with the velocity: a yaw error or a
+  // bias moved to fit the constraint would turn the very axes the check resolves pairs on, and
+  // hide a constraint gone wrong (a Schmidt update for them; Joseph form keeps P right for any K)
+  K.tail<3>().setZero();
   x -= K * u;
+  Eigen::Matrix<double, 1, N> H = Eigen::Matrix<double, 1, N>::Zero();
+  H.segment<2>(2) = n.transpose();
   MatN IKH = MatN::Identity() - K * H;
   P = IKH * P * IKH.transpose() + K * var * K.transpose();
+}
+
+void EkfFilter::widen_velocity(const Eigen::Matrix2d& W) {
+  P_.block<2, 2>(2, 2) += W;
+  if (!history_.empty()) {
+    Entry& e = history_.back();
+    e.widen = e.widened ? Eigen::Matrix2d(e.widen + W) : W;
+    e.widened = true;
+    e.P = P_;
+  }
+}
+
+void EkfFilter::release_side_slip(double var) {
+  for (size_t i = 0; i < history_.size(); ++i) history_[i].lateral_var = 0;
+  const Eigen::Vector2d lat(-last_forward_.y(), last_forward_.x());
+  widen_velocity(lat.squaredNorm() > 0.25 ? Eigen::Matrix2d(var * lat * lat.transpose())
+                                          : Eigen::Matrix2d(Eigen::Matrix2d::Identity() * var));
 }
 
 void EkfFilter::release_still() {
   // the fixes disagree with a stand: the robot may be moving with a quiet IMU (a gentle start).
   // The velocity gets room again, here and on every re-run (the history keeps it), and the
   // stand's updates are not re-applied when a late fix re-runs the history.
-  const double w = p_.initial_velocity_sigma * p_.initial_velocity_sigma;
-  P_.block<2, 2>(2, 2) += Eigen::Matrix2d::Identity() * w;
   for (size_t i = 0; i < history_.size(); ++i) history_[i].still = false;
-  if (!history_.empty()) {
-    history_.back().widen += w;
-    history_.back().P = P_;
-  }
+  widen_velocity(Eigen::Matrix2d::Identity() * p_.initial_velocity_sigma * p_.initial_velocity_sigma);
   still_window_.clear();
   still_sum_.setZero();
   still_blocked_until_ = t_ + from_seconds(p_.zupt_hold_s);
@@ -524,10 +545,15 @@ bool EkfFilter::on_imu(const ImuSample& s) {
   }
   const double rate = s.gyro_body.z() - gyro_bias_.z();
   if (dt > 0 && dt <= p_.max_imu_gap_s) dt_imu_ += 0.01 * (dt - dt_imu_);  // the IMU's period, smoothed
-  last_M_ = M;
-  last_rate_ = rate;
+  if (p_.lateral) {
+    const Eigen::Vector2d f = M.col(0).norm() > 0.5 ? imu_axes(M, x_[6]).fwd : Eigen::Vector2d::Zero();
+    forward_integral_ += 0.5 * (f + last_forward_) * dt;  // trapezoid: dt lies between the two samples
+    yaw_integral_ += 0.5 * (rate + last_rate_) * dt;
+    last_forward_ = f;
+    last_rate_ = rate;
+  }
   double lateral_var = 0;
-  if (p_.lateral && slip_.verified() && !still && ++lateral_count_ >= p_.lateral_every && M.col(1).norm() > 0.5) {
+  if (p_.lateral && slip_.applicable() && !still && ++lateral_count_ >= p_.lateral_every && M.col(1).norm() > 0.5) {
     lateral_count_ = 0;
     lateral_var = lateral_variance(x_, M, rate, slip_.model());
     correct_lateral(x_, P_, M, rate, slip_.model(), lateral_var);
@@ -538,6 +564,8 @@ bool EkfFilter::on_imu(const ImuSample& s) {
   history_.back().lateral_var = lateral_var;
   history_.back().lateral_model = slip_.model();
   history_.back().rate = rate;
+  history_.back().forward_integral = forward_integral_;
+  history_.back().yaw_integral = yaw_integral_;
   const Utime horizon = s.utime - from_seconds(p_.history_s);
   // keep the newest entry at or before the horizon: a fix measured there can still be applied
   while (history_.size() > 1 && history_[1].utime <= horizon) history_.pop_front();
@@ -557,24 +585,22 @@ void EkfFilter::remember(Utime t, const Eigen::Vector2d& c, const Eigen::Matrix2
   e.still = still;
   e.lateral_var = 0;
   e.rate = 0;
-  e.widen = 0;
+  e.forward_integral = forward_integral_;
+  e.yaw_integral = yaw_integral_;
+  e.widened = false;
 }
 
-void EkfFilter::accept(const Fix& f, const Eigen::Matrix2d& M, double rate) {
+void EkfFilter::accept(const Fix& f, const std::optional<std::pair<Eigen::Vector2d, double>>& integrals) {
   ++c_.accepted;
-  if (p_.lateral && M.col(1).norm() > 0.5) {
+  if (p_.lateral && integrals) {
     {
-      const ImuAxes ax = imu_axes(M, std::cos(x_[6]), std::sin(x_[6]));
       const bool was = slip_.verified();
-      slip_.add(f.utime, f.z, R_, ax.fwd, ax.lat, rate);
+      // with the start-up R: R adapted since may have grown to swallow the very slide the check looks for
+      slip_.add(f.utime, f.z, R0_, integrals->first, integrals->second);
       if (was && !slip_.verified()) {
-        // the constraint held the velocity to the body's axis: it gets room again (as on a re-run)
-        const double w = p_.initial_velocity_sigma * p_.initial_velocity_sigma;
-        P_.block<2, 2>(2, 2) += Eigen::Matrix2d::Identity() * w;
-        if (!history_.empty()) {
-          history_.back().widen += w;
-          history_.back().P = P_;
-        }
+        // the constraint held the velocity to the mounting's axis: it gets the room the check saw
+        // it miss by (the pairs' mean squared lateral residual), here and on every re-run
+        release_side_slip(std::max(slip_.residual_var(), p_.initial_velocity_sigma * p_.initial_velocity_sigma));
         ++c_.side_slip_withdrawals;
       }
     }
@@ -591,6 +617,15 @@ FixVerdict EkfFilter::rejected(const Fix& f) {
   const bool isolated = gate_log_.size() < 2 || gate_log_[gate_log_.size() - 2];
   if (innovation_ && isolated && innovation_->nis <= p_.r_rejected_nis_max) adapt_noise(*innovation_);
   const double fix_sigma = std::sqrt(R_.diagonal().maxCoeff());
+  // fixes turned away in a row while the no-side-slip constraint holds: the filter is off, and the
+  // constraint may be why (an IMU knocked askew) while no accepted fix lets the check see it.
+  // It is suspended until fresh pairs bear it out again, and the velocity gets room.
+  const size_t g = gate_log_.size();
+  if (slip_.applicable() && g >= 3 && !gate_log_[g - 1] && !gate_log_[g - 2] && !gate_log_[g - 3]) {
+    slip_.suspend();
+    release_side_slip(p_.initial_velocity_sigma * p_.initial_velocity_sigma);
+    ++c_.side_slip_suspensions;
+  }
   if (innovation_ && reacq_.add_rejected(f.utime, innovation_->y)) {
     // a run of fixes that agree on one offset from the estimate: the estimate is wrong (kidnap,
     // drift during a long blackout). Move the position by the run's offset. Velocity, bias and
@@ -649,6 +684,13 @@ FixVerdict EkfFilter::rejected(const Fix& f) {
     ++c_.reacquisitions;
     reacq_.clear();
     slip_.break_track();
+    // the filter was off: perhaps a kidnap, perhaps the constraint itself (an IMU knocked askew
+    // while no accepted fix let the check see it). It is applied again once fresh pairs agree.
+    if (slip_.applicable()) {
+      slip_.suspend();
+      release_side_slip(p_.initial_velocity_sigma * p_.initial_velocity_sigma);
+      ++c_.side_slip_suspensions;
+    }
     last_accepted_ = LastAccepted{f.utime, f.z};
     return FixVerdict::Reacquired;
   }
@@ -686,7 +728,10 @@ FixVerdict EkfFilter::apply_now(const Fix& f) {
     history_.back().P = P_;
   }
   applied_.push_back(f);
-  accept(f, last_M_, last_rate_);
+  // the integrals carried from the newest sample to the fix's time (which may lie a little either side)
+  const double ahead = to_seconds(f.utime - t_);
+  accept(f, std::make_pair(Eigen::Vector2d(forward_integral_ + ahead * last_forward_),
+                           yaw_integral_ + ahead * last_rate_));
   return FixVerdict::Accepted;
 }
 
@@ -705,8 +750,12 @@ FixVerdict EkfFilter::apply_late(const Fix& f) {
   MatN P = history_[k].P;
   Utime t = history_[k].utime;
   const Entry& next = k + 1 < history_.size() ? history_[k + 1] : history_[k];
-  const Eigen::Matrix2d next_M = next.M;  // the orientation at the fix's time
-  const double next_rate = next.rate;
+  // the IMU's integrals at the fix's time: entry k's, carried on with the next sample's axis and rate
+  const double into = to_seconds(f.utime - history_[k].utime);
+  const Eigen::Vector2d next_forward =
+      next.M.col(0).norm() > 0.5 ? imu_axes(next.M, next.x[6]).fwd : Eigen::Vector2d::Zero();
+  const auto integrals = std::make_pair(Eigen::Vector2d(history_[k].forward_integral + into * next_forward),
+                                        history_[k].yaw_integral + into * next.rate);
   predict(x, P, to_seconds(f.utime - t), next.c, next.M);
   if (!gate(x, P, f)) return rejected(f);
   correct(x, P, f.z);
@@ -729,7 +778,7 @@ FixVerdict EkfFilter::apply_late(const Fix& f) {
     predict(x, P, to_seconds(e.utime - t), e.c, e.M);
     if (e.still) correct_still(x, P);
     if (e.lateral_var > 0) correct_lateral(x, P, e.M, e.rate, e.lateral_model, e.lateral_var);
-    if (e.widen > 0) P.block<2, 2>(2, 2) += Eigen::Matrix2d::Identity() * e.widen;
+    if (e.widened) P.block<2, 2>(2, 2) += e.widen;
     t = e.utime;
     e.x = x;
     e.P = P;
@@ -739,7 +788,7 @@ FixVerdict EkfFilter::apply_late(const Fix& f) {
   auto pos =
       std::upper_bound(applied_.begin(), applied_.end(), f.utime, [](Utime u, const Fix& g) { return u < g.utime; });
   applied_.insert(pos, f);
-  accept(f, next_M, next_rate);
+  accept(f, integrals);
   return FixVerdict::Accepted;
 }
 
@@ -793,7 +842,7 @@ FixVerdict EkfFilter::start_from_fixes(const Fix& f) {
     remember(t_, Eigen::Vector2d::Zero(), Eigen::Matrix2d::Zero(), x_, P_, false);
   }
   slip_.break_track();
-  accept(f, Eigen::Matrix2d::Zero(), 0);
+  accept(f, std::nullopt);
   return FixVerdict::Initialised;
 }
 

@@ -166,9 +166,10 @@ struct EkfParams {
   // orientation turned by the yaw error state) less what its mounting on the robot gives is a
   // measurement of zero every `lateral_every` IMU samples — once the fixes have shown that the
   // robot moves so and how the IMU sits (SideSlipCheck), and only while they keep showing it
-  bool lateral = false;    // off by default: see the README (EKF, no side slip) for what it gives and where it does not
-  int lateral_every = 10;  // IMU samples
+  bool lateral = false;    // off by default: the README (EKF, no side slip) says what it gives and where it fails
+  int lateral_every = 20;  // IMU samples
   SideSlipParams side_slip;
+  double lateral_huber_k = 2;  // sigmas: a larger lateral innovation weighs as if its sigma grew with it
   GateParams gate;
   // a start from fixes alone (a restart while the robot drives): a few agreeing on one line
   TrackStartParams track_start;
@@ -201,6 +202,7 @@ struct Counters {
   int64_t still_releases = 0;         // stands the fixes contradicted
   int64_t side_slip_updates = 0;      // no-side-slip measurements applied
   int64_t side_slip_withdrawals = 0;  // times the fixes stopped bearing the constraint out
+  int64_t side_slip_suspensions = 0;  // times fixes rejected in a row suspended it until fresh pairs agree
   bool calibration_fallback = false;
 };
 
@@ -252,8 +254,9 @@ class EkfFilter {
   const MatN& full_covariance() const { return P_; }
   const Counters& counters() const { return c_; }
   // the no-side-slip constraint: whether the fixes bear it out (and it is applied), and their mean chi^2
-  bool side_slip_verified() const { return p_.lateral && slip_.verified(); }
+  bool side_slip_verified() const { return p_.lateral && slip_.applicable(); }
   double side_slip_nis() const { return slip_.mean_nis(); }
+  const SideSlipModel& side_slip_model() const { return slip_.model(); }
   // accelerometer bias, body frame (m/s^2): x, y as estimated now, z from calibration
   Eigen::Vector3d bias() const { return Eigen::Vector3d(x_[4], x_[5], bias_z_); }
   // rad, estimated error of the IMU's yaw: U's yaw of the body = IMU yaw + this
@@ -290,8 +293,13 @@ class EkfFilter {
     // a no-side-slip update was applied here with this variance ((m/s)^2) and mounting (again on a re-run)
     double lateral_var = 0;
     SideSlipModel lateral_model;
-    double rate = 0;   // rad/s, the IMU's yaw rate (gyro bias removed)
-    double widen = 0;  // (m/s)^2 added to the velocity's variance here (again on a re-run)
+    double rate = 0;  // rad/s, the IMU's yaw rate (gyro bias removed)
+    // integrals up to here of the IMU's forward axis in U (s) and of its yaw rate (rad): what
+    // the no-side-slip check resolves a pair of fixes on
+    Eigen::Vector2d forward_integral = Eigen::Vector2d::Zero();
+    double yaw_integral = 0;
+    bool widened = false;
+    Eigen::Matrix2d widen;  // (m/s)^2 added to the velocity's covariance here (again on a re-run), if widened
   };
   void calibrate(const ImuSample& s, const Eigen::Vector3d& f_minus_g);
   // still: the window ran up to now, so the robot stands (its velocity is known to still_velocity_sigma)
@@ -332,8 +340,8 @@ class EkfFilter {
   FixVerdict apply_now(const Fix& f);
   FixVerdict apply_late(const Fix& f);
   FixVerdict rejected(const Fix& f);
-  // M: the body -> U rotation's horizontal block at the fix's time, rate its yaw rate
-  void accept(const Fix& f, const Eigen::Matrix2d& M, double rate);
+  // forward_integral, yaw_integral: the IMU's at the fix's time (Entry); none for a start from fixes
+  void accept(const Fix& f, const std::optional<std::pair<Eigen::Vector2d, double>>& integrals);
   bool is_repeat(const Fix& f) const;
 
   EkfParams p_;
@@ -372,6 +380,11 @@ class EkfFilter {
   // fixes contradicted: the robot may have started without the IMU noticing)
   Utime last_still_ = 0, still_blocked_until_ = 0;
   void release_still();
+  // adds W ((m/s)^2) to the velocity's covariance, now and on every re-run of the history
+  void widen_velocity(const Eigen::Matrix2d& W);
+  // the no-side-slip constraint is withdrawn or suspended: not re-applied by re-runs, and the
+  // velocity gets `var` ((m/s)^2) of room along the lateral axis it held
+  void release_side_slip(double var);
   Ring<Entry> history_;
   std::deque<Fix> applied_;                              // accepted fixes inside the history window
   Eigen::Vector2d r_running_ = Eigen::Vector2d::Zero();  // per axis, mean of y^2 - (H P H') (bounded terms)
@@ -380,8 +393,9 @@ class EkfFilter {
   int rejected_in_row_ = 0;    // gated fixes rejected since the last accepted one
   int lateral_count_ = 0;      // IMU samples since the last lateral update
   SideSlipCheck slip_;
-  Eigen::Matrix2d last_M_ = Eigen::Matrix2d::Identity();       // of the newest IMU sample
-  double last_rate_ = 0;                                       // rad/s, of the newest IMU sample
+  // the IMU's forward axis in U and yaw rate at the newest sample, and their integrals up to it
+  Eigen::Vector2d last_forward_ = Eigen::Vector2d::Zero(), forward_integral_ = Eigen::Vector2d::Zero();
+  double last_rate_ = 0, yaw_integral_ = 0;
   double dt_imu_ = 0.005;                                      // s, the IMU's sample period (smoothed)
   Eigen::Vector2d calibrated_bias_ = Eigen::Vector2d::Zero();  // m/s^2, body: the calibration's (or stored) bias
   TrackStarter starter_;

@@ -206,7 +206,7 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
                         "measurement.");
   p.lateral = ls.boolean("enabled", "apply the no-side-slip measurement once the fixes bear it out", false);
   p.lateral_every =
-      static_cast<int>(ls.integer("every", 1, 10000, {"samples", "IMU samples between two such measurements"}, 10));
+      static_cast<int>(ls.integer("every", 1, 10000, {"samples", "IMU samples between two such measurements"}, 20));
   p.side_slip.sigma =
       ls.number("sigma_mps", 0.0001, 1, {"m/s", "what the constraint leaves: wheel slip, a bumpy floor"}, 0.005);
   p.side_slip.windows = static_cast<int>(ls.integer(
@@ -404,6 +404,7 @@ class EkfNode : public Node {
     st.set("zero_velocity_releases", c.still_releases);
     st.set("side_slip_updates", c.side_slip_updates);
     st.set("side_slip_withdrawals", c.side_slip_withdrawals);
+    st.set("side_slip_suspensions", c.side_slip_suspensions);
     st.set("side_slip_verified", filter_.side_slip_verified() ? 1 : 0);
     const Eigen::Vector3d b = filter_.bias();
     st.set("bias_x_um_s2", std::lround(b.x() * 1e6));

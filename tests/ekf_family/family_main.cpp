@@ -88,7 +88,7 @@ int main(int argc, char** argv) {
   std::string config = std::string(TANDEM_SOURCE_DIR) + "/deploy/profiles/sim.yaml", csv_path, log_path;
   std::vector<std::string> sets;
   bool verbose = false, white_only = false, ideal_imu = false;
-  double lever_m = 0, mount_yaw = 0;
+  double lever_m = 0, mount_yaw = 0, remount_yaw = 0;
   NeesOptions nees_options;
   app.add_option("--first-seed", first, "seed of the first scenario")->capture_default_str();
   app.add_option("--count", count, "number of scenarios (seeds first-seed, first-seed+1, ...)")
@@ -116,6 +116,9 @@ int main(int argc, char** argv) {
   app.add_option("--mount-yaw", mount_yaw,
                  "rad: the IMU's x axis turned this far from the robot's forward direction in every scenario")
       ->check(CLI::Range(-M_PI, M_PI));
+  app.add_option("--remount-yaw", remount_yaw,
+                 "rad: halfway through every scenario the IMU is knocked this far askew on the robot")
+      ->check(CLI::Range(-M_PI, M_PI));
   tandem::cli::parse(app, argc, argv);
 
   try {
@@ -139,6 +142,10 @@ int main(int argc, char** argv) {
       if (white_only) spec = spec.without_invisible_errors();
       spec.lever_m = lever_m;
       spec.mount_yaw = mount_yaw;
+      if (remount_yaw != 0) {
+        spec.remount_s = 0.5 * spec.duration_s;
+        spec.remount_yaw = mount_yaw + remount_yaw;
+      }
       if (ideal_imu) {
         spec.accel_noise = spec.accel_bias_walk = spec.tilt_rad = spec.yaw_noise = spec.yaw_drift = 0;
         spec.gyro_noise = 0;

@@ -296,7 +296,8 @@ Scenario generate(const ScenarioSpec& sp) {
   for (int i = 0; i <= steps; i += per) {
     const Grid& x = g[static_cast<size_t>(i)];
     const double t = i * kStep;
-    const Eigen::Matrix3d Rz = Eigen::AngleAxisd(x.psi + sp.mount_yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    const double mount = sp.remount_s >= 0 && t >= sp.remount_s ? sp.remount_yaw : sp.mount_yaw;
+    const Eigen::Matrix3d Rz = Eigen::AngleAxisd(x.psi + mount, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     const Eigen::Vector3d f_body =
         tilt.transpose() * (Rz.transpose() * Eigen::Vector3d(x.a.x(), x.a.y(), 0) + Eigen::Vector3d(0, 0, gravity));
     for (int k = 0; k < 3; ++k) bias[k] += sp.accel_bias_walk * std::sqrt(dt_imu) * rng.normal(1.0);
@@ -306,8 +307,7 @@ Scenario generate(const ScenarioSpec& sp) {
                    Eigen::Vector3d(rng.normal(sp.accel_noise), rng.normal(sp.accel_noise), rng.normal(sp.accel_noise));
     s.gyro_body = Eigen::Vector3d(rng.normal(sp.gyro_noise), rng.normal(sp.gyro_noise),
                                   x.rate + sp.gyro_bias + rng.normal(sp.gyro_noise));
-    if (sp.has_orientation)
-      s.orientation = quat_from_yaw(x.psi + sp.mount_yaw + sp.yaw_drift * t + rng.normal(sp.yaw_noise));
+    if (sp.has_orientation) s.orientation = quat_from_yaw(x.psi + mount + sp.yaw_drift * t + rng.normal(sp.yaw_noise));
     sc.imu.push_back(s);
     sc.truth.push_back({s.utime, x.p, x.v});
   }

@@ -55,8 +55,11 @@ struct ScenarioSpec {
   // where the IMU and the hedgehog sit on the robot (not drawn: 0 unless a test sets them):
   // this far ahead of the wheels' axis, where a differential-drive robot does not slide
   // sideways, and the IMU's x axis turned by mount_yaw from the robot's forward direction
-  double lever_m = 0;                            // m
-  double mount_yaw = 0;                          // rad
+  double lever_m = 0;    // m
+  double mount_yaw = 0;  // rad
+  // from this time on (s; < 0: never) the IMU sits turned by remount_yaw instead: knocked askew
+  // while the robot drives, so it no longer moves along the IMU's axis as it did
+  double remount_s = -1, remount_yaw = 0;
   double yaw_noise = 0.002, yaw_drift = 0.0005;  // rad per sample, rad/s
   // ultrasonic
   double fix_rate_hz = 3.65;

@@ -887,6 +887,7 @@ namespace {
 struct SlipDrive {
   double travel_minus_imu = 0;
   bool holonomic = false;
+  double change_s = 1e9, travel_minus_imu_after = 0;  // from change_s on, the travel is this far off instead
 };
 void drive(ekf::SideSlipCheck& check, const SlipDrive& d, double from_s, double to_s) {
   Rng rng(7 + static_cast<uint64_t>(from_s));
@@ -899,7 +900,8 @@ void drive(ekf::SideSlipCheck& check, const SlipDrive& d, double from_s, double 
     const double w = std::fmod(t, 20.0) < 12.0 ? 0.25 : 0.0;  // rad/s
     p += 0.1 * h * Eigen::Vector2d(std::cos(psi + 0.5 * w * h), std::sin(psi + 0.5 * w * h));
     psi += w * h;
-    const double imu_psi = d.holonomic ? 0.7 * std::sin(0.3 * t) : psi - d.travel_minus_imu;
+    const double off = t < d.change_s ? d.travel_minus_imu : d.travel_minus_imu_after;
+    const double imu_psi = d.holonomic ? 0.7 * std::sin(0.3 * t) : psi - off;
     forward_integral += h * Eigen::Vector2d(std::cos(imu_psi), std::sin(imu_psi));
     yaw_integral += h * (d.holonomic ? 0.21 * std::cos(0.3 * t) : w);
     if (t < from_s || n % 50 != 0) continue;  // a fix every 0.25 s
@@ -931,10 +933,9 @@ TEST_CASE("no-side-slip check: learns the IMU's mounting from the fixes, refuses
   CHECK_FALSE(driven({0, true}, 60).verified());
 
   // verified, then the robot is pushed sideways (its heading turned away from its travel): withdrawn
-  ekf::SideSlipCheck later({});
-  drive(later, {}, 0, 40);
-  REQUIRE(later.verified());
-  drive(later, {0.6, false}, 40, 60);
+  const SlipDrive pushed{0, false, 40, 0.6};
+  REQUIRE(driven(pushed, 40).verified());
+  const auto later = driven(pushed, 60);
   CHECK_FALSE(later.verified());
   CHECK(later.withdrawals() == 1);
 }

@@ -547,8 +547,10 @@ bool EkfFilter::on_imu(const ImuSample& s) {
   if (dt > 0 && dt <= p_.max_imu_gap_s) dt_imu_ += 0.01 * (dt - dt_imu_);  // the IMU's period, smoothed
   if (p_.lateral) {
     const Eigen::Vector2d f = M.col(0).norm() > 0.5 ? imu_axes(M, x_[6]).fwd : Eigen::Vector2d::Zero();
-    forward_integral_ += 0.5 * (f + last_forward_) * dt;  // trapezoid: dt lies between the two samples
-    yaw_integral_ += 0.5 * (rate + last_rate_) * dt;
+    if (dt <= p_.max_imu_gap_s) {  // trapezoid between the two samples; a bridged gap integrates none
+      forward_integral_ += 0.5 * (f + last_forward_) * dt;
+      yaw_integral_ += 0.5 * (rate + last_rate_) * dt;
+    }
     last_forward_ = f;
     last_rate_ = rate;
   }
@@ -592,6 +594,7 @@ void EkfFilter::remember(Utime t, const Eigen::Vector2d& c, const Eigen::Matrix2
 
 void EkfFilter::accept(const Fix& f, const std::optional<std::pair<Eigen::Vector2d, double>>& integrals) {
   ++c_.accepted;
+  lateral_rejected_in_row_ = 0;
   if (p_.lateral && integrals) {
     {
       const bool was = slip_.verified();
@@ -620,8 +623,9 @@ FixVerdict EkfFilter::rejected(const Fix& f) {
   // fixes turned away in a row while the no-side-slip constraint holds: the filter is off, and the
   // constraint may be why (an IMU knocked askew) while no accepted fix lets the check see it.
   // It is suspended until fresh pairs bear it out again, and the velocity gets room.
-  const size_t g = gate_log_.size();
-  if (slip_.applicable() && g >= 3 && !gate_log_[g - 1] && !gate_log_[g - 2] && !gate_log_[g - 3]) {
+  // (a count of its own: the gate's log is emptied by each covariance inflation)
+  if (slip_.applicable() && ++lateral_rejected_in_row_ >= p_.lateral_suspend_after) {
+    lateral_rejected_in_row_ = 0;
     slip_.suspend();
     release_side_slip(p_.initial_velocity_sigma * p_.initial_velocity_sigma);
     ++c_.side_slip_suspensions;
@@ -686,6 +690,7 @@ FixVerdict EkfFilter::rejected(const Fix& f) {
     slip_.break_track();
     // the filter was off: perhaps a kidnap, perhaps the constraint itself (an IMU knocked askew
     // while no accepted fix let the check see it). It is applied again once fresh pairs agree.
+    lateral_rejected_in_row_ = 0;
     if (slip_.applicable()) {
       slip_.suspend();
       release_side_slip(p_.initial_velocity_sigma * p_.initial_velocity_sigma);

@@ -169,7 +169,8 @@ struct EkfParams {
   bool lateral = false;    // off by default: the README (EKF, no side slip) says what it gives and where it fails
   int lateral_every = 20;  // IMU samples
   SideSlipParams side_slip;
-  double lateral_huber_k = 2;  // sigmas: a larger lateral innovation weighs as if its sigma grew with it
+  int lateral_suspend_after = 3;  // fixes rejected in a row that suspend it
+  double lateral_huber_k = 2;     // sigmas: a larger lateral innovation weighs as if its sigma grew with it
   GateParams gate;
   // a start from fixes alone (a restart while the robot drives): a few agreeing on one line
   TrackStartParams track_start;
@@ -389,9 +390,10 @@ class EkfFilter {
   std::deque<Fix> applied_;                              // accepted fixes inside the history window
   Eigen::Vector2d r_running_ = Eigen::Vector2d::Zero();  // per axis, mean of y^2 - (H P H') (bounded terms)
   int64_t adapted_fixes_ = 0;
-  std::deque<bool> gate_log_;  // recent gate decisions (true = accepted)
-  int rejected_in_row_ = 0;    // gated fixes rejected since the last accepted one
-  int lateral_count_ = 0;      // IMU samples since the last lateral update
+  std::deque<bool> gate_log_;        // recent gate decisions (true = accepted)
+  int rejected_in_row_ = 0;          // gated fixes rejected since the last accepted one
+  int lateral_rejected_in_row_ = 0;  // gated fixes rejected in a row while the constraint was applicable
+  int lateral_count_ = 0;            // IMU samples since the last lateral update
   SideSlipCheck slip_;
   // the IMU's forward axis in U and yaw rate at the newest sample, and their integrals up to it
   Eigen::Vector2d last_forward_ = Eigen::Vector2d::Zero(), forward_integral_ = Eigen::Vector2d::Zero();

@@ -64,14 +64,14 @@ void SideSlipCheck::add(Utime t, const Eigen::Vector2d& z, const Eigen::Matrix2d
       model_.lever = beta.y();
       const bool tested = static_cast<int>(nis_.size()) >= p_.windows;
       if (suspended_ && ++fresh_ >= p_.windows && mean_nis() <= p_.on_nis) suspended_ = false;
-      if (!verified_ && withdrawals_ < p_.max_withdrawals && tested && mean_nis() <= p_.on_nis && fit_ok())
-        verified_ = true;
       // a sudden change (an IMU knocked askew) shows in the newest pairs long before the mean of
       // 30 moves: the last few above twice the bound withdraw it as well
       double recent = 0;
       const int k = std::min<int>(p_.recent_pairs, static_cast<int>(nis_.size()));
       for (int i = 0; i < k; ++i) recent += nis_[nis_.size() - 1 - static_cast<size_t>(i)].first;
       const bool sudden = k == p_.recent_pairs && recent / k > 2 * p_.off_nis;
+      if (!verified_ && withdrawals_ < p_.max_withdrawals && tested && mean_nis() <= p_.on_nis && !sudden && fit_ok())
+        verified_ = true;
       if (verified_ && (mean_nis() > p_.off_nis || sudden || !fit_ok())) {
         verified_ = false;
         ++withdrawals_;

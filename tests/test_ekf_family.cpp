@@ -233,12 +233,11 @@ TEST_CASE(
   CHECK(sideways.ratio_raw_median == Approx(sideways_off.ratio_raw_median).margin(1e-12));  // never applied
 }
 
-TEST_CASE("scenario family: an IMU knocked askew mid-run suspends the no-side-slip constraint at a bounded cost") {
+TEST_CASE("scenario family: an IMU knocked askew mid-run costs the no-side-slip constraint nothing lasting") {
   // verified while the IMU sat straight, then turned by 0.4 rad halfway (the robot now moves 0.4
-  // rad off the IMU's axis). The check and the filter's suspensions must stop relying on the old
-  // mounting; the error until they do is the constraint's price (why it is off by default): it
-  // must stay bounded — a version that let adapted R and the yaw error state swallow the slide
-  // ran 8.5x raw ultrasonic here
+  // rad off the IMU's axis). The unconstrained filter run beside it must notice the constrained
+  // estimate leaving it and take over: the result is then that of a filter that never used the
+  // constraint. Without that guard it was 8.5x raw ultrasonic here, with the check alone 1.08x off.
   auto run = [](const ekf::EkfParams& p, int* not_applied) {
     std::vector<ScenarioResult> out;
     for (uint64_t seed = 1; seed <= 30; ++seed) {
@@ -257,7 +256,7 @@ TEST_CASE("scenario family: an IMU knocked askew mid-run suspends the no-side-sl
       "IMU turned 0.4 rad halfway, 30 scenarios: not applied at the end in %d; median EKF/raw %.3f (off %.3f), worst "
       "decile %.3f (off %.3f)\n",
       not_applied, on.ratio_raw_median, off.ratio_raw_median, on.ratio_raw_worst_decile, off.ratio_raw_worst_decile);
-  CHECK(not_applied >= 20);
-  CHECK(on.ratio_raw_median <= 1.15 * off.ratio_raw_median);
-  CHECK(on.ratio_raw_worst_decile <= 1.5 * off.ratio_raw_worst_decile);
+  CHECK(not_applied >= 25);
+  CHECK(on.ratio_raw_median <= 1.03 * off.ratio_raw_median);
+  CHECK(on.ratio_raw_worst_decile <= 1.05 * off.ratio_raw_worst_decile);
 }

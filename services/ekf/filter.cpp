@@ -191,10 +191,54 @@ void EkfFilter::widen_velocity(const Eigen::Matrix2d& W) {
 }
 
 void EkfFilter::release_side_slip(double var) {
+  // with an unconstrained filter running beside it, its estimate is taken over once this fix is
+  // done (on_fix): the constraint's error goes with it. Without one: room along the lateral axis.
+  if (shadow_) {
+    adopt_pending_ = true;
+    return;
+  }
   for (size_t i = 0; i < history_.size(); ++i) history_[i].lateral_var = 0;
   const Eigen::Vector2d lat(-last_forward_.y(), last_forward_.x());
   widen_velocity(lat.squaredNorm() > 0.25 ? Eigen::Matrix2d(var * lat * lat.transpose())
                                           : Eigen::Matrix2d(Eigen::Matrix2d::Identity() * var));
+}
+
+void EkfFilter::adopt_shadow() {
+  // the unconstrained filter's state, history (with the IMU's integrals, which it keeps too) and
+  // calibration; this filter's parameters, counters and check stay
+  const std::shared_ptr<EkfFilter> sh = std::move(shadow_);
+  const EkfParams p = p_;
+  const Counters c = c_;
+  const SideSlipCheck slip = slip_;
+  *this = *sh;
+  p_ = p;
+  c_ = c;
+  slip_ = slip;
+  adopt_pending_ = false;
+  guard_count_ = 0;
+  ++c_.side_slip_adoptions;
+}
+
+void EkfFilter::guard_against_shadow() {
+  // the constrained estimate must stay within what the constraint adds to the unconstrained one:
+  // for nested estimators the difference has covariance P_shadow - P (Hausman); far outside it
+  // on guard_after fixes in a row, the constraint is wrong (a mounting that changed, a slide)
+  const EkfFilter& sh = *shadow_;
+  if (!have_position_ || !sh.have_position_) return;
+  const Eigen::Vector2d d = x_.head<2>() - sh.x_.head<2>();
+  Eigen::Matrix2d C = sh.P_.topLeftCorner<2, 2>() - P_.topLeftCorner<2, 2>();
+  C.diagonal().array() += p_.lateral_guard_floor * p_.lateral_guard_floor;
+  Eigen::LLT<Eigen::Matrix2d> llt(C);
+  if (llt.info() != Eigen::Success) llt.compute(sh.P_.topLeftCorner<2, 2>());
+  const double d2 = d.dot(llt.solve(d));
+  if (d2 <= p_.lateral_guard_chi2) {
+    guard_count_ = 0;
+    return;
+  }
+  if (++guard_count_ < p_.lateral_guard_after) return;
+  slip_.withdraw();
+  ++c_.side_slip_withdrawals;
+  adopt_pending_ = true;
 }
 
 void EkfFilter::release_still() {
@@ -503,6 +547,16 @@ void EkfFilter::preset_calibration(const Calibration& c) {
 }
 
 bool EkfFilter::on_imu(const ImuSample& s) {
+  if (!shadow_ && p_.lateral && p_.lateral_guard && slip_.applicable()) {
+    // the filter without the constraint, from here on beside it: what it is measured against
+    // (and what takes over when it goes wrong); this state has not used the constraint since
+    // the shadow last took over, so the copy is the unconstrained filter itself
+    shadow_ = std::make_shared<EkfFilter>(*this);
+    shadow_->p_.lateral = false;
+    shadow_->slip_ = SideSlipCheck(p_.side_slip);  // never verified: nothing of the constraint acts in it
+    shadow_->track_axes_ = true;  // its history's integrals serve this filter's check once it takes over
+  }
+  if (shadow_) shadow_->on_imu(s);
   if (have_time_ && s.utime <= t_) return false;
   double dt = have_time_ ? to_seconds(s.utime - t_) : 0.0;
   const bool was_running = calibrated_ && have_position_;
@@ -545,7 +599,7 @@ bool EkfFilter::on_imu(const ImuSample& s) {
   }
   const double rate = s.gyro_body.z() - gyro_bias_.z();
   if (dt > 0 && dt <= p_.max_imu_gap_s) dt_imu_ += 0.01 * (dt - dt_imu_);  // the IMU's period, smoothed
-  if (p_.lateral) {
+  if (p_.lateral || track_axes_) {
     const Eigen::Vector2d f = M.col(0).norm() > 0.5 ? imu_axes(M, x_[6]).fwd : Eigen::Vector2d::Zero();
     if (dt <= p_.max_imu_gap_s) {  // trapezoid between the two samples; a bridged gap integrates none
       forward_integral_ += 0.5 * (f + last_forward_) * dt;
@@ -599,7 +653,7 @@ void EkfFilter::accept(const Fix& f, const std::optional<std::pair<Eigen::Vector
     {
       const bool was = slip_.verified();
       // with the start-up R: R adapted since may have grown to swallow the very slide the check looks for
-      slip_.add(f.utime, f.z, R0_, integrals->first, integrals->second);
+      slip_.add(f.utime, f.z, R_, integrals->first, integrals->second);
       if (was && !slip_.verified()) {
         // the constraint held the velocity to the mounting's axis: it gets the room the check saw
         // it miss by (the pairs' mean squared lateral residual), here and on every re-run
@@ -624,7 +678,7 @@ FixVerdict EkfFilter::rejected(const Fix& f) {
   // constraint may be why (an IMU knocked askew) while no accepted fix lets the check see it.
   // It is suspended until fresh pairs bear it out again, and the velocity gets room.
   // (a count of its own: the gate's log is emptied by each covariance inflation)
-  if (slip_.applicable() && ++lateral_rejected_in_row_ >= p_.lateral_suspend_after) {
+  if (p_.lateral && slip_.applicable() && ++lateral_rejected_in_row_ >= p_.lateral_suspend_after) {
     lateral_rejected_in_row_ = 0;
     slip_.suspend();
     release_side_slip(p_.initial_velocity_sigma * p_.initial_velocity_sigma);
@@ -687,15 +741,8 @@ FixVerdict EkfFilter::rejected(const Fix& f) {
     gate_log_.clear();
     ++c_.reacquisitions;
     reacq_.clear();
-    slip_.break_track();
-    // the filter was off: perhaps a kidnap, perhaps the constraint itself (an IMU knocked askew
-    // while no accepted fix let the check see it). It is applied again once fresh pairs agree.
-    lateral_rejected_in_row_ = 0;
-    if (slip_.applicable()) {
-      slip_.suspend();
-      release_side_slip(p_.initial_velocity_sigma * p_.initial_velocity_sigma);
-      ++c_.side_slip_suspensions;
-    }
+    slip_.break_track();           // the fixes no longer lie on one track; whether the constraint was to
+    lateral_rejected_in_row_ = 0;  // blame, the unconstrained filter beside it judges (guard)
     last_accepted_ = LastAccepted{f.utime, f.z};
     return FixVerdict::Reacquired;
   }
@@ -852,6 +899,14 @@ FixVerdict EkfFilter::start_from_fixes(const Fix& f) {
 }
 
 FixVerdict EkfFilter::on_fix(const Fix& f) {
+  if (shadow_) shadow_->on_fix(f);
+  const FixVerdict v = on_fix_own(f);
+  if (shadow_ && !adopt_pending_) guard_against_shadow();
+  if (adopt_pending_) adopt_shadow();
+  return v;
+}
+
+FixVerdict EkfFilter::on_fix_own(const Fix& f) {
   innovation_.reset();
   if (is_repeat(f)) {
     ++c_.rejected_stale;

@@ -23,6 +23,7 @@
 
 #include <algorithm>
 #include <deque>
+#include <memory>
 #include <optional>
 #include <vector>
 
@@ -169,8 +170,16 @@ struct EkfParams {
   bool lateral = false;    // off by default: the README (EKF, no side slip) says what it gives and where it fails
   int lateral_every = 20;  // IMU samples
   SideSlipParams side_slip;
-  int lateral_suspend_after = 3;  // fixes rejected in a row that suspend it
-  double lateral_huber_k = 2;     // sigmas: a larger lateral innovation weighs as if its sigma grew with it
+  // an unconstrained filter runs beside it (twice the EKF's work while it is applied): the
+  // constrained position further than chi^2 lateral_guard_chi2 from it (covariance P_shadow - P,
+  // plus floor^2) on lateral_guard_after fixes in a row withdraws the constraint, and every
+  // withdrawal or suspension takes the unconstrained estimate over
+  bool lateral_guard = true;
+  double lateral_guard_chi2 = 13.8;  // 2 dof, p = 0.999
+  int lateral_guard_after = 2;
+  double lateral_guard_floor = 0.001;  // m
+  int lateral_suspend_after = 3;
+  double lateral_huber_k = 2;  // sigmas: a larger lateral innovation weighs as if its sigma grew with it
   GateParams gate;
   // a start from fixes alone (a restart while the robot drives): a few agreeing on one line
   TrackStartParams track_start;
@@ -203,6 +212,7 @@ struct Counters {
   int64_t still_releases = 0;         // stands the fixes contradicted
   int64_t side_slip_updates = 0;      // no-side-slip measurements applied
   int64_t side_slip_withdrawals = 0;  // times the fixes stopped bearing the constraint out
+  int64_t side_slip_adoptions = 0;    // times the unconstrained filter beside it took over
   int64_t side_slip_suspensions = 0;  // times fixes rejected in a row suspended it until fresh pairs agree
   bool calibration_fallback = false;
 };
@@ -386,6 +396,14 @@ class EkfFilter {
   // the no-side-slip constraint is withdrawn or suspended: not re-applied by re-runs, and the
   // velocity gets `var` ((m/s)^2) of room along the lateral axis it held
   void release_side_slip(double var);
+  void adopt_shadow();
+  void guard_against_shadow();
+  FixVerdict on_fix_own(const Fix& f);
+  // the same filter without the constraint, run beside it while the constraint is in use
+  std::shared_ptr<EkfFilter> shadow_;
+  bool adopt_pending_ = false;
+  bool track_axes_ = false;  // integrates the IMU's axes without applying the constraint (the shadow)
+  int guard_count_ = 0;
   Ring<Entry> history_;
   std::deque<Fix> applied_;                              // accepted fixes inside the history window
   Eigen::Vector2d r_running_ = Eigen::Vector2d::Zero();  // per axis, mean of y^2 - (H P H') (bounded terms)

@@ -405,6 +405,7 @@ class EkfNode : public Node {
     st.set("side_slip_updates", c.side_slip_updates);
     st.set("side_slip_withdrawals", c.side_slip_withdrawals);
     st.set("side_slip_suspensions", c.side_slip_suspensions);
+    st.set("side_slip_takeovers", c.side_slip_adoptions);
     st.set("side_slip_verified", filter_.side_slip_verified() ? 1 : 0);
     const Eigen::Vector3d b = filter_.bias();
     st.set("bias_x_um_s2", std::lround(b.x() * 1e6));

@@ -35,7 +35,7 @@ struct SideSlipParams {
   double max_slope = 0.5;         // |a| beyond this (a mounting turned more than ~27 deg) is not learned
   double max_lever = 0.3;         // m
   double fit_slope_sigma = 0.03;  // the fit's sigma of a must be below this to be verified
-  double fit_memory_s = 15;       // s: the fit forgets older pairs at this time constant (a yaw reference that drifts)
+  double fit_memory_s = 60;       // s: the fit forgets older pairs at this time constant (a yaw reference that drifts)
   int max_withdrawals = 1;        // a robot caught sliding this often is not verified again (until a restart)
   // the fit's priors (zero mean): a robot that never turns leaves the lever at its prior, and the
   // constraint then weighs little in turns
@@ -66,6 +66,11 @@ class SideSlipCheck {
     fresh_ = 0;
   }
   bool applicable() const { return verified_ && !suspended_; }
+  // withdrawn from outside (the filter's guard): as a withdrawal of its own
+  void withdraw() {
+    if (verified_) ++withdrawals_;
+    verified_ = false;
+  }
   const SideSlipModel& model() const { return model_; }
   double mean_nis() const { return nis_.empty() ? 0 : nis_sum_ / static_cast<double>(nis_.size()); }
   // (m/s)^2: the mean squared lateral residual of the same pairs (how far off the constraint is)

@@ -193,7 +193,7 @@ void EkfFilter::widen_velocity(const Eigen::Matrix2d& W) {
 void EkfFilter::release_side_slip(double var) {
   // with an unconstrained filter running beside it, its estimate is taken over once this fix is
   // done (on_fix): the constraint's error goes with it. Without one: room along the lateral axis.
-  if (shadow_) {
+  if (shadow_ && shadow_->have_position_ && shadow_->confirmed_ >= p_.confirm_fixes) {
     adopt_pending_ = true;
     return;
   }
@@ -206,7 +206,7 @@ void EkfFilter::release_side_slip(double var) {
 void EkfFilter::adopt_shadow() {
   // the unconstrained filter's state, history (with the IMU's integrals, which it keeps too) and
   // calibration; this filter's parameters, counters and check stay
-  const std::shared_ptr<EkfFilter> sh = std::move(shadow_);
+  const std::unique_ptr<EkfFilter> sh = shadow_.release();
   const EkfParams p = p_;
   const Counters c = c_;
   const SideSlipCheck slip = slip_;
@@ -214,6 +214,7 @@ void EkfFilter::adopt_shadow() {
   p_ = p;
   c_ = c;
   slip_ = slip;
+  slip_.break_track();  // its fixes carry this filter's integrals of the IMU's axes, not the shadow's
   adopt_pending_ = false;
   guard_count_ = 0;
   ++c_.side_slip_adoptions;
@@ -224,12 +225,15 @@ void EkfFilter::guard_against_shadow() {
   // for nested estimators the difference has covariance P_shadow - P (Hausman); far outside it
   // on guard_after fixes in a row, the constraint is wrong (a mounting that changed, a slide)
   const EkfFilter& sh = *shadow_;
-  if (!have_position_ || !sh.have_position_) return;
+  if (!have_position_ || !sh.have_position_ || sh.confirmed_ < p_.confirm_fixes) {
+    guard_count_ = 0;
+    return;
+  }
   const Eigen::Vector2d d = x_.head<2>() - sh.x_.head<2>();
   Eigen::Matrix2d C = sh.P_.topLeftCorner<2, 2>() - P_.topLeftCorner<2, 2>();
   C.diagonal().array() += p_.lateral_guard_floor * p_.lateral_guard_floor;
   Eigen::LLT<Eigen::Matrix2d> llt(C);
-  if (llt.info() != Eigen::Success) llt.compute(sh.P_.topLeftCorner<2, 2>());
+  if (llt.info() != Eigen::Success) return;  // not nested now (one of them just re-acquired): no test
   const double d2 = d.dot(llt.solve(d));
   if (d2 <= p_.lateral_guard_chi2) {
     guard_count_ = 0;
@@ -551,7 +555,7 @@ bool EkfFilter::on_imu(const ImuSample& s) {
     // the filter without the constraint, from here on beside it: what it is measured against
     // (and what takes over when it goes wrong); this state has not used the constraint since
     // the shadow last took over, so the copy is the unconstrained filter itself
-    shadow_ = std::make_shared<EkfFilter>(*this);
+    shadow_.reset(std::make_unique<EkfFilter>(*this));
     shadow_->p_.lateral = false;
     shadow_->slip_ = SideSlipCheck(p_.side_slip);  // never verified: nothing of the constraint acts in it
     shadow_->track_axes_ = true;  // its history's integrals serve this filter's check once it takes over
@@ -652,7 +656,8 @@ void EkfFilter::accept(const Fix& f, const std::optional<std::pair<Eigen::Vector
   if (p_.lateral && integrals) {
     {
       const bool was = slip_.verified();
-      // with the start-up R: R adapted since may have grown to swallow the very slide the check looks for
+      // with R as adapted: a slide that R grew to swallow is the guard's to see (the
+      // unconstrained filter beside it), and the start-up R from few fixes is often too tight
       slip_.add(f.utime, f.z, R_, integrals->first, integrals->second);
       if (was && !slip_.verified()) {
         // the constraint held the velocity to the mounting's axis: it gets the room the check saw
@@ -899,9 +904,14 @@ FixVerdict EkfFilter::start_from_fixes(const Fix& f) {
 }
 
 FixVerdict EkfFilter::on_fix(const Fix& f) {
+  const int64_t shadow_reacquisitions = shadow_ ? shadow_->c_.reacquisitions : 0;
   if (shadow_) shadow_->on_fix(f);
   const FixVerdict v = on_fix_own(f);
-  if (shadow_ && !adopt_pending_) guard_against_shadow();
+  // the guard looks at fixes that reached this filter's gate and moved neither filter to a new
+  // place (a re-acquisition makes them not nested for a while)
+  const bool gated = v == FixVerdict::Accepted || v == FixVerdict::RejectedOutlier;
+  if (shadow_ && !adopt_pending_ && gated && shadow_->c_.reacquisitions == shadow_reacquisitions)
+    guard_against_shadow();
   if (adopt_pending_) adopt_shadow();
   return v;
 }

@@ -239,6 +239,29 @@ struct Calibration {
   Eigen::Vector2d fix_sigma = Eigen::Vector2d::Constant(0.007);                               // m
 };
 
+// Owns at most one T; copying the owner copies the T too (a filter's copy never shares the
+// unconstrained filter beside it with the original).
+template <class T>
+class DeepCopy {
+ public:
+  DeepCopy() = default;
+  DeepCopy(const DeepCopy& o) : p_(o.p_ ? std::make_unique<T>(*o.p_) : nullptr) {}
+  DeepCopy& operator=(const DeepCopy& o) {
+    if (this != &o) p_ = o.p_ ? std::make_unique<T>(*o.p_) : nullptr;
+    return *this;
+  }
+  DeepCopy(DeepCopy&&) noexcept = default;
+  DeepCopy& operator=(DeepCopy&&) noexcept = default;
+  explicit operator bool() const { return static_cast<bool>(p_); }
+  T* operator->() const { return p_.get(); }
+  T& operator*() const { return *p_; }
+  void reset(std::unique_ptr<T> p = nullptr) { p_ = std::move(p); }
+  std::unique_ptr<T> release() { return std::move(p_); }
+
+ private:
+  std::unique_ptr<T> p_;
+};
+
 class EkfFilter {
  public:
   static constexpr int N = 7;  // x, y, vx, vy, bx, by, dpsi
@@ -400,7 +423,7 @@ class EkfFilter {
   void guard_against_shadow();
   FixVerdict on_fix_own(const Fix& f);
   // the same filter without the constraint, run beside it while the constraint is in use
-  std::shared_ptr<EkfFilter> shadow_;
+  DeepCopy<EkfFilter> shadow_;
   bool adopt_pending_ = false;
   bool track_axes_ = false;  // integrates the IMU's axes without applying the constraint (the shadow)
   int guard_count_ = 0;

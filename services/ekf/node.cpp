@@ -214,6 +214,12 @@ EkfParams parse_ekf_params(const Config& c, CalibrationStore* store) {
   p.side_slip.on_nis =
       ls.number("on_nis", 0.1, 100, {"1", "their mean chi^2 (1 dof) at or below this: the constraint is applied"}, 2.0);
   p.side_slip.off_nis = ls.number("off_nis", 0.1, 100, {"1", "above this: the constraint is withdrawn"}, 4.0);
+  p.lateral_guard = ls.boolean(
+      "guard", "run the filter without the constraint beside it, and hand over to it when they part (twice the work)",
+      true);
+  p.lateral_guard_chi2 =
+      ls.number("guard_chi2", 1, 1e6,
+                {"1", "chi^2 (2 dof) of the two positions' difference that parts them (2 fixes in a row)"}, 13.8);
   ls.finish();
   ls.check(p.side_slip.on_nis < p.side_slip.off_nis, "on_nis", "must be below off_nis");
   p.latency_compensation =

@@ -620,12 +620,12 @@ bool EkfFilter::on_imu(const ImuSample& s) {
     ++c_.side_slip_updates;
   }
   if (!p_.latency_compensation) return true;
-  remember(s.utime, c, M, x_, P_, still);
-  history_.back().lateral_var = lateral_var;
-  history_.back().lateral_model = slip_.model();
+  remember(s.utime, c, M, x_, P_, still);  // with the IMU's integrals up to here
   history_.back().rate = rate;
-  history_.back().forward_integral = forward_integral_;
-  history_.back().yaw_integral = yaw_integral_;
+  if (lateral_var > 0) {  // read only where an update was applied
+    history_.back().lateral_var = lateral_var;
+    history_.back().lateral_model = slip_.model();
+  }
   const Utime horizon = s.utime - from_seconds(p_.history_s);
   // keep the newest entry at or before the horizon: a fix measured there can still be applied
   while (history_.size() > 1 && history_[1].utime <= horizon) history_.pop_front();
@@ -654,17 +654,15 @@ void EkfFilter::accept(const Fix& f, const std::optional<std::pair<Eigen::Vector
   ++c_.accepted;
   lateral_rejected_in_row_ = 0;
   if (p_.lateral && integrals) {
-    {
-      const bool was = slip_.verified();
-      // with R as adapted: a slide that R grew to swallow is the guard's to see (the
-      // unconstrained filter beside it), and the start-up R from few fixes is often too tight
-      slip_.add(f.utime, f.z, R_, integrals->first, integrals->second);
-      if (was && !slip_.verified()) {
-        // the constraint held the velocity to the mounting's axis: it gets the room the check saw
-        // it miss by (the pairs' mean squared lateral residual), here and on every re-run
-        release_side_slip(std::max(slip_.residual_var(), p_.initial_velocity_sigma * p_.initial_velocity_sigma));
-        ++c_.side_slip_withdrawals;
-      }
+    const bool was = slip_.verified();
+    // with R as adapted: a slide that R grew to swallow is the guard's to see (the
+    // unconstrained filter beside it), and the start-up R from few fixes is often too tight
+    slip_.add(f.utime, f.z, R_, integrals->first, integrals->second);
+    if (was && !slip_.verified()) {
+      // the constraint held the velocity to the mounting's axis: it gets the room the check saw
+      // it miss by (the pairs' mean squared lateral residual), here and on every re-run
+      release_side_slip(std::max(slip_.residual_var(), p_.initial_velocity_sigma * p_.initial_velocity_sigma));
+      ++c_.side_slip_withdrawals;
     }
   }
   rejected_in_row_ = 0;
@@ -787,8 +785,9 @@ FixVerdict EkfFilter::apply_now(const Fix& f) {
   applied_.push_back(f);
   // the integrals carried from the newest sample to the fix's time (which may lie a little either side)
   const double ahead = to_seconds(f.utime - t_);
-  accept(f, std::make_pair(Eigen::Vector2d(forward_integral_ + ahead * last_forward_),
-                           yaw_integral_ + ahead * last_rate_));
+  accept(f, p_.lateral ? std::make_optional(std::make_pair(Eigen::Vector2d(forward_integral_ + ahead * last_forward_),
+                                                           yaw_integral_ + ahead * last_rate_))
+                       : std::nullopt);
   return FixVerdict::Accepted;
 }
 
@@ -808,11 +807,14 @@ FixVerdict EkfFilter::apply_late(const Fix& f) {
   Utime t = history_[k].utime;
   const Entry& next = k + 1 < history_.size() ? history_[k + 1] : history_[k];
   // the IMU's integrals at the fix's time: entry k's, carried on with the next sample's axis and rate
-  const double into = to_seconds(f.utime - history_[k].utime);
-  const Eigen::Vector2d next_forward =
-      next.M.col(0).norm() > 0.5 ? imu_axes(next.M, next.x[6]).fwd : Eigen::Vector2d::Zero();
-  const auto integrals = std::make_pair(Eigen::Vector2d(history_[k].forward_integral + into * next_forward),
-                                        history_[k].yaw_integral + into * next.rate);
+  std::optional<std::pair<Eigen::Vector2d, double>> integrals;
+  if (p_.lateral) {
+    const double into = to_seconds(f.utime - history_[k].utime);
+    const Eigen::Vector2d next_forward =
+        next.M.col(0).norm() > 0.5 ? imu_axes(next.M, next.x[6]).fwd : Eigen::Vector2d::Zero();
+    integrals = std::make_pair(Eigen::Vector2d(history_[k].forward_integral + into * next_forward),
+                               history_[k].yaw_integral + into * next.rate);
+  }
   predict(x, P, to_seconds(f.utime - t), next.c, next.M);
   if (!gate(x, P, f)) return rejected(f);
   correct(x, P, f.z);

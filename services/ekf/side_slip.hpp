@@ -3,12 +3,13 @@
 // the fixes alone before the filter relies on it. A differential-drive robot (the paper's,
 // Sect. 3) moves along its forward axis; the IMU (in the hedgehog) may be mounted turned by an
 // angle on it, and sit ahead of the wheels' axis by a lever, where it slides sideways in turns.
-// In the IMU's frame the velocity then obeys  v_lat = a v_fwd + l w  (a = -tan(mounting angle),
-// l the lever, w the yaw rate; the IMU's axes as its own orientation gives them, so a constant
-// error of its yaw reference is part of a). Each accepted fix is paired with one ~1 s older: the chord
-// between them over the time is the mean velocity, resolved on the IMU's mean axes over the
-// pair (from the integral of its forward axis, exact however the path curves while the speed
-// holds). A weighted least-squares fit of (a, l) over all pairs so far gives the mounting;
+// In the IMU's frame the velocity then obeys  v_lat = a v_fwd + l w  (a = tan of the angle the
+// travel makes with the IMU's forward axis, l the lever, w the yaw rate; the IMU's axes as its
+// orientation turned by the filter's yaw error estimate give them). Each accepted fix is paired
+// with one ~1 s older: the chord between them over the time is the mean velocity, resolved on
+// the IMU's mean axes over the pair (from the integral of its forward axis, exact however the
+// path curves while the speed holds). A weighted least-squares fit of (a, l), with priors and
+// forgetting at fit_memory_s, gives the mounting;
 // each new pair is first tested against the fit it did not take part in, and the squares of
 // those normalised residuals (chi^2, 1 dof) are averaged over the last `windows` pairs. The
 // constraint is verified when that mean is at most `on_nis` and the fit is tight and plausible,

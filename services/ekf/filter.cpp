@@ -82,12 +82,7 @@ Eigen::Vector2d EkfFilter::predict(VecN& x, MatN& P, double dt, const Eigen::Vec
   // eq. 10 (constant acceleration over dt) with a = Rz(dpsi) (c - M b), and eq. 14 with
   // Q = G diag(sigma_a^2) G' plus the random walks of bias and yaw error
   const double h = 0.5 * dt * dt;
-  if (x[6] != rz_angle_) {
-    rz_angle_ = x[6];
-    rz_cos_ = std::cos(x[6]);
-    rz_sin_ = std::sin(x[6]);
-  }
-  const double cs = rz_cos_, sn = rz_sin_;
+  const auto [cs, sn] = yaw_error_rotation(x[6]);
   Eigen::Matrix2d Rz;
   Rz << cs, -sn, sn, cs;
   const Eigen::Vector2d a = Rz * (c - M * x.segment<2>(4));
@@ -131,19 +126,30 @@ void EkfFilter::correct_still(VecN& x, MatN& P) const {
 }
 
 namespace {
-// the IMU's forward and lateral axes in U: its orientation (M's columns) turned by the yaw error
-// state. The no-side-slip measurement never moves that state (its H has no yaw column): else a
-// base sliding sideways could be explained by turning the axes the check resolves pairs on.
-struct ImuAxes {
-  Eigen::Vector2d fwd, lat;
-};
-ImuAxes imu_axes(const Eigen::Matrix2d& M, double yaw_error) {
+Eigen::Vector2d turned(const Eigen::Vector2d& axis, std::pair<double, double> cos_sin) {
   Eigen::Matrix2d Rz;
-  const double cs = std::cos(yaw_error), sn = std::sin(yaw_error);
-  Rz << cs, -sn, sn, cs;
-  return {(Rz * M.col(0)).normalized(), (Rz * M.col(1)).normalized()};
+  Rz << cos_sin.first, -cos_sin.second, cos_sin.second, cos_sin.first;
+  return (Rz * axis).normalized();
 }
 }  // namespace
+
+std::pair<double, double> EkfFilter::yaw_error_rotation(double angle) const {
+  if (angle != rz_angle_) {
+    rz_angle_ = angle;
+    rz_cos_ = std::cos(angle);
+    rz_sin_ = std::sin(angle);
+  }
+  return {rz_cos_, rz_sin_};
+}
+
+EkfFilter::ImuAxes EkfFilter::imu_axes(const Eigen::Matrix2d& M, double yaw_error) const {
+  const auto cos_sin = yaw_error_rotation(yaw_error);
+  return {turned(M.col(0), cos_sin), turned(M.col(1), cos_sin)};
+}
+
+Eigen::Vector2d EkfFilter::imu_forward(const Eigen::Matrix2d& M, double yaw_error) const {
+  return turned(M.col(0), yaw_error_rotation(yaw_error));
+}
 
 double EkfFilter::lateral_variance(const VecN& x, const Eigen::Matrix2d& M, double rate, const SideSlipModel& m) const {
   const ImuAxes ax = imu_axes(M, x[6]);
@@ -604,7 +610,7 @@ bool EkfFilter::on_imu(const ImuSample& s) {
   const double rate = s.gyro_body.z() - gyro_bias_.z();
   if (dt > 0 && dt <= p_.max_imu_gap_s) dt_imu_ += 0.01 * (dt - dt_imu_);  // the IMU's period, smoothed
   if (p_.lateral || track_axes_) {
-    const Eigen::Vector2d f = M.col(0).norm() > 0.5 ? imu_axes(M, x_[6]).fwd : Eigen::Vector2d::Zero();
+    const Eigen::Vector2d f = M.col(0).norm() > 0.5 ? imu_forward(M, x_[6]) : Eigen::Vector2d::Zero();
     if (dt <= p_.max_imu_gap_s) {  // trapezoid between the two samples; a bridged gap integrates none
       forward_integral_ += 0.5 * (f + last_forward_) * dt;
       yaw_integral_ += 0.5 * (rate + last_rate_) * dt;
@@ -811,7 +817,7 @@ FixVerdict EkfFilter::apply_late(const Fix& f) {
   if (p_.lateral) {
     const double into = to_seconds(f.utime - history_[k].utime);
     const Eigen::Vector2d next_forward =
-        next.M.col(0).norm() > 0.5 ? imu_axes(next.M, next.x[6]).fwd : Eigen::Vector2d::Zero();
+        next.M.col(0).norm() > 0.5 ? imu_forward(next.M, next.x[6]) : Eigen::Vector2d::Zero();
     integrals = std::make_pair(Eigen::Vector2d(history_[k].forward_integral + into * next_forward),
                                history_[k].yaw_integral + into * next.rate);
   }

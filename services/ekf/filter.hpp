@@ -25,6 +25,7 @@
 #include <deque>
 #include <memory>
 #include <optional>
+#include <utility>
 #include <vector>
 
 namespace tandem::ekf {
@@ -391,9 +392,18 @@ class EkfFilter {
   Eigen::Vector2d sigma_a_{0.05, 0.05};
   Eigen::Matrix2d Q_ = Eigen::Matrix2d::Identity(), R_ = Eigen::Matrix2d::Identity(), R0_ = Eigen::Matrix2d::Identity();
   double yaw_ = 0;  // integrated from the gyro when the IMU has no orientation
-  // cos and sin of the yaw error state last predicted with: it changes only when a fix corrects
-  // it, so most samples reuse them (the same values, so the same results)
+  // cos and sin of the yaw error state last asked for: it changes only when a fix corrects it,
+  // so most samples reuse them (the same values, so the same results)
   mutable double rz_angle_ = 0, rz_cos_ = 1, rz_sin_ = 0;
+  std::pair<double, double> yaw_error_rotation(double angle) const;
+  // the IMU's forward and lateral axes in U: its orientation (M's columns) turned by the yaw error
+  // state. The no-side-slip measurement never moves that state (its H has no yaw column): else a
+  // base sliding sideways could be explained by turning the axes the check resolves pairs on.
+  struct ImuAxes {
+    Eigen::Vector2d fwd, lat;
+  };
+  ImuAxes imu_axes(const Eigen::Matrix2d& M, double yaw_error) const;
+  Eigen::Vector2d imu_forward(const Eigen::Matrix2d& M, double yaw_error) const;  // imu_axes(…).fwd alone
   // calibration: the accepted stationary window and the block being checked
   int n_ = 0, block_n_ = 0;
   Eigen::Vector3d sum_f_ = Eigen::Vector3d::Zero(), sum_f2_ = Eigen::Vector3d::Zero(), sum_g_ = Eigen::Vector3d::Zero();

@@ -89,7 +89,7 @@ TEST_CASE("scenario family: 200 drawn scenarios, EKF beside raw ultrasonic and t
   // a robot that drives off after 0.85 s, accelerating, gives no line for a while)
   CHECK(s.coverage_min >= 0.95);
   CHECK(s.ratio_raw_median <= 0.70);
-  CHECK(s.ratio_raw_worst_decile <= 0.95);
+  CHECK(s.ratio_raw_worst_decile <= 0.90);  // 0.875 with the no-side-slip constraint, 0.920 without
   CHECK(s.ratio_ref_median <= 0.95);
   CHECK(s.big_outliers > 1000);
   CHECK(s.big_outliers_rejected == s.big_outliers);
@@ -199,11 +199,11 @@ TEST_CASE("scenario family: a restart mid-run (stored calibration, the robot dri
 
 TEST_CASE(
     "scenario family: the no-side-slip constraint is learned from the fixes, with the IMU mounted turned or not") {
-  // off by default; switched on, it must help a differential-drive robot whatever the IMU's
-  // mounting, and never be applied to a robot whose IMU's forward axis is not its direction of
-  // travel (an IMU turned by 90 degrees: the fit's slope is out of range)
+  // on in the sim profile; it must help a differential-drive robot whatever the IMU's mounting,
+  // and never be applied to a robot whose IMU's forward axis is not its direction of travel (an
+  // IMU turned by 90 degrees: the fit's slope is out of range). Both set here, whatever the profile.
   const auto on = profile_params({"ekf.no_side_slip.enabled=true"});
-  const auto off = [] { return profile_params(); };
+  const auto off = [] { return profile_params({"ekf.no_side_slip.enabled=false"}); };
   auto with_mount = [&](const ekf::EkfParams& p, double mount_yaw, int* verified) {
     std::vector<ScenarioResult> out;
     for (uint64_t seed = 1; seed <= 30; ++seed) {
@@ -251,7 +251,7 @@ TEST_CASE("scenario family: an IMU knocked askew mid-run costs the no-side-slip 
   };
   int not_applied = 0;
   const auto on = run(profile_params({"ekf.no_side_slip.enabled=true"}), &not_applied);
-  const auto off = run(profile_params(), nullptr);
+  const auto off = run(profile_params({"ekf.no_side_slip.enabled=false"}), nullptr);
   std::printf(
       "IMU turned 0.4 rad halfway, 30 scenarios: not applied at the end in %d; median EKF/raw %.3f (off %.3f), worst "
       "decile %.3f (off %.3f)\n",

@@ -162,7 +162,7 @@ ekf:
     release_s: 1.0                  # s after the last update
     hold_s: 2.0                     # s without updates after a release
   no_side_slip:                     # a wheeled robot does not slide sideways: learned from the fixes, then a measurement
-    enabled: false                  # off: while on, the EKF's work doubles (an unconstrained filter beside it)
+    enabled: true                   # applied once the fixes bear it out; while applied an unconstrained filter runs beside it (twice the EKF's work)
     every: 20                       # IMU samples between two measurements
     sigma_mps: 0.005                # m/s, what the constraint leaves (wheel slip, a bumpy floor)
     check_pairs: 30                 # fix pairs ~1 s apart the check averages

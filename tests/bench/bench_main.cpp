@@ -165,6 +165,10 @@ void run_passes(benchmark::State& state, const std::string& name, double max_rms
 void run_ekf(benchmark::State& state, const std::string& name, bool latency_compensation) {
   ekf::EkfParams p = sim_params();
   p.latency_compensation = latency_compensation;
+  // the same maths as the plain filter: without the no-side-slip constraint (the sim profile's
+  // default), whose unconstrained filter beside it would double the work compared; the replay
+  // benchmark below runs the profile as it is
+  p.lateral = false;
   run_passes(state, name, 0.03, [&](const ef::Scenario& sc, Score& score) {
     ekf::EkfFilter f(p);
     feed(

@@ -209,6 +209,13 @@ void EkfFilter::release_side_slip(double var) {
                                           : Eigen::Matrix2d(Eigen::Matrix2d::Identity() * var));
 }
 
+void EkfFilter::suspend_side_slip() {
+  lateral_rejected_in_row_ = 0;
+  slip_.suspend();
+  release_side_slip(p_.initial_velocity_sigma * p_.initial_velocity_sigma);
+  ++c_.side_slip_suspensions;
+}
+
 void EkfFilter::adopt_shadow() {
   // the unconstrained filter's state, history (with the IMU's integrals, which it keeps too) and
   // calibration; this filter's parameters, counters and check stay
@@ -687,12 +694,11 @@ FixVerdict EkfFilter::rejected(const Fix& f) {
   // constraint may be why (an IMU knocked askew) while no accepted fix lets the check see it.
   // It is suspended until fresh pairs bear it out again, and the velocity gets room.
   // (a count of its own: the gate's log is emptied by each covariance inflation)
-  if (p_.lateral && slip_.applicable() && ++lateral_rejected_in_row_ >= p_.lateral_suspend_after) {
-    lateral_rejected_in_row_ = 0;
-    slip_.suspend();
-    release_side_slip(p_.initial_velocity_sigma * p_.initial_velocity_sigma);
-    ++c_.side_slip_suspensions;
-  }
+  // A fix the unconstrained filter beside it turned away as well is not counted: the constraint
+  // is not why (a kidnap, a burst of outliers), and suspending it would hand a kidnap's recovery
+  // to the filter without it for the 30 pairs a new verification takes.
+  if (p_.lateral && slip_.applicable() && !shadow_rejected_ && ++lateral_rejected_in_row_ >= p_.lateral_suspend_after)
+    suspend_side_slip();
   if (innovation_ && reacq_.add_rejected(f.utime, innovation_->y)) {
     // a run of fixes that agree on one offset from the estimate: the estimate is wrong (kidnap,
     // drift during a long blackout). Move the position by the run's offset. Velocity, bias and
@@ -742,6 +748,12 @@ FixVerdict EkfFilter::rejected(const Fix& f) {
       }
       ++c_.model_resets;
     }
+    // re-acquired again within the re-acquirer's window with the constraint held: it may be what
+    // holds the velocity wrong (a robot set down moving otherwise than it was picked up), whether
+    // or not the unconstrained filter lost the track too
+    if (p_.lateral && slip_.applicable() && last_reacquired_ &&
+        to_seconds(t_ - *last_reacquired_) < p_.gate.reacquire_window_s)
+      suspend_side_slip();
     last_reacquired_ = t_;
     rejected_in_row_ = 0;
     if (unconfirmed) confirmed_ = 0;  // agreeing fixes count from the moved estimate on
@@ -912,14 +924,29 @@ FixVerdict EkfFilter::start_from_fixes(const Fix& f) {
 }
 
 FixVerdict EkfFilter::on_fix(const Fix& f) {
-  const int64_t shadow_reacquisitions = shadow_ ? shadow_->c_.reacquisitions : 0;
-  if (shadow_) shadow_->on_fix(f);
+  const int64_t shadow_reacquisitions = shadow_ ? shadow_->c_.reacquisitions : 0, reacquisitions = c_.reacquisitions;
+  shadow_rejected_ = false;
+  if (shadow_) {
+    const FixVerdict sv = shadow_->on_fix(f);
+    shadow_rejected_ = sv == FixVerdict::RejectedOutlier || sv == FixVerdict::Reacquired;
+  }
   const FixVerdict v = on_fix_own(f);
-  // the guard looks at fixes that reached this filter's gate and moved neither filter to a new
-  // place (a re-acquisition makes them not nested for a while)
+  // The guard looks at fixes that reached this filter's gate and moved neither filter to a new
+  // place. A re-acquisition (of either) makes them not nested for a while: each moved by the
+  // offset of its own run of rejected fixes and took 2 R as its position's covariance, so
+  // P_shadow - P is ~0 while the two positions differ by millimetres; the guard waits until
+  // kGuardSettleFixes later gated fixes have brought them together again.
+  if (shadow_ && (c_.reacquisitions != reacquisitions || shadow_->c_.reacquisitions != shadow_reacquisitions)) {
+    guard_settle_ = kGuardSettleFixes;
+    guard_count_ = 0;
+  }
   const bool gated = v == FixVerdict::Accepted || v == FixVerdict::RejectedOutlier;
-  if (shadow_ && !adopt_pending_ && gated && shadow_->c_.reacquisitions == shadow_reacquisitions)
-    guard_against_shadow();
+  if (shadow_ && !adopt_pending_ && gated) {
+    if (guard_settle_ > 0)
+      --guard_settle_;
+    else
+      guard_against_shadow();
+  }
   if (adopt_pending_) adopt_shadow();
   return v;
 }

@@ -429,14 +429,19 @@ class EkfFilter {
   // the no-side-slip constraint is withdrawn or suspended: not re-applied by re-runs, and the
   // velocity gets `var` ((m/s)^2) of room along the lateral axis it held
   void release_side_slip(double var);
+  void suspend_side_slip();  // until fresh pairs bear the constraint out again (release_side_slip's room)
   void adopt_shadow();
   void guard_against_shadow();
   FixVerdict on_fix_own(const Fix& f);
   // the same filter without the constraint, run beside it while the constraint is in use
   DeepCopy<EkfFilter> shadow_;
   bool adopt_pending_ = false;
-  bool track_axes_ = false;  // integrates the IMU's axes without applying the constraint (the shadow)
+  bool shadow_rejected_ = false;  // the fix being processed: the shadow turned it away too (or re-acquired on it)
+  bool track_axes_ = false;       // integrates the IMU's axes without applying the constraint (the shadow)
   int guard_count_ = 0;
+  // gated fixes the guard lets pass after a re-acquisition of either filter (see on_fix)
+  static constexpr int kGuardSettleFixes = 3;
+  int guard_settle_ = 0;
   Ring<Entry> history_;
   std::deque<Fix> applied_;                              // accepted fixes inside the history window
   Eigen::Vector2d r_running_ = Eigen::Vector2d::Zero();  // per axis, mean of y^2 - (H P H') (bounded terms)

@@ -42,6 +42,31 @@ TEST_CASE("world: drives the path at the set speed, stops on command, counts tic
   CHECK(w.ground_truth().position[0] == stopped_at);
 }
 
+TEST_CASE("world: the ground truth's acceleration is the mean since the last one, so it integrates to the speed") {
+  // A live timer samples off the 1 ms integration grid, so a sample may end in a sliver of a
+  // step; the one in which the path's end stops the robot read -40 m/s^2 (7 mm/s in 0.18 ms),
+  // which the IMU then held for its whole 5 ms period: -0.2 m/s to the EKF, 25 cm off (demo)
+  sim::WorldParams wp;
+  wp.path = sim::Path(0, 0, 0).line(0.3);
+  wp.start_delay_s = 0;
+  const Utime t0 = 1000000;
+  sim::DiffDriveWorld w(wp, t0);
+  w.ground_truth();
+  double v_integrated = 0, worst = 0;
+  Utime last = t0;
+  for (Utime t = t0 + 5177; t < t0 + from_seconds(6); t += 5000) {
+    w.advance_to(t - 4823);  // the wheel ticks' timer, between two ground truths
+    w.advance_to(t);
+    const pose_t gt = w.ground_truth();
+    v_integrated += gt.acceleration[0] * to_seconds(t - last);
+    worst = std::max(worst, std::abs(gt.acceleration[0]));
+    last = t;
+    REQUIRE(v_integrated == Approx(gt.velocity[0]).margin(1e-9));
+  }
+  CHECK(w.finished());
+  CHECK(worst < 2.0);  // the braking's 0.2 m/s^2, and the end's last few mm/s within one sample
+}
+
 TEST_CASE("imu model: gravity on z at rest, bias in, acceleration rotated into the body") {
   imu::ImuModelParams p;
   p.accel_noise_sigma = p.gyro_noise_sigma = p.yaw_noise_sigma = 0;

@@ -52,7 +52,17 @@ void DiffDriveWorld::advance_to(Utime t) {
   }
 }
 
-pose_t DiffDriveWorld::ground_truth() const {
+pose_t DiffDriveWorld::ground_truth() {
+  // The last integration step alone may be a sliver (a timer between two 1 ms steps, live) in
+  // which the path's end stops the robot: 7 mm/s in 0.18 ms read as -40 m/s^2, which an IMU
+  // sample then held for its whole 5 ms (a velocity change of 0.2 m/s where there was 7 mm/s).
+  if (!have_truth_)
+    truth_accel_ = accel_;
+  else if (t_ > truth_t_)
+    truth_accel_ = (speed_ - truth_speed_) / to_seconds(t_ - truth_t_);
+  have_truth_ = true;
+  truth_t_ = t_;
+  truth_speed_ = speed_;
   PathPose pp = p_.path.at(s_);
   pose_t m{};
   m.utime = t_;
@@ -65,8 +75,8 @@ pose_t DiffDriveWorld::ground_truth() const {
   m.velocity[1] = speed_ * s;
   m.velocity[2] = 0;
   double centripetal = speed_ * speed_ * pp.curvature;
-  m.acceleration[0] = accel_ * c - centripetal * s;
-  m.acceleration[1] = accel_ * s + centripetal * c;
+  m.acceleration[0] = truth_accel_ * c - centripetal * s;
+  m.acceleration[1] = truth_accel_ * s + centripetal * c;
   m.acceleration[2] = 0;
   m.angular_velocity[0] = 0;
   m.angular_velocity[1] = 0;

@@ -43,7 +43,9 @@ class DiffDriveWorld {
   void set_stop(bool stop) { stop_ = stop; }
   bool stopped() const { return stop_; }
 
-  pose_t ground_truth() const;
+  // The pose now; its acceleration is the mean since the previous call (what an IMU sampling the
+  // ground truth reports for its period), not the last integration step's.
+  pose_t ground_truth();
   wheel_ticks_t ticks();
   double progress_m() const { return s_; }
   bool finished() const { return !p_.loop && s_ >= p_.path.length() && speed_ == 0; }
@@ -55,6 +57,10 @@ class DiffDriveWorld {
   WorldParams p_;
   Utime start_, t_;
   double s_ = 0, speed_ = 0, accel_ = 0;
+  // ground_truth()'s last call: its time, the speed then, and the mean acceleration it reported
+  Utime truth_t_ = 0;
+  double truth_speed_ = 0, truth_accel_ = 0;
+  bool have_truth_ = false;
   double offset_x_ = 0, offset_y_ = 0;
   size_t next_kidnap_ = 0;
   double wheel_angle_left_ = 0, wheel_angle_right_ = 0;  // rad

@@ -22,12 +22,20 @@ TEST_CASE("path: the paper's dynamic path ends where its geometry says") {
   CHECK(end.y == Approx(-1.35));
 }
 
-TEST_CASE("world: drives the path at the set speed, stops on command, counts ticks with the true wheels") {
+namespace {
+constexpr Utime kWorldStart = 1000000;
+// a robot driving a straight line of `length_m` from the origin, from kWorldStart on
+sim::DiffDriveWorld line_world(double length_m) {
   sim::WorldParams wp;
-  wp.path = sim::Path(0, 0, 0).line(2.0);
+  wp.path = sim::Path(0, 0, 0).line(length_m);
   wp.start_delay_s = 0;
-  const Utime t0 = 1000000;
-  sim::DiffDriveWorld w(wp, t0);
+  return sim::DiffDriveWorld(wp, kWorldStart);
+}
+}  // namespace
+
+TEST_CASE("world: drives the path at the set speed, stops on command, counts ticks with the true wheels") {
+  const Utime t0 = kWorldStart;
+  sim::DiffDriveWorld w = line_world(2.0);
   w.advance_to(t0 + from_seconds(5));
   pose_t gt = w.ground_truth();
   CHECK(gt.velocity[0] == Approx(0.1));
@@ -46,11 +54,8 @@ TEST_CASE("world: the ground truth's acceleration is the mean since the last one
   // A live timer samples off the 1 ms integration grid, so a sample may end in a sliver of a
   // step; the one in which the path's end stops the robot read -40 m/s^2 (7 mm/s in 0.18 ms),
   // which the IMU then held for its whole 5 ms period: -0.2 m/s to the EKF, 25 cm off (demo)
-  sim::WorldParams wp;
-  wp.path = sim::Path(0, 0, 0).line(0.3);
-  wp.start_delay_s = 0;
-  const Utime t0 = 1000000;
-  sim::DiffDriveWorld w(wp, t0);
+  const Utime t0 = kWorldStart;
+  sim::DiffDriveWorld w = line_world(0.3);
   w.ground_truth();
   double v_integrated = 0, worst = 0;
   Utime last = t0;

@@ -243,29 +243,42 @@ TEST_CASE(
 }
 
 TEST_CASE("scenario family: an IMU knocked askew mid-run costs the no-side-slip constraint nothing lasting") {
-  // verified while the IMU sat straight, then turned by 0.4 rad halfway (the robot now moves 0.4
-  // rad off the IMU's axis). The unconstrained filter run beside it must notice the constrained
-  // estimate leaving it and take over: the result is then that of a filter that never used the
-  // constraint. Without that guard it was 8.5x raw ultrasonic here, with the check alone 1.08x off.
-  auto run = [](const ekf::EkfParams& p, int* not_applied) {
+  // verified while the IMU sat straight, then turned by 0.4 or 0.15 rad halfway (the robot now
+  // moves that far off the IMU's axis). The unconstrained filter run beside it must notice the
+  // constrained estimate leaving it and take over: the result is then that of a filter that never
+  // used the constraint. Without that guard 0.4 rad was 8.5x raw ultrasonic here, with the check
+  // alone 1.08x off; a guard that skipped its test while the two covariances were not nested
+  // doubled one scenario's error at 0.15 rad (seed 125 of the family: 8.6 -> 18.5 mm).
+  auto run = [](const ekf::EkfParams& p, double yaw, int* not_applied) {
     std::vector<ScenarioResult> out;
     for (uint64_t seed = 1; seed <= 30; ++seed) {
       ScenarioSpec spec = draw_spec(seed);
       spec.remount_s = 0.5 * spec.duration_s;
-      spec.remount_yaw = 0.4;
+      spec.remount_yaw = yaw;
       out.push_back(run_scenario(generate(spec), p));
       if (not_applied && !out.back().side_slip_verified) ++*not_applied;
     }
-    return summarise(out);
+    return out;
   };
-  int not_applied = 0;
-  const auto on = run(profile_params({"ekf.no_side_slip.enabled=true"}), &not_applied);
-  const auto off = run(profile_params({"ekf.no_side_slip.enabled=false"}), nullptr);
-  std::printf(
-      "IMU turned 0.4 rad halfway, 30 scenarios: not applied at the end in %d; median EKF/raw %.3f (off %.3f), worst "
-      "decile %.3f (off %.3f)\n",
-      not_applied, on.ratio_raw_median, off.ratio_raw_median, on.ratio_raw_worst_decile, off.ratio_raw_worst_decile);
-  CHECK(not_applied >= 25);
-  CHECK(on.ratio_raw_median <= 1.03 * off.ratio_raw_median);
-  CHECK(on.ratio_raw_worst_decile <= 1.05 * off.ratio_raw_worst_decile);
+  for (const double yaw : {0.4, 0.15}) {
+    int not_applied = 0;
+    const auto on_runs = run(profile_params({"ekf.no_side_slip.enabled=true"}), yaw, &not_applied);
+    const auto off_runs = run(profile_params({"ekf.no_side_slip.enabled=false"}), yaw, nullptr);
+    const auto on = summarise(on_runs), off = summarise(off_runs);
+    double worst = 0;  // the worst scenario, EKF RMSE with the constraint over without
+    for (size_t i = 0; i < on_runs.size(); ++i) worst = std::max(worst, on_runs[i].ekf_rmse / off_runs[i].ekf_rmse);
+    std::printf(
+        "IMU turned %.2f rad halfway, 30 scenarios: not applied at the end in %d; median EKF/raw %.3f (off %.3f), "
+        "worst decile %.3f (off %.3f), worst scenario %.2fx off\n",
+        yaw, not_applied, on.ratio_raw_median, off.ratio_raw_median, on.ratio_raw_worst_decile,
+        off.ratio_raw_worst_decile, worst);
+    INFO("knocked " << yaw << " rad");
+    // a knock this large is withdrawn for good; a small one the check and the guard tell from
+    // noise only slowly, which costs some (0.15 rad: 1.04x off at the median here, 1.00x over
+    // the family's 200)
+    if (yaw > 0.3) CHECK(not_applied >= 25);
+    CHECK(on.ratio_raw_median <= (yaw > 0.3 ? 1.03 : 1.05) * off.ratio_raw_median);
+    CHECK(on.ratio_raw_worst_decile <= 1.05 * off.ratio_raw_worst_decile);
+    CHECK(worst <= 1.35);
+  }
 }

@@ -230,6 +230,7 @@ void EkfFilter::adopt_shadow() {
   slip_.break_track();  // its fixes carry this filter's integrals of the IMU's axes, not the shadow's
   adopt_pending_ = false;
   guard_count_ = 0;
+  guard_settle_ = 0;
   ++c_.side_slip_adoptions;
 }
 
@@ -243,10 +244,22 @@ void EkfFilter::guard_against_shadow() {
     return;
   }
   const Eigen::Vector2d d = x_.head<2>() - sh.x_.head<2>();
-  Eigen::Matrix2d C = sh.P_.topLeftCorner<2, 2>() - P_.topLeftCorner<2, 2>();
-  C.diagonal().array() += p_.lateral_guard_floor * p_.lateral_guard_floor;
+  // Nested, the difference has covariance P_shadow - P. Not nested (P_shadow - P not positive:
+  // this filter's adapted R grew past the shadow's, as a constraint gone wrong makes it do, or
+  // both re-acquired and restarted from 2 R), no more is known of it than the unconstrained
+  // filter's own uncertainty: tested against that. Skipping the test instead left the guard
+  // blind for the rest of a run (a knock of 0.15 rad: 8.6 -> 18.5 mm). A re-acquisition's first
+  // fixes are let pass before this (on_fix).
+  const double floor2 = p_.lateral_guard_floor * p_.lateral_guard_floor;
+  const Eigen::Matrix2d P_sh = sh.P_.topLeftCorner<2, 2>();
+  Eigen::Matrix2d C = P_sh - P_.topLeftCorner<2, 2>();
+  C.diagonal().array() += floor2;
   Eigen::LLT<Eigen::Matrix2d> llt(C);
-  if (llt.info() != Eigen::Success) return;  // not nested now (one of them just re-acquired): no test
+  if (llt.info() != Eigen::Success) {
+    C = P_sh;
+    C.diagonal().array() += floor2;
+    llt.compute(C);
+  }
   const double d2 = d.dot(llt.solve(d));
   if (d2 <= p_.lateral_guard_chi2) {
     guard_count_ = 0;

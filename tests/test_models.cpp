@@ -90,6 +90,37 @@ TEST_CASE("imu model: gravity on z at rest, bias in, acceleration rotated into t
   CHECK(m.on_ground_truth(gt)->seq == 1);
 }
 
+TEST_CASE("imu model: the acceleration is the true velocity's change over the sample's period, decimated or not") {
+  // ground truth at 400 Hz, the IMU at 200 Hz; the ground truth's own acceleration field reads a
+  // spike the velocity does not have (as a world stepped in slivers did): the samples must
+  // integrate to the velocity, whatever that field says
+  imu::ImuModelParams p;
+  p.accel_noise_sigma = p.gyro_noise_sigma = p.yaw_noise_sigma = 0;
+  p.yaw_drift_rate = 0;
+  p.accel_bias = {0, 0, 0};
+  p.rate_hz = 200;
+  imu::ImuModel m(p);
+  pose_t gt{};
+  quat_to_wxyz(quat_from_yaw(0), gt.orientation);
+  double v_integrated = 0, v_first = 0;
+  Utime last = 0;
+  int samples = 0;
+  for (int k = 0; k < 400; ++k) {
+    gt.utime = 1000000 + 2500 * k;
+    gt.velocity[0] = k < 300 ? 0.0005 * k : 0.0;  // a ramp, then a stop within one step
+    gt.acceleration[0] = k == 300 ? -40.0 : 0.2;
+    if (auto s = m.on_ground_truth(gt)) {
+      if (samples++ == 0)
+        v_first = gt.velocity[0];
+      else
+        v_integrated += s->linear_accel[0] * to_seconds(s->utime - last);
+      last = s->utime;
+    }
+  }
+  CHECK(std::abs(samples - 200) <= 1);                                    // decimated to 200 Hz
+  CHECK(v_first + v_integrated == Approx(gt.velocity[0]).margin(1e-12));  // the stop's 0.15 m/s included
+}
+
 TEST_CASE("trilateration recovers the position from exact ranges (eq. 11)") {
   std::array<Eigen::Vector3d, 4> b = {Eigen::Vector3d(0, 0, 0.35), Eigen::Vector3d(1.6, 0, 0.35),
                                       Eigen::Vector3d(1.6, -1.6, 0.35), Eigen::Vector3d(0, -1.6, 0.35)};

@@ -15,7 +15,18 @@ std::optional<imu_t> ImuModel::on_ground_truth(const pose_t& gt) {
   next_due_ = std::max(next_due_ + period, gt.utime + period / 2);
 
   const Eigen::Quaterniond q_U_M = quat_from_wxyz(gt.orientation);
-  const Eigen::Vector3d f_U = vec3(gt.acceleration) + Eigen::Vector3d(0, 0, p_.gravity);  // specific force
+  // The acceleration over the sample's period: the change of the true velocity since the last
+  // sample, which is what integrating the samples must give (a real IMU's output is its filtered
+  // mean over the period too). The ground truth's own acceleration only for the first sample,
+  // and after a gap (no mean across a stream that stopped).
+  const Eigen::Vector3d v_U = vec3(gt.velocity);
+  Eigen::Vector3d a_U = vec3(gt.acceleration);
+  if (have_last_ && gt.utime > last_utime_ && gt.utime - last_utime_ <= 3 * period)
+    a_U = (v_U - last_velocity_) / to_seconds(gt.utime - last_utime_);
+  have_last_ = true;
+  last_utime_ = gt.utime;
+  last_velocity_ = v_U;
+  const Eigen::Vector3d f_U = a_U + Eigen::Vector3d(0, 0, p_.gravity);  // specific force
   const Eigen::Vector3d f_M = q_U_M.conjugate() * f_U;
   const Eigen::Vector3d w_M = vec3(gt.angular_velocity);
 

@@ -7,6 +7,8 @@
 #include <tandem/rng.hpp>
 #include <tandem/time.hpp>
 
+#include <Eigen/Core>
+
 #include <array>
 #include <optional>
 
@@ -36,6 +38,10 @@ class ImuModel {
   Rng rng_;
   Utime start_ = 0, next_due_ = 0;
   bool started_ = false;
+  // the last sample's time and true velocity (U), for the mean acceleration over the next period
+  bool have_last_ = false;
+  Utime last_utime_ = 0;
+  Eigen::Vector3d last_velocity_ = Eigen::Vector3d::Zero();
   int32_t seq_ = 0;
 };
 

@@ -116,8 +116,8 @@ TEST_CASE("scenario family without the errors no filter can see: the filter's co
   // The dangerous side is a covariance smaller than the error (the gate then turns good fixes
   // away): at most 5 % above the bounds. Below them is a filter better than it says: the
   // no-side-slip constraint takes out more of the velocity error than the room it leaves
-  // (5 mm/s plus the mounting fit's uncertainty) admits: 17 of 200 below, 4 above (9 and 6 without
-  // it), 89.5 % within (92 % without).
+  // (5 mm/s plus the mounting fit's uncertainty) admits: 16 of 200 below, 4 above (9 and 6 without
+  // it), 90 % within (92 % without).
   int above = 0;
   for (const auto& r : results) above += r.nees > r.nees_bounds.hi;
   std::printf("white-only: NEES above its bounds in %d of %zu scenarios\n", above, results.size());
@@ -248,7 +248,8 @@ TEST_CASE("scenario family: an IMU knocked askew mid-run costs the no-side-slip 
   // constrained estimate leaving it and take over: the result is then that of a filter that never
   // used the constraint. Without that guard 0.4 rad was 8.5x raw ultrasonic here, with the check
   // alone 1.08x off; a guard that skipped its test while the two covariances were not nested
-  // doubled one scenario's error at 0.15 rad (seed 125 of the family: 8.6 -> 18.5 mm).
+  // doubled one scenario's error at 0.15 rad (seed 125 of the family: 8.6 -> 18.5 mm), and one
+  // that tested against the unconstrained covariance there withdrew the constraint falsely.
   auto run = [](const ekf::EkfParams& p, double yaw, int* not_applied) {
     std::vector<ScenarioResult> out;
     for (uint64_t seed = 1; seed <= 30; ++seed) {
@@ -278,7 +279,7 @@ TEST_CASE("scenario family: an IMU knocked askew mid-run costs the no-side-slip 
     // the family's 200)
     if (yaw > 0.3) CHECK(not_applied >= 25);
     CHECK(on.ratio_raw_median <= (yaw > 0.3 ? 1.03 : 1.05) * off.ratio_raw_median);
-    CHECK(on.ratio_raw_worst_decile <= 1.05 * off.ratio_raw_worst_decile);
-    CHECK(worst <= 1.35);
+    CHECK(on.ratio_raw_worst_decile <= 1.03 * off.ratio_raw_worst_decile);
+    CHECK(worst <= 1.3);  // 1.17x and 1.21x; a guard blind while not nested: 1.58x and 1.88x
   }
 }

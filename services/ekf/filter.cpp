@@ -244,23 +244,23 @@ void EkfFilter::guard_against_shadow() {
     return;
   }
   const Eigen::Vector2d d = x_.head<2>() - sh.x_.head<2>();
-  // Nested, the difference has covariance P_shadow - P. Not nested (P_shadow - P not positive:
-  // this filter's adapted R grew past the shadow's, as a constraint gone wrong makes it do, or
-  // both re-acquired and restarted from 2 R), no more is known of it than the unconstrained
-  // filter's own uncertainty: tested against that. Skipping the test instead left the guard
-  // blind for the rest of a run (a knock of 0.15 rad: 8.6 -> 18.5 mm). A re-acquisition's first
-  // fixes are let pass before this (on_fix).
-  const double floor2 = p_.lateral_guard_floor * p_.lateral_guard_floor;
-  const Eigen::Matrix2d P_sh = sh.P_.topLeftCorner<2, 2>();
-  Eigen::Matrix2d C = P_sh - P_.topLeftCorner<2, 2>();
-  C.diagonal().array() += floor2;
-  Eigen::LLT<Eigen::Matrix2d> llt(C);
-  if (llt.info() != Eigen::Success) {
-    C = P_sh;
-    C.diagonal().array() += floor2;
-    llt.compute(C);
+  // Nested, the difference has covariance P_shadow - P. Not quite nested (this filter's adapted
+  // R grown past the shadow's, as a constraint gone wrong makes it do; both re-acquired and
+  // restarted from 2 R), a direction where P is the larger has about P - P_shadow: the absolute
+  // eigenvalues, plus the floor, are continuous across the two. Skipping the test where P_shadow
+  // - P was not positive left the guard blind for the rest of a run (a knock of 0.15 rad: 8.6 ->
+  // 18.5 mm); testing against P_shadow alone there still withdrew it falsely next to that edge.
+  // A re-acquisition's first fixes are let pass before this (on_fix).
+  const Eigen::Matrix2d D = sh.P_.topLeftCorner<2, 2>() - P_.topLeftCorner<2, 2>();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(0.5 * (D + D.transpose()));
+  const Eigen::Vector2d var =
+      eig.eigenvalues().cwiseAbs() + Eigen::Vector2d::Constant(p_.lateral_guard_floor * p_.lateral_guard_floor);
+  const Eigen::Vector2d u = eig.eigenvectors().transpose() * d;
+  const double d2 = u.cwiseAbs2().cwiseQuotient(var).sum();
+  if (!std::isfinite(d2)) {  // a covariance gone bad (NaN) in either: no evidence against the constraint
+    guard_count_ = 0;
+    return;
   }
-  const double d2 = d.dot(llt.solve(d));
   if (d2 <= p_.lateral_guard_chi2) {
     guard_count_ = 0;
     return;

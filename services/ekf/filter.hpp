@@ -168,7 +168,8 @@ struct EkfParams {
   // orientation turned by the yaw error state) less what its mounting on the robot gives is a
   // measurement of zero every `lateral_every` IMU samples — once the fixes have shown that the
   // robot moves so and how the IMU sits (SideSlipCheck), and only while they keep showing it
-  bool lateral = false;    // off by default: the README (EKF, no side slip) says what it gives and where it fails
+  bool lateral = false;    // off in the code (a robot unknown), on in the sim profile: the README (EKF, no side slip)
+                           // says what it gives and where it fails
   int lateral_every = 20;  // IMU samples
   SideSlipParams side_slip;
   // an unconstrained filter runs beside it (twice the EKF's work while it is applied): the

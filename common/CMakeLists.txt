@@ -21,6 +21,7 @@ add_library(tandem_common
   src/service_main.cpp
   src/log_io.cpp
   src/cli.cpp
+  src/process_memory.cpp
   src/arm_kinematics.cpp
   src/lcm_schema.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/lcm_type_sources.cpp)

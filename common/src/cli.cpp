@@ -1,4 +1,5 @@
 #include <tandem/cli.hpp>
+#include <tandem/process_memory.hpp>
 
 #include "tandem_version.hpp"
 
@@ -55,6 +56,7 @@ CLI::Validator integer_in(int64_t lo, int64_t hi) {
 CLI::Validator non_negative_number() { return number_check(false); }
 
 void parse(CLI::App& app, int argc, const char* const* argv) {
+  keep_freed_memory();  // every tandem executable comes through here before its work
   if (!app.get_option_no_throw("--version")) app.set_version_flag("--version", std::string("tandem ") + TANDEM_VERSION);
   const std::string name = argc > 0 ? CLI::detail::split(argv[0], '/').back() : app.get_name();
   try {

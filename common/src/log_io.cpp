@@ -97,20 +97,26 @@ class FileSource : public ByteSource {
   FileSource& operator=(const FileSource&) = delete;
 
   const uint8_t* at(size_t off, size_t len) override {
-    if (off >= base_ && off + len <= base_ + len_) return buf_.data() + (off - base_);
+    if (off >= base_ && off + len <= base_ + len_) return buf_.get() + (off - base_);
     const size_t want = std::min(std::max(len, kWindow), size_ - off);
     size_t keep = 0;  // the part already in the window moves to its front
     if (off >= base_ && off < base_ + len_) keep = base_ + len_ - off;
-    if (buf_.size() < want) buf_.resize(want);
-    if (keep) std::memmove(buf_.data(), buf_.data() + (off - base_), keep);
-    read_exact(off + keep, want - keep, buf_.data() + keep);
+    if (capacity_ < want) {  // grown (not zero-filled: the read fills it), what is kept moved along
+      std::unique_ptr<uint8_t[]> grown(new uint8_t[want]);
+      if (keep) std::memcpy(grown.get(), buf_.get() + (off - base_), keep);
+      buf_ = std::move(grown);
+      capacity_ = want;
+    } else if (keep) {
+      std::memmove(buf_.get(), buf_.get() + (off - base_), keep);
+    }
+    read_exact(off + keep, want - keep, buf_.get() + keep);
     base_ = off;
     len_ = want;
-    return buf_.data();
+    return buf_.get();
   }
   void peek(size_t off, size_t len, uint8_t* out) override {
     if (off >= base_ && off + len <= base_ + len_)
-      std::memcpy(out, buf_.data() + (off - base_), len);
+      std::memcpy(out, buf_.get() + (off - base_), len);
     else
       read_exact(off, len, out);
   }
@@ -128,8 +134,8 @@ class FileSource : public ByteSource {
   }
   std::string path_;
   int fd_ = -1;
-  std::vector<uint8_t> buf_;
-  size_t base_ = 0, len_ = 0;
+  std::unique_ptr<uint8_t[]> buf_;
+  size_t capacity_ = 0, base_ = 0, len_ = 0;
 };
 
 void parse_log(ByteSource& src, const std::function<void(const LogEvent&)>& fn, LogReadStats* stats,

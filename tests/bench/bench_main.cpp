@@ -9,6 +9,7 @@
 
 #include <tandem/config.hpp>
 #include <tandem/log_io.hpp>
+#include <tandem/process_memory.hpp>
 
 #include <benchmark/benchmark.h>
 
@@ -435,6 +436,7 @@ BENCHMARK(BM_Replay_Baseline_ReadOnly)->Unit(benchmark::kMillisecond)->UseRealTi
 BENCHMARK(BM_Replay_EkfWheelOdometry)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_Replay_WheelOdometryOnly)->Unit(benchmark::kMillisecond)->UseRealTime();
 int main(int argc, char** argv) {
+  tandem::keep_freed_memory();  // as every tandem executable (cli::parse): the replay as the tool runs it
   // TANDEM_CV_THREADS=N: OpenCV's thread count for the vision figures (default: OpenCV's choice)
   if (const char* t = std::getenv("TANDEM_CV_THREADS")) cv::setNumThreads(std::atoi(t));
   // a console run gets the ratio on stdout; another --benchmark_format keeps stdout to itself

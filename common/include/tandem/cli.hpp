@@ -11,7 +11,8 @@ namespace tandem::cli {
 
 constexpr int kUsageExit = 2;  // usage and configuration errors (supervisord does not restart on 2)
 
-// Parses argv as above (adds --version). Returns only when parsing succeeded.
+// Parses argv as above (adds --version). Returns only when parsing succeeded. Also sets the
+// process's memory policy (process_memory.hpp), as the first thing every executable does.
 void parse(CLI::App& app, int argc, const char* const* argv);
 
 // Number checks with plain messages ("'abc' is not a number", "must be > 0").

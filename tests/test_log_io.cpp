@@ -2,6 +2,7 @@
 #include "test_support.hpp"
 
 #include <tandem/log_io.hpp>
+#include <tandem/process_memory.hpp>
 
 #include <lcm/lcm-cpp.hpp>
 
@@ -12,6 +13,7 @@
 #include <iterator>
 #include <thread>
 
+#include <sys/resource.h>
 #include <sys/stat.h>
 
 using namespace tandem;
@@ -263,4 +265,28 @@ TEST_CASE("log writer: to a pipe the events go in order (written on the caller's
   reader.join();
   CHECK(got == lcm_bytes(events, test::out_path("writer_fifo_lcm.lcm")));
   std::filesystem::remove(fifo);
+}
+
+// The pattern of a replay pass done again and again in one process: large buffers built, filled
+// and dropped. glibc's defaults give the top of the heap back once twice the largest freed block
+// is free, so each pass page-faults its buffers in anew (~8 us a fault on a VM).
+TEST_CASE("process memory: buffers dropped and built again reuse the kept heap, not new pages") {
+  tandem::keep_freed_memory();
+  constexpr size_t kBlock = size_t(3) << 20;  // below kHeapBlockMax; two of them over glibc's trim point
+  auto minor_faults = [] {
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    return static_cast<long>(u.ru_minflt);
+  };
+  auto pass = [&] {
+    std::unique_ptr<uint8_t[]> a(new uint8_t[kBlock]), b(new uint8_t[kBlock]);
+    for (size_t i = 0; i < kBlock; i += 4096) a[i] = b[i] = static_cast<uint8_t>(i >> 12);  // every page touched
+    return a[kBlock / 2] + b[kBlock / 3];
+  };
+  int sum = pass() + pass();  // the first passes may map the heap
+  const long before = minor_faults();
+  for (int i = 0; i < 10; ++i) sum += pass();
+  const long faults = minor_faults() - before;
+  INFO("minor faults over 10 passes of 2 x 3 MiB (1536 pages a pass): " << faults << " (" << sum << ")");
+  CHECK(faults < 200);
 }

@@ -267,6 +267,18 @@ TEST_CASE("log writer: to a pipe the events go in order (written on the caller's
   std::filesystem::remove(fifo);
 }
 
+#if defined(__SANITIZE_ADDRESS__)
+#define TANDEM_GLIBC_MALLOC 0  // ASan's allocator (quarantined frees, no mallopt): nothing of glibc's to check
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define TANDEM_GLIBC_MALLOC 0
+#endif
+#endif
+#ifndef TANDEM_GLIBC_MALLOC
+#define TANDEM_GLIBC_MALLOC 1
+#endif
+
+#if TANDEM_GLIBC_MALLOC
 // The pattern of a replay pass done again and again in one process: large buffers built, filled
 // and dropped. glibc's defaults give the top of the heap back once twice the largest freed block
 // is free, so each pass page-faults its buffers in anew (~8 us a fault on a VM).
@@ -290,3 +302,4 @@ TEST_CASE("process memory: buffers dropped and built again reuse the kept heap, 
   INFO("minor faults over 10 passes of 2 x 3 MiB (1536 pages a pass): " << faults << " (" << sum << ")");
   CHECK(faults < 200);
 }
+#endif

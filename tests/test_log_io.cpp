@@ -13,6 +13,7 @@
 #include <iterator>
 #include <thread>
 
+#include <sys/prctl.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
 
@@ -267,10 +268,12 @@ TEST_CASE("log writer: to a pipe the events go in order (written on the caller's
   std::filesystem::remove(fifo);
 }
 
-#if defined(__SANITIZE_ADDRESS__)
-#define TANDEM_GLIBC_MALLOC 0  // ASan's allocator (quarantined frees, no mallopt): nothing of glibc's to check
+// A sanitizer's allocator (ASan, TSan, MSan: quarantined frees, mallopt ignored) is not glibc's:
+// nothing of glibc's to check there.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define TANDEM_GLIBC_MALLOC 0
 #elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || __has_feature(memory_sanitizer)
 #define TANDEM_GLIBC_MALLOC 0
 #endif
 #endif
@@ -283,6 +286,8 @@ TEST_CASE("log writer: to a pipe the events go in order (written on the caller's
 // and dropped. glibc's defaults give the top of the heap back once twice the largest freed block
 // is free, so each pass page-faults its buffers in anew (~8 us a fault on a VM).
 TEST_CASE("process memory: buffers dropped and built again reuse the kept heap, not new pages") {
+  // transparent huge pages (THP "always") would fault 2 MiB at a time and hide the re-faulting
+  ::prctl(PR_SET_THP_DISABLE, 1, 0, 0, 0);
   tandem::keep_freed_memory();
   constexpr size_t kBlock = size_t(3) << 20;  // below kHeapBlockMax; two of them over glibc's trim point
   auto minor_faults = [] {

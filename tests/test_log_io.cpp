@@ -297,8 +297,11 @@ TEST_CASE("process memory: buffers dropped and built again reuse the kept heap, 
   };
   auto pass = [&] {
     std::unique_ptr<uint8_t[]> a(new uint8_t[kBlock]), b(new uint8_t[kBlock]);
-    for (size_t i = 0; i < kBlock; i += 4096) a[i] = b[i] = static_cast<uint8_t>(i >> 12);  // every page touched
-    return a[kBlock / 2] + b[kBlock / 3];
+    // every page touched through volatile stores, which no compiler may drop with the allocation
+    volatile uint8_t* va = a.get();
+    volatile uint8_t* vb = b.get();
+    for (size_t i = 0; i < kBlock; i += 4096) va[i] = vb[i] = static_cast<uint8_t>(i >> 12);
+    return va[kBlock / 2] + vb[kBlock / 3];
   };
   int sum = pass() + pass();  // the first passes may map the heap
   const long before = minor_faults();
